@@ -1,0 +1,32 @@
+"""MuGIL Bench environments: LIBERO suites with multi-granularity instructions.
+
+``import mugil_envs`` registers ``MuGIL/LIBERO-Goal``, ``-Object``, ``-Spatial``, ``-10`` and
+``-90`` with gymnasium (string entry points; nothing heavy is imported here).
+"""
+
+from gymnasium.envs.registration import register, registry
+
+from mugil_envs.gl import configure_headless_gl
+from mugil_envs.suites import SUITE_MAX_STEPS, SUITES
+
+__all__ = ["ENV_IDS", "env_id"]
+__version__ = "0.1.0"
+
+configure_headless_gl()
+
+
+def env_id(suite: str) -> str:
+    """The gymnasium id of ``suite``, e.g. ``"MuGIL/LIBERO-10"``."""
+    return f"MuGIL/{suite}"
+
+
+ENV_IDS = tuple(env_id(suite) for suite in SUITES)
+
+for _suite in SUITES:
+    if env_id(_suite) not in registry:
+        register(
+            id=env_id(_suite),
+            entry_point="mugil_envs.env:LiberoEnv",
+            max_episode_steps=SUITE_MAX_STEPS[_suite],
+            kwargs={"suite": _suite},
+        )

@@ -1,0 +1,226 @@
+"""``LiberoEnv``: one LIBERO suite as a gymnasium environment."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from mugil_envs import constants as C
+from mugil_envs.suites import TaskSpec, check_index, get_task, suite_tasks
+
+__all__ = ["LiberoEnv"]
+
+_RESET_OPTIONS = frozenset({"task_id", "init_state"})
+
+
+class LiberoEnv(gym.Env):
+    """A LIBERO suite (10 or 90 tasks, 50 fixed init states each) as a gymnasium env.
+
+    ## Description
+    Language-conditioned tabletop manipulation with a Franka Panda, simulated by LIBERO
+    (robosuite 1.4 + MuJoCo). One env id per suite; the task and init state are chosen at
+    ``reset``.
+
+    ## Action Space
+    ``Box(-1, 1, (7,), float32)``: OSC_POSE deltas ``dx, dy, dz`` (5 cm per unit) and
+    ``dax, day, daz`` (0.5 rad per unit, world frame), then the gripper (-1 open, +1 close).
+    Values outside [-1, 1] are clipped (as robosuite does); NaN/inf or a wrong shape or
+    dtype raises ``ValueError``.
+
+    ## Observation Space
+    ``Dict`` with ``agentview_rgb`` (uint8 H x W x 3, upright, i.e. the official HDF5 frames
+    flipped vertically; see ``image_flip``), optional ``eye_in_hand_rgb``, ``proprio``
+    (float32 16: joint pos 7, gripper qpos 2, eef pos 3, eef quat xyzw 4) and, for
+    ``obs_mode`` with ``state``, privileged ``state`` (float32 ``STATE_DIM``: per movable
+    object pos + quat xyzw, then fixture joint positions, zero padded).
+
+    ## Rewards
+    Sparse: 1.0 on the step where the task's BDDL goal holds, else 0.0.
+
+    ## Starting State
+    ``reset(seed, options={"task_id": k, "init_state": j})`` loads LIBERO's fixed init state
+    ``j`` of task ``k``; missing options are drawn from the seed. LIBERO places fixtures with
+    the process-global NumPy RNG at every reset, so it is seeded from the env's own RNG right
+    before (and restored after): same seed and options give the same episode. Objects spawn
+    in the air, so ``settle_steps`` open-gripper no-ops follow; they are not counted.
+
+    ## Episode End
+    Terminates on success when ``terminate_on_success``; truncation is ``TimeLimit``'s
+    (registered per suite: Spatial 220, Object 280, Goal 300, 10: 520, 90: 400).
+
+    ## Info
+    ``task_id, task_name, suite, init_state, language, is_success``.
+
+    ## Arguments
+    suite: ``"LIBERO-Goal" | "LIBERO-Object" | "LIBERO-Spatial" | "LIBERO-10" | "LIBERO-90"``.
+    task_id: fix the task for resets without a ``task_id`` option (default: drawn).
+    obs_mode: ``"rgb" | "state" | "rgb+state"``.
+    cameras: subset of ``("agentview", "eye_in_hand")`` rendered in rgb modes.
+    camera_size: square frame side in pixels.
+    image_flip: ``"none" | "vertical" | "horizontal"`` applied to upright frames
+        (``vertical`` matches official LIBERO files, ``horizontal`` OpenVLA/OFT/lerobot).
+    settle_steps: open-gripper no-ops after loading the init state.
+    terminate_on_success: end the episode on the first successful step.
+
+    ## Version History
+    * v0: initial release (``env_version`` 0 in result files).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+    env_version = 0
+
+    def __init__(
+        self,
+        suite: str,
+        task_id: int | None = None,
+        obs_mode: str = "rgb",
+        cameras: tuple[str, ...] = ("agentview",),
+        camera_size: int = 128,
+        image_flip: str = "none",
+        settle_steps: int = 10,
+        terminate_on_success: bool = True,
+        render_mode: str | None = None,
+    ):
+        self.tasks = suite_tasks(suite)
+        self.suite = suite
+        self._fixed_task = None if task_id is None else check_index("task_id", task_id, len(self.tasks), suite)
+        self.obs_mode = _choice("obs_mode", obs_mode, C.OBS_MODES)
+        self.image_flip = _choice("image_flip", image_flip, C.IMAGE_FLIPS)
+        self.cameras = tuple(cameras) if "rgb" in obs_mode else ()
+        for camera in self.cameras:
+            _choice("camera", camera, tuple(C.CAMERA_KEYS))
+        if "rgb" in obs_mode and not self.cameras:
+            raise ValueError(f"obs_mode={obs_mode!r} needs at least one camera, got cameras={cameras!r}")
+        if not isinstance(camera_size, int) or camera_size <= 0:
+            raise ValueError(f"camera_size must be a positive int, got {camera_size!r}")
+        if not isinstance(settle_steps, int) or settle_steps < 0:
+            raise ValueError(f"settle_steps must be a non-negative int, got {settle_steps!r}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.camera_size = camera_size
+        self.settle_steps = settle_steps
+        self.terminate_on_success = terminate_on_success
+        self.render_mode = render_mode
+
+        self.action_space = spaces.Box(-1.0, 1.0, (C.ACTION_DIM,), np.float32)
+        obs_spaces: dict[str, spaces.Space] = {
+            C.CAMERA_KEYS[c]: spaces.Box(0, 255, (camera_size, camera_size, 3), np.uint8) for c in self.cameras
+        }
+        obs_spaces[C.OBS_PROPRIO] = spaces.Box(-np.inf, np.inf, (C.PROPRIO_DIM,), np.float32)
+        if "state" in obs_mode:
+            obs_spaces[C.OBS_STATE] = spaces.Box(-np.inf, np.inf, (C.STATE_DIM,), np.float32)
+        self.observation_space = spaces.Dict(obs_spaces)
+
+        self._scene = None  # the LIBERO simulation, built lazily in the process that steps it
+        self._task_id: int | None = None
+        self._init_state: int | None = None
+        self._success = False
+
+    @property
+    def task(self) -> TaskSpec:
+        """The current task (the fixed or first task before any reset)."""
+        return get_task(self.suite, self._task_id if self._task_id is not None else self._fixed_task or 0)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Load an init state of a task; see the class docstring."""
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = set(options) - _RESET_OPTIONS
+        if unknown:
+            raise ValueError(f"unknown reset options {sorted(unknown)}; expected a subset of {sorted(_RESET_OPTIONS)}")
+        task_id = options.get("task_id", self._fixed_task)
+        if task_id is None:
+            task_id = int(self.np_random.integers(len(self.tasks)))
+        task = get_task(self.suite, task_id)
+        init_state = options.get("init_state")
+        if init_state is None:
+            init_state = int(self.np_random.integers(task.num_init_states))
+        init_state = check_index("init_state", init_state, task.num_init_states, f"{self.suite} task {task.index}")
+        placement_seed = int(self.np_random.integers(2**31))
+
+        scene = self._scene_for(task)
+        scene.reset(init_state, placement_seed)
+        for _ in range(self.settle_steps):
+            scene.step(np.asarray(C.OPEN_GRIPPER_NOOP))
+        self._task_id, self._init_state = task.index, init_state
+        self._success = scene.is_success()
+        return self._observation(), self._info()
+
+    def step(self, action):
+        """Apply one 20 Hz control step; returns ``obs, reward, terminated, truncated, info``."""
+        if self._scene is None or self._task_id is None:
+            raise gym.error.ResetNeeded("call reset() before step()")
+        self._scene.step(_check_action(action))
+        self._success = self._scene.is_success()
+        reward = 1.0 if self._success else 0.0
+        terminated = self._success and self.terminate_on_success
+        return self._observation(), reward, terminated, False, self._info()
+
+    def render(self):
+        """The agentview frame (``render_mode="rgb_array"``) at ``camera_size``."""
+        if self.render_mode != "rgb_array" or self._scene is None:
+            return None
+        return self._flip(self._scene.render(("agentview",), self.camera_size)["agentview"])
+
+    def close(self):
+        """Free the simulation and its GL context."""
+        if self._scene is not None:
+            self._scene.close()
+            self._scene = None
+
+    def _scene_for(self, task: TaskSpec):
+        if self._scene is not None and self._scene.task == task:
+            return self._scene
+        self.close()
+        from mugil_envs.scene import LiberoScene  # imports robosuite: keep it out of registration
+
+        self._scene = LiberoScene(task)
+        return self._scene
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        obs = {}
+        if self.cameras:
+            for camera, frame in self._scene.render(self.cameras, self.camera_size).items():
+                obs[C.CAMERA_KEYS[camera]] = self._flip(frame)
+        obs[C.OBS_PROPRIO] = self._scene.proprio()
+        if "state" in self.obs_mode:
+            obs[C.OBS_STATE] = self._scene.privileged_state()
+        return obs
+
+    def _flip(self, frame: np.ndarray) -> np.ndarray:
+        if self.image_flip == "vertical":
+            return np.ascontiguousarray(frame[::-1])
+        if self.image_flip == "horizontal":
+            return np.ascontiguousarray(frame[:, ::-1])
+        return frame
+
+    def _info(self) -> dict[str, Any]:
+        task = self.task
+        return {
+            "task_id": task.index,
+            "task_name": task.name,
+            "suite": self.suite,
+            "init_state": self._init_state,
+            "language": task.language,
+            "is_success": self._success,
+        }
+
+
+def _choice(name: str, value: Any, allowed: tuple[str, ...]) -> str:
+    if value not in allowed:
+        raise ValueError(f"{name} must be one of {list(allowed)}, got {value!r}")
+    return value
+
+
+def _check_action(action: Any) -> np.ndarray:
+    array = np.asarray(action)
+    if array.shape != (C.ACTION_DIM,):
+        raise ValueError(f"action must have shape ({C.ACTION_DIM},), got shape {array.shape}")
+    if array.dtype.kind not in "fiu":
+        raise ValueError(f"action must be a real-valued float or int array, got dtype {array.dtype}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"action must be finite, got {array.tolist()}")
+    return np.clip(array.astype(np.float64), -1.0, 1.0)

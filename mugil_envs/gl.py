@@ -1,0 +1,40 @@
+"""Headless OpenGL set-up for MuJoCo rendering, with an actionable error when none works."""
+
+from __future__ import annotations
+
+import os
+
+__all__ = ["GL_BACKENDS", "GLBackendError", "configure_headless_gl"]
+
+GL_BACKENDS = ("egl", "osmesa", "glx")
+"""Values of ``MUJOCO_GL`` that render without a window on Linux."""
+
+_HINT = (
+    "MuJoCo could not create an OpenGL context with MUJOCO_GL={backend!r}: {error}\n"
+    "Set MUJOCO_GL to a working headless backend before starting Python:\n"
+    "  MUJOCO_GL=egl     GPU or Mesa EGL      (Debian: apt-get install libegl1 libgl1-mesa-dri)\n"
+    "  MUJOCO_GL=osmesa  pure-CPU OSMesa      (Debian: apt-get install libosmesa6)\n"
+    "or use obs_mode='state', which renders nothing."
+)
+
+
+class GLBackendError(RuntimeError):
+    """No OpenGL backend could create a rendering context."""
+
+
+def configure_headless_gl() -> str:
+    """Default ``MUJOCO_GL`` (and PyOpenGL's platform) to EGL when unset; return the backend.
+
+    Must run before ``mujoco``'s GL module or robosuite is imported, which this package's
+    ``env`` module guarantees.
+    """
+    backend = os.environ.setdefault("MUJOCO_GL", "egl").lower()
+    if backend in ("egl", "osmesa"):
+        os.environ.setdefault("PYOPENGL_PLATFORM", backend)
+    return backend
+
+
+def gl_error(error: BaseException) -> GLBackendError:
+    """Wrap a context-creation failure into a :class:`GLBackendError` that names the fixes."""
+    backend = os.environ.get("MUJOCO_GL", "<unset>")
+    return GLBackendError(_HINT.format(backend=backend, error=f"{type(error).__name__}: {error}"))
