@@ -29,6 +29,7 @@ OPEN_GRIPPER_NOOP = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0)
 
 OBS_MODES = ("rgb", "state", "rgb+state")
 LANGUAGE_MODES = ("coarse", "fine", "both", "non_semantic")
+REWARD_MODES = ("sparse", "stages")
 IMAGE_FLIPS = ("none", "vertical", "horizontal")
 """Applied to upright frames: ``vertical`` = official LIBERO HDF5 / raw robosuite
 orientation; ``horizontal`` = OpenVLA / OFT / lerobot's 180-degree-rotated raw frames."""

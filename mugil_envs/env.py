@@ -9,6 +9,7 @@ import numpy as np
 from gymnasium import spaces
 
 from mugil_envs import constants as C
+from mugil_envs.stages import plan_for
 from mugil_envs.suites import TaskSpec, check_index, get_task, suite_tasks
 
 __all__ = ["LiberoEnv"]
@@ -38,7 +39,8 @@ class LiberoEnv(gym.Env):
     object pos + quat xyzw, then fixture joint positions, zero padded).
 
     ## Rewards
-    Sparse: 1.0 on the step where the task's BDDL goal holds, else 0.0.
+    ``reward_mode="sparse"`` (default): 1.0 on a step where the task's BDDL goal holds, else
+    0.0. ``"stages"``: the ordered stage progress in [0, 1] (1.0 on success), for RL.
 
     ## Starting State
     ``reset(seed, options={"task_id": k, "init_state": j})`` loads LIBERO's fixed init state
@@ -52,7 +54,11 @@ class LiberoEnv(gym.Env):
     (registered per suite: Spatial 220, Object 280, Goal 300, 10: 520, 90: 400).
 
     ## Info
-    ``task_id, task_name, suite, init_state, language, is_success``.
+    ``task_id, task_name, suite, init_state, is_success``; the subtask stage fields
+    ``stage`` (ordered prefix depth: index of the first stage not yet completed in order),
+    ``stage_name``, ``num_stages``, ``stages_reached`` (latched per-stage flags, any order),
+    ``stage_progress`` (``stage / num_stages``), ``instruction`` (``{"coarse", "fine", "both",
+    "non_semantic"}`` for the current stage), and ``language`` = ``instruction[language_mode]``.
 
     ## Arguments
     suite: ``"LIBERO-Goal" | "LIBERO-Object" | "LIBERO-Spatial" | "LIBERO-10" | "LIBERO-90"``.
@@ -64,9 +70,12 @@ class LiberoEnv(gym.Env):
         (``vertical`` matches official LIBERO files, ``horizontal`` OpenVLA/OFT/lerobot).
     settle_steps: open-gripper no-ops after loading the init state.
     terminate_on_success: end the episode on the first successful step.
+    language_mode: ``"coarse" | "fine" | "both" | "non_semantic"``, which instruction
+        ``info["language"]`` carries.
+    reward_mode: ``"sparse" | "stages"``.
 
     ## Version History
-    * v0: initial release (``env_version`` 0 in result files).
+    * v0: initial release (``env_version`` 0 in result files), with subtask stages.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
@@ -82,6 +91,8 @@ class LiberoEnv(gym.Env):
         image_flip: str = "none",
         settle_steps: int = 10,
         terminate_on_success: bool = True,
+        language_mode: str = "coarse",
+        reward_mode: str = "sparse",
         render_mode: str | None = None,
     ):
         self.tasks = suite_tasks(suite)
@@ -89,6 +100,8 @@ class LiberoEnv(gym.Env):
         self._fixed_task = None if task_id is None else check_index("task_id", task_id, len(self.tasks), suite)
         self.obs_mode = _choice("obs_mode", obs_mode, C.OBS_MODES)
         self.image_flip = _choice("image_flip", image_flip, C.IMAGE_FLIPS)
+        self.language_mode = _choice("language_mode", language_mode, C.LANGUAGE_MODES)
+        self.reward_mode = _choice("reward_mode", reward_mode, C.REWARD_MODES)
         self.cameras = tuple(cameras) if "rgb" in obs_mode else ()
         for camera in self.cameras:
             _choice("camera", camera, tuple(C.CAMERA_KEYS))
@@ -115,6 +128,7 @@ class LiberoEnv(gym.Env):
         self.observation_space = spaces.Dict(obs_spaces)
 
         self._scene = None  # the LIBERO simulation, built lazily in the process that steps it
+        self._tracker = None
         self._task_id: int | None = None
         self._init_state: int | None = None
         self._success = False
@@ -147,6 +161,8 @@ class LiberoEnv(gym.Env):
             scene.step(np.asarray(C.OPEN_GRIPPER_NOOP))
         self._task_id, self._init_state = task.index, init_state
         self._success = scene.is_success()
+        self._tracker.reset()
+        self._tracker.update()
         return self._observation(), self._info()
 
     def step(self, action):
@@ -155,7 +171,11 @@ class LiberoEnv(gym.Env):
             raise gym.error.ResetNeeded("call reset() before step()")
         self._scene.step(_check_action(action))
         self._success = self._scene.is_success()
-        reward = 1.0 if self._success else 0.0
+        self._tracker.update()
+        if self.reward_mode == "stages":
+            reward = 1.0 if self._success else self._tracker.depth / self._tracker.plan.num_stages
+        else:
+            reward = 1.0 if self._success else 0.0
         terminated = self._success and self.terminate_on_success
         return self._observation(), reward, terminated, False, self._info()
 
@@ -169,15 +189,17 @@ class LiberoEnv(gym.Env):
         """Free the simulation and its GL context."""
         if self._scene is not None:
             self._scene.close()
-            self._scene = None
+            self._scene, self._tracker = None, None
 
     def _scene_for(self, task: TaskSpec):
         if self._scene is not None and self._scene.task == task:
             return self._scene
         self.close()
         from mugil_envs.scene import LiberoScene  # imports robosuite: keep it out of registration
+        from mugil_envs.tracker import StageTracker
 
         self._scene = LiberoScene(task)
+        self._tracker = StageTracker(plan_for(task), self._scene)
         return self._scene
 
     def _observation(self) -> dict[str, np.ndarray]:
@@ -199,13 +221,15 @@ class LiberoEnv(gym.Env):
 
     def _info(self) -> dict[str, Any]:
         task = self.task
+        stages = self._tracker.info()
         return {
             "task_id": task.index,
             "task_name": task.name,
             "suite": self.suite,
             "init_state": self._init_state,
-            "language": task.language,
+            "language": stages["instruction"][self.language_mode],
             "is_success": self._success,
+            **stages,
         }
 
 

@@ -1,0 +1,134 @@
+"""Stage predicates on the live simulator: zero actions stay put; driven rollouts walk the stages."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import mugil_envs  # noqa: F401
+
+pytestmark = pytest.mark.sim
+
+
+def _make(suite, task_id, init_state=0):
+    env = gym.make(f"MuGIL/{suite}", task_id=task_id, obs_mode="state", language_mode="fine").unwrapped
+    env.reset(seed=0, options={"init_state": init_state})
+    return env
+
+
+def _eef(env):
+    scene = env._scene
+    return scene.sim.data.site_xpos[scene.base.robots[0].eef_site_id].copy()
+
+
+def _move(env, target, gripper, steps=60):
+    """A proportional OSC controller: drive the grip site to ``target``."""
+    info = None
+    for _ in range(steps):
+        error = np.asarray(target) - _eef(env)
+        action = np.zeros(7)
+        action[:3], action[6] = np.clip(error * 20, -1, 1), gripper
+        *_, info = env.step(action)
+        if np.linalg.norm(error) < 0.005:
+            break
+    return info
+
+
+def _set_joint(env, joint, value):
+    scene = env._scene
+    scene.sim.data.set_joint_qpos(joint, value)
+    scene.sim.forward()
+
+
+def test_zero_actions_stay_at_stage_zero_with_no_flags():
+    env = _make("LIBERO-10", 3)
+    try:
+        for _ in range(20):
+            *_, info = env.step(np.zeros(7))
+        assert info["stage"] == 0 and not any(info["stages_reached"]) and info["stage_progress"] == 0.0
+        assert info["num_stages"] == 6 and info["language"] == "move the gripper towards the black bowl"
+    finally:
+        env.close()
+
+
+def test_pick_and_place_walks_reach_grasp_carry_place_in_order():
+    env = _make("LIBERO-Object", 0)
+    scene, obj = env._scene, "alphabet_soup_1"
+    joint = scene.base.objects_dict[obj].joints[-1]
+    try:
+        _move(env, _eef(env) + [0, 0, 0.1], -1)
+        pose = scene.sim.data.get_joint_qpos(joint).copy()
+        pose[:3] = _eef(env) - [0, 0, 0.03]  # put the can into the open hand, hold it there while closing
+        stages = []
+        for _ in range(10):
+            _set_joint(env, joint, pose)
+            scene.sim.data.set_joint_qvel(joint, np.zeros(6))
+            *_, info = env.step(np.array([0, 0, 0, 0, 0, 0, 1.0]))
+            stages.append(info["stage"])
+        assert info["stage"] == 2 and info["stages_reached"] == [True, True, False, False]
+        assert info["language"] == "move the alphabet soup above the basket"
+        basket = scene.sim.data.get_site_xpos("basket_1_contain_region").copy()
+        info = _move(env, basket + [0, 0, 0.15], 1, steps=80)
+        assert info["stage"] == 3 and not info["is_success"]
+        for _ in range(15):
+            *_, info = env.step(np.array([0, 0, 0, 0, 0, 0, -1.0]))
+        assert info["stage"] == 4 and all(info["stages_reached"]) and info["is_success"]
+        assert info["stage_name"] == "done" and info["stage_progress"] == 1.0
+        assert stages == sorted(stages)  # never goes back
+    finally:
+        env.close()
+
+
+def _articulated_walk(suite, task_id, body, joint, value, approach=(0, 0, 0)):
+    env = _make(suite, task_id)
+    scene = env._scene
+    try:
+        model, body_id = scene.sim.model._model, scene.sim.model.body_name2id(body)
+        geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == body_id and model.geom_contype[g]]
+        handle = min(geoms, key=lambda g: float(np.prod(model.geom_size[g])))  # the handle is its smallest geom
+        target = scene.sim.data.geom_xpos[handle].copy()
+        _move(env, target + np.asarray(approach), -1, steps=120)  # a way-point clear of the fixture
+        info = _move(env, target, -1, steps=80)
+        reached = info["stages_reached"][0]
+        _set_joint(env, joint, value)
+        *_, info = env.step(np.zeros(7))
+        return reached, info
+    finally:
+        env.close()
+
+
+def test_knob_reach_then_turn_on():
+    reached, info = _articulated_walk("LIBERO-Goal", 7, "flat_stove_1_button", "flat_stove_1_button", 1.0, (0, 0, 0.1))
+    assert reached and info["stage"] == 2 and info["is_success"]
+
+
+def test_flags_latch_out_of_order_while_the_ordered_stage_waits():
+    env = _make("LIBERO-10", 9)  # mug into the microwave (stages 0-3), then close the door (4-5)
+    try:
+        _set_joint(env, "microwave_1_microjoint", 0.0)
+        *_, info = env.step(np.zeros(7))
+        assert info["stages_reached"][5] and info["stage"] == 0  # closed early: flag set, stage unchanged
+        _set_joint(env, "microwave_1_microjoint", -1.5)
+        *_, info = env.step(np.zeros(7))
+        assert info["stages_reached"][5]  # latched
+    finally:
+        env.close()
+
+
+def test_push_reach_then_push():
+    env = _make("LIBERO-Goal", 5)
+    scene = env._scene
+    try:
+        plate = scene.sim.data.body_xpos[scene.base.obj_body_id["plate_1"]].copy()
+        info = _move(env, plate + [0, 0, 0.03], -1, steps=120)
+        assert info["stages_reached"][0] and info["stage"] == 1
+        front = scene.sim.data.get_site_xpos("main_table_stove_front_region").copy()
+        joint = scene.base.objects_dict["plate_1"].joints[-1]
+        pose = scene.sim.data.get_joint_qpos(joint).copy()
+        _move(env, _eef(env) + [0, 0, 0.15], -1)
+        pose[:3] = front + [0, 0, 0.01]
+        _set_joint(env, joint, pose)
+        for _ in range(5):
+            *_, info = env.step(np.zeros(7))
+        assert info["stage"] == 2 and info["is_success"]
+    finally:
+        env.close()
