@@ -173,7 +173,7 @@ class LiberoEnv(gym.Env):
         self._success = self._scene.is_success()
         self._tracker.update()
         if self.reward_mode == "stages":
-            reward = 1.0 if self._success else self._tracker.depth / self._tracker.plan.num_stages
+            reward = 1.0 if self._success else self._tracker.progress
         else:
             reward = 1.0 if self._success else 0.0
         terminated = self._success and self.terminate_on_success

@@ -38,8 +38,7 @@ def name_of(problem: Problem, name: str) -> str:
     """
     category = problem.category(name)
     if category is not None:
-        base = CATEGORY_NAMES.get(category, category.replace("_", " "))
-        return f"{_qualifier(problem, name, category)}{base}"
+        return f"{_qualifier(problem, name, category)}{_category_words(category)}"
     match = _TABLE_REGION.match(name)
     if match:
         return f"{match['side']} of the {_category_words(match['of'])}"

@@ -14,12 +14,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from mugil_envs.scene import ARTICULATED_JOINT_TYPES
 from mugil_envs.stages import Stage, StagePlan
 
-__all__ = ["StageTracker", "REACH_MARGIN"]
+__all__ = ["REACH_KINDS", "REACH_MARGIN", "StageTracker"]
 
 REACH_MARGIN = 0.03
 """Gripper-to-geometry distance (m) under which a reach stage holds."""
+REACH_KINDS = ("reach", "reach_handle", "reach_door", "reach_knob")
 
 
 class StageTracker:
@@ -29,7 +31,8 @@ class StageTracker:
         self.plan = plan
         self.scene = scene
         self._model = scene.sim.model._model
-        self._geoms = {s.obj: self._geoms_of(s) for s in plan.stages}
+        self._geoms = {s.obj: self._geoms_of(s) for s in plan.stages if s.kind in REACH_KINDS}
+        self._grasp_cache: dict[str, bool] = {}
         self.reset()
 
     def reset(self) -> None:
@@ -39,10 +42,16 @@ class StageTracker:
 
     def update(self) -> None:
         """Evaluate every stage predicate on the current state; latch flags, advance the depth."""
+        self._grasp_cache.clear()  # one contact scan per object per step
         holds = [self._holds(s) for s in self.plan.stages]
         self.reached = [r or h for r, h in zip(self.reached, holds, strict=True)]
         while self.depth < self.plan.num_stages and holds[self.depth]:
             self.depth += 1
+
+    @property
+    def progress(self) -> float:
+        """Ordered stage progress in [0, 1]."""
+        return self.depth / self.plan.num_stages
 
     def info(self) -> dict:
         """The stage fields of the env's ``info``."""
@@ -53,14 +62,14 @@ class StageTracker:
             "stage_name": "done" if self.depth >= n else stage.name,
             "num_stages": n,
             "stages_reached": list(self.reached),
-            "stage_progress": self.depth / n,
+            "stage_progress": self.progress,
             "instruction": self.plan.instruction(self.depth),
         }
 
     # --- predicates -------------------------------------------------------------------------
 
     def _holds(self, s: Stage) -> bool:
-        if s.kind in ("reach", "reach_handle", "reach_door", "reach_knob"):
+        if s.kind in REACH_KINDS:
             return self._gripper_distance(s.obj) < REACH_MARGIN
         if s.kind == "grasp":
             return self._grasped(s.obj)
@@ -74,8 +83,11 @@ class StageTracker:
         return bool(self.scene.base._eval_predicate(list(s.goal)))
 
     def _grasped(self, obj: str) -> bool:
-        base = self.scene.base
-        return bool(base._check_grasp(gripper=base.robots[0].gripper, object_geoms=base.objects_dict[obj]))
+        if obj not in self._grasp_cache:
+            base = self.scene.base
+            grasp = base._check_grasp(gripper=base.robots[0].gripper, object_geoms=base.objects_dict[obj])
+            self._grasp_cache[obj] = bool(grasp)
+        return self._grasp_cache[obj]
 
     def _eef(self) -> np.ndarray:
         robot = self.scene.base.robots[0]
@@ -108,19 +120,17 @@ class StageTracker:
         return bool(np.linalg.norm(pos[:2] - centre[:2]) < radius and pos[2] > centre[2])
 
     def _geoms_of(self, s: Stage) -> list[int]:
-        """Geoms the gripper must approach: the object's, or the moving part of a fixture."""
-        base, model = self.scene.base, self.scene.sim.model._model
-        if s.obj in base.obj_body_id and s.kind in ("reach", "grasp", "carry", "place_on", "place_in", "push"):
-            root = base.obj_body_id[s.obj]
-        else:  # drawer region, door or knob: the body its joint moves
-            root = self._moving_body(s.obj)
+        """Geoms a reach stage approaches: the object's, or the moving part of a fixture."""
+        model = self._model
+        # reach: a movable object; reach_handle / _door / _knob: the body the fixture's joint moves
+        root = self.scene.base.obj_body_id[s.obj] if s.kind == "reach" else self._moving_body(s.obj)
         bodies = {root} | {b for b in range(model.nbody) if _descends(model, b, root)}
         return [g for g in range(model.ngeom) if model.geom_bodyid[g] in bodies and model.geom_contype[g]]
 
     def _moving_body(self, name: str) -> int:
         base, model = self.scene.base, self.scene.sim.model
         holder = base.object_sites_dict.get(name) or base.get_object(name)
-        joints = [j for j in holder.joints if model._model.jnt_type[model.joint_name2id(j)] in (2, 3)]
+        joints = [j for j in holder.joints if model._model.jnt_type[model.joint_name2id(j)] in ARTICULATED_JOINT_TYPES]
         if not joints:
             raise ValueError(f"{name} has no slide or hinge joint to act on")
         return int(model._model.jnt_bodyid[model.joint_name2id(joints[0])])
