@@ -20,15 +20,22 @@ def _eef(env):
     return scene.sim.data.site_xpos[scene.base.robots[0].eef_site_id].copy()
 
 
-def _move(env, target, gripper, steps=60):
-    """A proportional OSC controller: drive the grip site to ``target``."""
+def _fingers_yaw(env):
+    gripper, data = env._scene.base.robots[0].gripper, env._scene.sim.data
+    left, right = (data.get_geom_xpos(gripper.important_geoms[k][0]) for k in ("left_fingerpad", "right_fingerpad"))
+    return float(np.arctan2(*(left - right)[1::-1]))
+
+
+def _move(env, target, gripper, steps=60, yaw=None):
+    """A proportional OSC controller: drive the grip site to ``target`` (and the finger axis to ``yaw``)."""
     info = None
     for _ in range(steps):
         error = np.asarray(target) - _eef(env)
+        turn = 0.0 if yaw is None else float(np.angle(np.exp(1j * (yaw - _fingers_yaw(env)))))
         action = np.zeros(7)
-        action[:3], action[6] = np.clip(error * 20, -1, 1), gripper
+        action[:3], action[5], action[6] = np.clip(error * 20, -1, 1), np.clip(2 * turn, -1, 1), gripper
         *_, info = env.step(action)
-        if np.linalg.norm(error) < 0.005:
+        if np.linalg.norm(error) < 0.005 and abs(turn) < 0.03:
             break
     return info
 
@@ -78,7 +85,8 @@ def test_pick_and_place_walks_reach_grasp_carry_place_in_order():
         env.close()
 
 
-def _articulated_walk(suite, task_id, body, joint, value, approach=(0, 0, 0)):
+def _articulated_walk(suite, task_id, body, joint, value, approach, yaw=None):
+    """Drive the gripper to ``body``'s handle through ``approach`` offsets, then set ``joint`` to ``value``."""
     env = _make(suite, task_id)
     scene = env._scene
     try:
@@ -86,8 +94,8 @@ def _articulated_walk(suite, task_id, body, joint, value, approach=(0, 0, 0)):
         geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == body_id and model.geom_contype[g]]
         handle = min(geoms, key=lambda g: float(np.prod(model.geom_size[g])))  # the handle is its smallest geom
         target = scene.sim.data.geom_xpos[handle].copy()
-        _move(env, target + np.asarray(approach), -1, steps=120)  # a way-point clear of the fixture
-        info = _move(env, target, -1, steps=80)
+        for offset in (*approach, (0, 0, 0)):  # way-points clear of the fixture
+            info = _move(env, target + np.asarray(offset), -1, steps=120, yaw=yaw)
         reached = info["stages_reached"][0]
         _set_joint(env, joint, value)
         *_, info = env.step(np.zeros(7))
@@ -97,8 +105,19 @@ def _articulated_walk(suite, task_id, body, joint, value, approach=(0, 0, 0)):
 
 
 def test_knob_reach_then_turn_on():
-    reached, info = _articulated_walk("LIBERO-Goal", 7, "flat_stove_1_button", "flat_stove_1_button", 1.0, (0, 0, 0.1))
+    reached, info = _articulated_walk(
+        "LIBERO-Goal", 7, "flat_stove_1_button", "flat_stove_1_button", 1.0, [(0, 0, 0.1)]
+    )
     assert reached and info["stage"] == 2 and info["is_success"]
+
+
+def test_drawer_reach_handle_then_pull_open():
+    # the fingers must open along x: a hand spread along y hits the drawer front first
+    reached, info = _articulated_walk(
+        "LIBERO-Goal", 0, "wooden_cabinet_1_cabinet_middle", "wooden_cabinet_1_middle_level", -0.16,
+        [(0, 0.12, 0.15), (0, 0.12, 0)], yaw=0.0,
+    )
+    assert reached and info["stage"] == 2 and info["is_success"] and info["stage_name"] == "done"
 
 
 def test_flags_latch_out_of_order_while_the_ordered_stage_waits():
