@@ -1,0 +1,1 @@
+"""Baseline agents: MDT, MuGIL and reference agents."""

@@ -1,0 +1,1 @@
+"""Benchmark runner, leaderboard and visualisations."""

@@ -25,7 +25,9 @@ CATEGORY_NAMES = {
 }
 """BDDL categories whose plain name is not the category with spaces."""
 
-_TABLE_REGION = re.compile(r"^(?:main|kitchen|living_room|study|coffee)?_?table_(?P<of>.+)_(?P<side>front|back|left|right)_region$")
+_TABLE_REGION = re.compile(
+    r"^(?:main|kitchen|living_room|study|coffee)?_?table_(?P<of>.+)_(?P<side>front|back|left|right)_region$"
+)
 _QUALIFIER = re.compile(r"_(left|right|front|back)_region$")
 _ORDINALS = ("first", "second", "third", "fourth")
 

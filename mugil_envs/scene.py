@@ -66,7 +66,7 @@ class LiberoScene:
 
     @property
     def sim(self):
-        """robosuite's ``MjSim`` (``.model._model`` / ``.data._data`` are raw MuJoCo)."""
+        """Robosuite's ``MjSim`` (``.model._model`` / ``.data._data`` are raw MuJoCo)."""
         return self._env.env.sim
 
     def reset(self, init_state: int, placement_seed: int) -> None:

@@ -82,7 +82,12 @@ class StagePlan:
         """``{"coarse", "fine", "both", "non_semantic"}`` for stage index ``stage`` (clamped to the last)."""
         s = self.stages[min(stage, self.num_stages - 1)]
         coarse = self.task.language
-        return {"coarse": coarse, "fine": s.fine, "both": both_instruction(coarse, s.fine), "non_semantic": s.non_semantic}
+        return {
+            "coarse": coarse,
+            "fine": s.fine,
+            "both": both_instruction(coarse, s.fine),
+            "non_semantic": s.non_semantic,
+        }
 
 
 def _templates(problem: Problem, atom: Predicate, push: bool) -> list[tuple[str, str, str | None, Predicate | None]]:
@@ -142,7 +147,14 @@ def plan_for(task: TaskSpec) -> StagePlan:
         atoms.append(atom)
     rows = [row for atom in atoms for row in _templates(problem, atom, push)]
     stages = tuple(
-        Stage(kind, obj, target, goal, fine_instruction(problem, kind, obj, target), non_semantic_instruction(task.index, j))
+        Stage(
+            kind,
+            obj,
+            target,
+            goal,
+            fine_instruction(problem, kind, obj, target),
+            non_semantic_instruction(task.index, j),
+        )
         for j, (kind, obj, target, goal) in enumerate(rows)
     )
     return StagePlan(task=task, stages=stages, keep=keep)

@@ -35,7 +35,9 @@ def measure_upstream(task, steps: int, rgb: bool, size: int) -> dict[str, float]
     bddl = os.path.join(get_libero_path("bddl_files"), task.bddl_file)
     init = load_initial_states(os.path.join(get_libero_path("init_states"), task.init_states_file))
     if rgb:
-        env = OffScreenRenderEnv(bddl_file_name=bddl, camera_names=["agentview"], camera_heights=size, camera_widths=size)
+        env = OffScreenRenderEnv(
+            bddl_file_name=bddl, camera_names=["agentview"], camera_heights=size, camera_widths=size
+        )
     else:
         env = ControlEnv(bddl_file_name=bddl, has_offscreen_renderer=False, use_camera_obs=False)
 

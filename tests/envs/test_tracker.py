@@ -114,8 +114,13 @@ def test_knob_reach_then_turn_on():
 def test_drawer_reach_handle_then_pull_open():
     # the fingers must open along x: a hand spread along y hits the drawer front first
     reached, info = _articulated_walk(
-        "LIBERO-Goal", 0, "wooden_cabinet_1_cabinet_middle", "wooden_cabinet_1_middle_level", -0.16,
-        [(0, 0.12, 0.15), (0, 0.12, 0)], yaw=0.0,
+        "LIBERO-Goal",
+        0,
+        "wooden_cabinet_1_cabinet_middle",
+        "wooden_cabinet_1_middle_level",
+        -0.16,
+        [(0, 0.12, 0.15), (0, 0.12, 0)],
+        yaw=0.0,
     )
     assert reached and info["stage"] == 2 and info["is_success"] and info["stage_name"] == "done"
 
