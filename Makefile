@@ -23,10 +23,13 @@ run: install
 	$(BIN)/python -m benchmarks.run --agent mugil
 
 test: install
+	$(BIN)/ruff check .
 	$(BIN)/python -m pytest
 
 bench: install
+	$(BIN)/python -m pytest tests/benchmarks --benchmark-enable
 	$(BIN)/python -m benchmarks.perf.env_speed
+	$(BIN)/python -m benchmarks.perf.fidelity
 
 clean:
 	rm -rf $(VENV)

@@ -33,3 +33,5 @@ REWARD_MODES = ("sparse", "stages")
 IMAGE_FLIPS = ("none", "vertical", "horizontal")
 """Applied to upright frames: ``vertical`` = official LIBERO HDF5 / raw robosuite
 orientation; ``horizontal`` = OpenVLA / OFT / lerobot's 180-degree-rotated raw frames."""
+RENDER_QUALITIES = ("full", "fast")
+"""``full``: LIBERO's meshes; ``fast``: decimated visual meshes (:mod:`mugil_envs.fast_render`)."""

@@ -66,6 +66,8 @@ class LiberoEnv(gym.Env):
     obs_mode: ``"rgb" | "state" | "rgb+state"``.
     cameras: subset of ``("agentview", "eye_in_hand")`` rendered in rgb modes.
     camera_size: square frame side in pixels.
+    render_quality: ``"full"`` (LIBERO's meshes) or ``"fast"`` (decimated visual meshes, several
+        times faster on CPU; fidelity in the README). Datasets record theirs; evaluate with it.
     image_flip: ``"none" | "vertical" | "horizontal"`` applied to upright frames
         (``vertical`` matches official LIBERO files, ``horizontal`` OpenVLA/OFT/lerobot).
     settle_steps: open-gripper no-ops after loading the init state.
@@ -88,6 +90,7 @@ class LiberoEnv(gym.Env):
         obs_mode: str = "rgb",
         cameras: tuple[str, ...] = ("agentview",),
         camera_size: int = 128,
+        render_quality: str = "full",
         image_flip: str = "none",
         settle_steps: int = 10,
         terminate_on_success: bool = True,
@@ -99,6 +102,7 @@ class LiberoEnv(gym.Env):
         self.suite = suite
         self._fixed_task = None if task_id is None else check_index("task_id", task_id, len(self.tasks), suite)
         self.obs_mode = _choice("obs_mode", obs_mode, C.OBS_MODES)
+        self.render_quality = _choice("render_quality", render_quality, C.RENDER_QUALITIES)
         self.image_flip = _choice("image_flip", image_flip, C.IMAGE_FLIPS)
         self.language_mode = _choice("language_mode", language_mode, C.LANGUAGE_MODES)
         self.reward_mode = _choice("reward_mode", reward_mode, C.REWARD_MODES)
@@ -198,7 +202,7 @@ class LiberoEnv(gym.Env):
         from mugil_envs.scene import LiberoScene  # imports robosuite: keep it out of registration
         from mugil_envs.tracker import StageTracker
 
-        self._scene = LiberoScene(task)
+        self._scene = LiberoScene(task, render_quality=self.render_quality)
         self._tracker = StageTracker(plan_for(task), self._scene)
         return self._scene
 

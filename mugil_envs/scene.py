@@ -11,6 +11,7 @@ import os
 import numpy as np
 
 from mugil_envs import constants as C
+from mugil_envs.fast_render import FastRenderModel
 from mugil_envs.render import SceneRenderer
 from mugil_envs.suites import TaskSpec
 
@@ -42,8 +43,11 @@ class LiberoScene:
     run at physics speed.
     """
 
-    def __init__(self, task: TaskSpec, hard_reset: bool = False):
+    def __init__(self, task: TaskSpec, hard_reset: bool = False, render_quality: str = "full"):
+        if render_quality not in C.RENDER_QUALITIES:
+            raise ValueError(f"render_quality must be one of {C.RENDER_QUALITIES}, got {render_quality!r}")
         self.task = task
+        self.render_quality = render_quality
         bddl = os.path.join(get_libero_path("bddl_files"), task.bddl_file)
         self.init_states = load_initial_states(os.path.join(get_libero_path("init_states"), task.init_states_file))
         self._env = ControlEnv(
@@ -56,8 +60,9 @@ class LiberoScene:
         )
         self._obs: dict[str, np.ndarray] = {}
         self._success = False
-        self._renderers: dict[int, SceneRenderer] = {}
+        self._renderers: dict[tuple, SceneRenderer] = {}
         self._rendered_model = None
+        self._fast: FastRenderModel | None = None
 
     @property
     def base(self):
@@ -120,15 +125,19 @@ class LiberoScene:
         return state
 
     def render(self, cameras: tuple[str, ...], size: int) -> dict[str, np.ndarray]:
-        """Upright uint8 frames of ``cameras`` at ``size`` x ``size``."""
-        model = self.sim.model._model
-        if model is not self._rendered_model:  # a hard reset rebuilt the model
+        """Upright uint8 frames of ``cameras`` at ``size`` x ``size``, at this scene's render quality."""
+        model, data = self.sim.model._model, self.sim.data._data
+        if model is not self._rendered_model:  # first frame, or a hard reset rebuilt the model
             self._close_renderers()
             self._rendered_model = model
-        key = hash((cameras, size))
+            if self.render_quality == "fast":
+                self._fast = FastRenderModel(self.base.model.get_xml(), model)
+        if self._fast is not None:
+            model, data = self._fast.model, self._fast.sync(model, data)
+        key = (cameras, size)
         if key not in self._renderers:
             self._renderers[key] = SceneRenderer(model, size, cameras)
-        return self._renderers[key].render(self.sim.data._data)
+        return self._renderers[key].render(data)
 
     def close(self) -> None:
         """Free the renderers and the simulation."""
@@ -141,6 +150,7 @@ class LiberoScene:
         for renderer in self._renderers.values():
             renderer.close()
         self._renderers.clear()
+        self._fast = None
 
     def _fixture_joint_addresses(self) -> list[int]:
         model = self.sim.model._model

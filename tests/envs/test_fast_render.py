@@ -1,0 +1,91 @@
+"""Decimated meshes, their disk cache, and ``render_quality="fast"`` frames against ``"full"``."""
+
+import os
+import shutil
+import struct
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import mugil_envs  # noqa: F401
+from benchmarks.perf.fidelity import psnr, ssim
+from mugil_envs.constants import OBS_AGENTVIEW
+from mugil_envs.meshes import Mesh, decimate, decimated_file, read_mesh, write_msh
+
+
+@pytest.fixture(scope="module")
+def bowl_obj() -> Path:
+    from libero.libero import get_libero_path
+
+    assets = Path(get_libero_path("assets"))
+    return next(assets.rglob("akita_black_bowl/akita_black_bowl.obj"))
+
+
+def test_decimate_caps_faces_and_keeps_texture_coordinates(bowl_obj):
+    mesh = read_mesh(bowl_obj)
+    small = decimate(mesh, 500)
+    assert len(mesh.faces) > 10_000 and 100 < len(small.faces) <= 500
+    assert small.texcoords.shape == (len(small.vertices), 2)
+    assert small.texcoords.min() >= mesh.texcoords.min() and small.texcoords.max() <= mesh.texcoords.max()
+    assert small.faces.max() < len(small.vertices)
+    extent = np.ptp(mesh.vertices, axis=0)
+    np.testing.assert_allclose(np.ptp(small.vertices, axis=0), extent, rtol=0.05)  # same shape, fewer faces
+
+
+def test_msh_round_trip(tmp_path):
+    rng = np.random.default_rng(0)
+    mesh = Mesh(
+        rng.random((5, 3), np.float32), np.array([[0, 1, 2], [2, 3, 4]], np.int32), rng.random((5, 2), np.float32)
+    )
+    write_msh(mesh, tmp_path / "m.msh")
+    back = read_mesh(tmp_path / "m.msh")
+    for a, b in ((mesh.vertices, back.vertices), (mesh.faces, back.faces), (mesh.texcoords, back.texcoords)):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_cache_is_reused_and_keyed_by_content_and_budget(bowl_obj, tmp_path, monkeypatch):
+    monkeypatch.setenv("MUGIL_CACHE", str(tmp_path / "cache"))
+    first = decimated_file(bowl_obj, 300)
+    stamp = first.stat().st_mtime_ns
+    assert decimated_file(bowl_obj, 300) == first and first.stat().st_mtime_ns == stamp  # not rebuilt
+    assert decimated_file(bowl_obj, 400) != first
+    edited = tmp_path / "bowl.obj"
+    shutil.copy(bowl_obj, edited)
+    with open(edited, "a") as f:
+        f.write("\n# edited\n")
+    assert decimated_file(edited, 300) != first
+    assert sorted(p.suffix for p in (tmp_path / "cache" / "meshes").iterdir()) == [".msh"] * 3  # no temp files left
+
+
+def test_bad_mesh_files_raise_clear_errors(tmp_path):
+    truncated = tmp_path / "t.msh"
+    truncated.write_bytes(struct.pack("4i", 10, 0, 0, 4) + b"\0" * 12)
+    with pytest.raises(ValueError, match="need 184 bytes, the file has 28"):
+        read_mesh(truncated)
+    (tmp_path / "m.ply").write_text("ply")
+    with pytest.raises(ValueError, match="expected a .obj, .stl or .msh"):
+        read_mesh(tmp_path / "m.ply")
+    with pytest.raises(ValueError, match="max_faces must be at least 4"):
+        decimate(Mesh(np.zeros((3, 3), np.float32), np.array([[0, 1, 2]], np.int32)), 0)
+
+
+@pytest.mark.sim
+def test_fast_frames_are_close_to_full_but_drawn_from_fewer_faces():
+    envs = {q: gym.make("MuGIL/LIBERO-Object", task_id=0, render_quality=q) for q in ("full", "fast")}
+    try:
+        frames = {q: env.reset(seed=0, options={"init_state": 0})[0][OBS_AGENTVIEW] for q, env in envs.items()}
+        value = psnr(frames["full"], frames["fast"])
+        assert 27 < value < float("inf") and ssim(frames["full"], frames["fast"]) > 0.9
+        fast_scene = envs["fast"].unwrapped._scene
+        assert fast_scene._fast.num_faces < 0.5 * int(fast_scene.sim.model._model.mesh_facenum.sum())
+    finally:
+        for env in envs.values():
+            env.close()
+
+
+def test_render_quality_is_validated():
+    with pytest.raises(ValueError, match="render_quality must be one of"):
+        gym.make("MuGIL/LIBERO-Goal", render_quality="medium")
+    assert os.environ["MUJOCO_GL"]  # configured at import
