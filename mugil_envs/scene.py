@@ -7,7 +7,9 @@ the process that steps the env (EGL contexts are not fork-safe).
 from __future__ import annotations
 
 import os
+import xml.etree.ElementTree as ET
 
+import mujoco
 import numpy as np
 
 from mugil_envs import constants as C
@@ -106,6 +108,42 @@ class LiberoScene:
         return np.concatenate(
             [o["robot0_joint_pos"], o["robot0_gripper_qpos"], o["robot0_eef_pos"], o["robot0_eef_quat"]]
         ).astype(np.float32)
+
+    def robot_obs(self) -> dict[str, np.ndarray]:
+        """Robosuite's proprioceptive observations (``robot0_*``: joint_pos, gripper_qpos, eef_pos, eef_quat)."""
+        return {k: np.asarray(v) for k, v in self._obs.items() if k.startswith("robot0_")}
+
+    def flat_state(self) -> np.ndarray:
+        """float64 (1 + nq + nv,): ``[time, qpos, qvel]``, LIBERO's ``states`` row."""
+        return np.asarray(self.sim.get_state().flatten(), np.float64)
+
+    def model_xml(self) -> str:
+        """The MJCF of the current model with its fixture placements (LIBERO's per-demo ``model_file``).
+
+        LIBERO places fixtures by writing ``model.body_pos/body_quat`` after compiling, so the
+        placed poses are written back into robosuite's MJCF (not ``mj_saveLastXML``, which saves
+        whichever model the process loaded last).
+        """
+        model = self.sim.model._model
+        root = ET.fromstring(self.base.model.get_xml())
+        for body in root.iter("body"):
+            body_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body.get("name") or "")
+            if body_id < 0:
+                continue
+            body.set("pos", " ".join(f"{v:.12g}" for v in model.body_pos[body_id]))
+            body.set("quat", " ".join(f"{v:.12g}" for v in model.body_quat[body_id]))
+            for alternative in ("euler", "axisangle", "xyaxes", "zaxis"):
+                body.attrib.pop(alternative, None)
+        return ET.tostring(root, encoding="unicode")
+
+    def load_model_state(self, model_xml: str, state: np.ndarray) -> None:
+        """Rebuild the model from ``model_xml`` (fixture placements included) and load ``state``."""
+        self.base.reset_from_xml_string(model_xml)
+        self.base.sim.reset()
+        self.base.sim.set_state_from_flattened(state)
+        self.base.sim.forward()
+        self._obs = self.base._get_observations(force_update=True)
+        self._success = bool(self._env.check_success())
 
     def privileged_state(self) -> np.ndarray:
         """float32 (STATE_DIM,): per movable object pos + quat xyzw, then fixture joints."""

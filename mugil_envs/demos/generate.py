@@ -1,0 +1,152 @@
+"""Generate expert demonstrations per task, resumably: ``python -m mugil_envs.demos generate ...``.
+
+Each task's file is ``OUT/<suite folder>/<task name>_demo.hdf5`` (LIBERO's naming). Demos are tried
+on init states 0, 1, 2, ... in order and the first ``--demos-per-task`` successes are kept, so
+the content is the same however often the job is interrupted. Every attempt leaves a part file
+(``OUT/.parts/<task>/init_<i>.hdf5`` for a success, ``.../init_<i>.failed`` for a failure),
+written atomically; a rerun skips attempts that have a part, and the task file is assembled
+(atomically) once enough parts exist.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import os
+import tempfile
+from pathlib import Path
+
+from mugil_envs.suites import TaskSpec, check_suite, suite_tasks
+
+__all__ = ["demo_path", "generate_task", "main"]
+
+EVAL_SUITES = ("LIBERO-Goal", "LIBERO-Object", "LIBERO-Spatial", "LIBERO-10")
+
+
+def demo_path(out: str | os.PathLike, task: TaskSpec) -> Path:
+    """LIBERO's file name for ``task``'s demos under ``out``."""
+    return Path(out) / task.bddl_file.replace(".bddl", "_demo.hdf5")
+
+
+def generate_task(
+    task: TaskSpec, out: str | os.PathLike, num_demos: int, size: int = 128, render_quality: str = "fast"
+) -> dict:
+    """Make ``task``'s demo file (resuming from its parts); returns ``{"written", "failed", "path"}``."""
+    import gymnasium as gym
+
+    from mugil_envs.demos.io import _write_demo, load, write_demo_file
+    from mugil_envs.demos.recorder import record_episode
+
+    path = demo_path(out, task)
+    parts = Path(out) / ".parts" / task.name
+    parts.mkdir(parents=True, exist_ok=True)
+    env_kwargs = {"obs_mode": "rgb", "cameras": ("agentview", "eye_in_hand"), "camera_size": size,
+                  "image_flip": "vertical", "render_quality": render_quality}  # fmt: skip
+    if path.exists():
+        with load(path, expect_task=task) as existing:
+            return {"written": existing.num_demos, "failed": _count(parts, ".failed"), "path": str(path)}
+    env = None
+    try:
+        for init_state in range(task.num_init_states):
+            if _count(parts, ".hdf5") >= num_demos:
+                break
+            done = parts / f"init_{init_state}.hdf5"
+            failed = parts / f"init_{init_state}.failed"
+            if done.exists() or failed.exists():
+                continue
+            env = env or gym.make(f"MuGIL/{task.suite}", task_id=task.index, **env_kwargs)
+            demo = record_episode(env, init_state)
+            if demo is None:
+                _atomic_text(failed, "expert failed within the time limit\n")
+                continue
+            import h5py
+
+            fd, tmp = tempfile.mkstemp(dir=parts, suffix=".tmp")
+            os.close(fd)
+            with h5py.File(tmp, "w") as f:
+                _write_demo(f.create_group("demo"), demo)
+            os.replace(tmp, done)
+    finally:
+        if env is not None:
+            env.close()
+    successes = sorted(parts.glob("init_*.hdf5"), key=lambda p: int(p.stem.split("_")[1]))[:num_demos]
+    if len(successes) < num_demos:
+        raise RuntimeError(
+            f"{task.suite} task {task.index}: only {len(successes)} of {num_demos} demos succeeded "
+            f"over all {task.num_init_states} init states"
+        )
+    demos = [_read_part(p) for p in successes]
+    attrs = {"env_args": {"type": 1, "env_name": "MuGIL/" + task.suite, "problem_name": task.name,
+                          "bddl_file": task.bddl_file, "env_kwargs": env_kwargs},
+             "render_quality": render_quality, "obs_convention": "pre-action", "image_flip": "vertical",
+             "macros_image_convention": "opengl", "source": "mugil_envs.expert"}  # fmt: skip
+    write_demo_file(path, task, demos, attrs)
+    return {"written": len(demos), "failed": _count(parts, ".failed"), "path": str(path)}
+
+
+def _read_part(path: Path) -> dict:
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        g = f["demo"]
+        demo = {k: g[k][()] for k in g if k not in ("obs", "mugil")}
+        demo["obs"] = {k: g["obs"][k][()] for k in g["obs"]}
+        demo["labels"] = {k: g["mugil"][k][()] for k in g["mugil"]}
+        demo["label_attrs"] = {k: json.loads(v) if isinstance(v, str) and v[:1] == "[" else v
+                               for k, v in g["mugil"].attrs.items()}  # fmt: skip
+        demo.update({k: g.attrs[k] for k in ("model_file", "init_state")})
+    return demo
+
+
+def _count(folder: Path, suffix: str) -> int:
+    return sum(1 for _ in folder.glob(f"init_*{suffix}"))
+
+
+def _atomic_text(path: Path, text: str) -> None:
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _worker(job: tuple) -> tuple[str, int, dict]:
+    task, out, num_demos, size, quality = job
+    try:
+        return task.suite, task.index, generate_task(task, out, num_demos, size, quality)
+    except RuntimeError as error:
+        return task.suite, task.index, {"error": str(error)}
+
+
+def main(argv: list[str] | None = None) -> None:
+    """The ``generate`` command."""
+    parser = argparse.ArgumentParser(prog="python -m mugil_envs.demos")
+    sub = parser.add_subparsers(dest="command", required=True)
+    gen = sub.add_parser("generate", help="scripted-expert demos in LIBERO's HDF5 layout (resumable)")
+    gen.add_argument("--suite", default="LIBERO-Object", help="a suite, or 'all' for the four evaluation suites")
+    gen.add_argument("--tasks", type=int, nargs="*", help="task ids (default: all of the suite)")
+    gen.add_argument("--demos-per-task", type=int, default=20)
+    gen.add_argument("--out", required=True)
+    gen.add_argument("--workers", type=int, default=1)
+    gen.add_argument("--size", type=int, default=128)
+    gen.add_argument("--render-quality", default="fast", choices=("full", "fast"))
+    args = parser.parse_args(argv)
+    if args.demos_per_task <= 0 or args.workers <= 0 or args.size <= 0:
+        parser.error("--demos-per-task, --workers and --size must be positive")
+    suites = EVAL_SUITES if args.suite == "all" else (check_suite(args.suite),)
+    jobs = []
+    for suite in suites:
+        tasks = suite_tasks(suite)
+        ids = args.tasks if args.tasks is not None else range(len(tasks))
+        jobs += [(tasks[i], args.out, args.demos_per_task, args.size, args.render_quality) for i in ids]
+    from tqdm import tqdm
+
+    with mp.get_context("spawn").Pool(args.workers) as pool:  # EGL contexts are not fork-safe
+        results = list(tqdm(pool.imap(_worker, jobs), total=len(jobs), desc="tasks"))
+    print("| suite | task | demos | failed attempts | file |\n|---|---|---|---|---|")
+    for suite, index, r in results:
+        if "error" in r:
+            print(f"| {suite} | {index} | - | - | {r['error']} |")
+        else:
+            print(f"| {suite} | {index} | {r['written']} | {r['failed']} | {r['path']} |")
+    if any("error" in r for *_, r in results):
+        raise SystemExit(1)

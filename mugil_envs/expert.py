@@ -1,0 +1,360 @@
+"""A privileged-state scripted expert that executes a task's stage plan with primitive controllers.
+
+The expert reads poses from the simulator (never from observations) and drives LIBERO's OSC
+controller: each step's action is a clipped proportional move of the grip site towards a
+way-point plus a finger-yaw correction, inside [-1, 1]. Primitives:
+
+* ``approach``: above the object's grasp point (from its collision geometry: boxes and cans at
+  mid-height below the top, wide bowls and plates at the rim), then down to it, fingers across
+  the object's narrow side;
+* ``grasp``: close; if no finger-pad grasp results, open, lift and approach again (2 retries);
+* ``lift`` / ``transport``: up to a safe height, above the target (site region or object top);
+* ``release``: down to a height from the target's geometry, open, back up;
+* ``push``: behind the object, fingers closed, sweep it to the target region;
+* ``turn``: a knob is pushed around its hinge by a tangential sweep;
+* ``press`` (close a drawer or a door): push the moving part along its closing direction.
+
+``python -m mugil_envs.expert eval --suite LIBERO-10`` prints per-task success over init states.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from mugil_envs.stages import Stage
+
+__all__ = ["PRIMITIVES", "ScriptedExpert", "evaluate"]
+
+PRIMITIVES = ("approach", "grasp", "lift", "transport", "release", "push", "turn", "press", "retreat")
+_OPEN, _CLOSE = -1.0, 1.0
+_SAFE_Z = 0.12  # transport clearance above the table's objects (m)
+_GAIN = 15.0  # action per metre of error (OSC: action 1 = 5 cm per step)
+_MAX_SPEED = 0.8
+
+
+@dataclass
+class _Geometry:
+    centre: np.ndarray  # (3,) world AABB centre of the collision geoms
+    half: np.ndarray  # (3,) world AABB half extents
+    narrow_yaw: float  # world yaw of the narrow horizontal axis of the body frame
+
+    @property
+    def top(self) -> float:
+        return float(self.centre[2] + self.half[2])
+
+
+class ScriptedExpert:
+    """Acts in an unwrapped :class:`mugil_envs.env.LiberoEnv` after its ``reset``.
+
+    ``act()`` returns ``(action float32 (7,), primitive name)``; ``stage_index`` is the plan stage
+    whose primitive produced it (ground truth for annotation).
+    """
+
+    def __init__(self, env, max_retries: int = 2):
+        self.env = env
+        self.max_retries = max_retries
+        self._steps: Iterator[tuple[np.ndarray, str, int]] | None = None
+        self.stage_index = 0
+
+    def reset(self) -> None:
+        """Start the plan from its first stage (call after ``env.reset``)."""
+        self._steps = self._run()
+
+    def act(self) -> tuple[np.ndarray, str]:
+        """The next action and the primitive that produced it (zeros/"retreat" once done)."""
+        if self._steps is None:
+            self.reset()
+        try:
+            action, primitive, self.stage_index = next(self._steps)
+        except StopIteration:
+            action, primitive = np.array([0, 0, 0, 0, 0, 0, self._gripper], np.float32), "retreat"
+        return action, primitive
+
+    # --- the plan ------------------------------------------------------------------------
+
+    def _run(self):
+        self._gripper = _OPEN
+        plan = self.env._tracker.plan
+        stages = list(plan.stages)
+        j = 0
+        while j < len(stages):
+            s = stages[j]
+            if s.kind == "reach":
+                yield from self._pick(s.obj, j)
+                j += 2  # reach + grasp
+            elif s.kind == "carry":
+                yield from self._place(stages[j + 1], j)
+                j += 2  # carry + place
+            elif s.kind == "push":
+                yield from self._push(s, j)
+                j += 1
+            elif s.kind in ("reach_knob", "reach_handle", "reach_door"):
+                yield from self._articulate(stages[j + 1], j)
+                j += 2
+            else:
+                j += 1
+
+    # --- pick and place --------------------------------------------------------------------
+
+    def _pick(self, obj: str, j: int):
+        for _ in range(self.max_retries + 1):
+            grasp, yaw = self._grasp_pose(obj)
+            yield from self._move(grasp + [0, 0, 0.1], yaw, _OPEN, "approach", j, tol=0.02)
+            grasp, yaw = self._grasp_pose(obj)
+            yield from self._move(grasp, yaw, _OPEN, "approach", j, tol=0.008, steps=60)
+            yield from self._hold(_CLOSE, 12, "grasp", j + 1)
+            if self.env._tracker._grasped(obj):
+                return
+            yield from self._hold(_OPEN, 8, "grasp", j + 1)
+            yield from self._move(self._eef() + [0, 0, 0.1], None, _OPEN, "lift", j + 1, tol=0.02)
+
+    def _place(self, place: Stage, j: int):
+        obj, target = place.obj, place.target
+        eef = self._eef()
+        below = eef[2] - self._geometry(obj).centre[2] + self._geometry(obj).half[2]  # grip to object bottom
+        xy, top, clear = self._target_point(target, place.kind == "place_in")
+        lift = max(eef[2] + _SAFE_Z, clear + below + 0.04)
+        yield from self._move(np.array([eef[0], eef[1], lift]), None, _CLOSE, "lift", j, tol=0.02)
+        offset = self._object_xy(obj) - self._eef()[:2]  # keep the object, not the hand, over the target
+        high = lift
+        yield from self._move(np.array([*(xy - offset), high]), None, _CLOSE, "transport", j, tol=0.01, steps=120)
+        yield from self._move(np.array([*(xy - offset), top + below + 0.015]), None, _CLOSE, "release", j + 1, tol=0.01)
+        yield from self._hold(_OPEN, 10, "release", j + 1)
+        yield from self._move(self._eef() + [0, 0, 0.08], None, _OPEN, "retreat", j + 1, tol=0.02, steps=30)
+
+    def _grasp_pose(self, obj: str) -> tuple[np.ndarray, float]:
+        g = self._geometry(obj)
+        top = g.centre[2] + g.half[2]
+        height = 2 * g.half[2]
+        narrow = min(g.half[:2]) * 2
+        if narrow > 0.07:  # wider than the open gripper (bowls, plates): grasp the rim nearest the robot
+            radius = float(np.max(g.half[:2]))
+            point = g.centre + [-(radius - 0.015), 0, 0]
+            return np.array([point[0], point[1], top - min(0.02, 0.5 * height)]), 0.0
+        depth = min(0.03, 0.5 * height)
+        return np.array([g.centre[0], g.centre[1], top - depth]), g.narrow_yaw
+
+    def _target_point(self, target: str, inside: bool) -> tuple[np.ndarray, float, float]:
+        """(xy, release surface z, clearance z) for an object released over ``target``."""
+        base, data, model = self.env._scene.base, self.env._scene.sim.data, self.env._scene.sim.model
+        if target in base.object_sites_dict:  # a region: release at its centre (inside: at its floor)
+            centre = data.get_site_xpos(target)
+            size = np.abs(np.asarray(base.object_sites_dict[target].size, float))
+            surface = float(centre[2] - (size[2] if inside and len(size) > 2 else 0.0))
+            owner = int(model._model.site_bodyid[model.site_name2id(target)])
+            clear = surface
+            if owner and inside:  # a container: clear its walls
+                clear = max(surface, float(self._body_geometry(owner, near=centre).top))
+            return centre[:2].copy(), surface, clear
+        g = self._geometry(target)
+        top = float(g.centre[2] + g.half[2])
+        return g.centre[:2].copy(), (top if not inside else float(g.centre[2] - g.half[2] + 0.02)), top
+
+    # --- push, knobs, drawers and doors ------------------------------------------------------
+
+    def _push(self, s: Stage, j: int):
+        g = self._geometry(s.obj)
+        goal = self.env._scene.sim.data.get_site_xpos(s.target)[:2]
+        direction = goal - g.centre[:2]
+        direction /= np.linalg.norm(direction) + 1e-9
+        start = g.centre[:2] - direction * (np.max(g.half[:2]) + 0.03)
+        z = g.centre[2]
+        yield from self._move(np.array([*start, z + 0.1]), 0.0, _CLOSE, "approach", j, tol=0.02)
+        yield from self._move(np.array([*start, z]), 0.0, _CLOSE, "approach", j, tol=0.01)
+        for _ in range(6):
+            if self.env._tracker._goal(s):
+                break
+            g = self._geometry(s.obj)
+            error = goal - g.centre[:2]
+            target = self._eef()[:2] + np.clip(error, -0.03, 0.03)
+            yield from self._move(np.array([*target, z]), 0.0, _CLOSE, "push", j + 1, tol=0.005, steps=10)
+        yield from self._move(self._eef() + [0, 0, 0.1], None, _CLOSE, "retreat", j + 1, tol=0.02, steps=30)
+
+    def _articulate(self, s: Stage, j: int):
+        scene = self.env._scene
+        model, data = scene.sim.model._model, scene.sim.data._data
+        body = self.env._tracker._moving_body(s.obj)
+        joint = next(int(i) for i in range(model.njnt) if model.jnt_bodyid[i] == body)
+        g = self._body_geometry(body)
+        anchor, axis = data.xanchor[joint].copy(), data.xaxis[joint].copy()
+        if model.jnt_type[joint] == 2:  # slide (drawer): press the front face along -axis to close
+            sign = 1.0 if s.kind == "open" else -1.0
+            front = g.centre + axis * g.half @ np.abs(axis) * 1.0
+            yield from self._move(front + [0, 0, 0.1] + axis * 0.05, 0.0, _CLOSE, "approach", j, tol=0.02)
+            yield from self._move(front + axis * 0.03, 0.0, _CLOSE, "approach", j, tol=0.01)
+            for _ in range(10):
+                if self.env._tracker._goal(s):
+                    break
+                yield from self._move(self._eef() + sign * axis * 0.04, 0.0, _CLOSE, "press", j + 1, steps=8)
+        else:  # hinge (knob or door): sweep tangentially around the axis at the part's far point
+            radial = g.centre - anchor
+            radial -= axis * (radial @ axis)
+            if np.linalg.norm(radial) < 0.01:  # a knob: use its widest horizontal extent
+                radial = np.array([g.half[0], 0.0, 0.0])
+            lever = anchor + radial + axis * ((g.centre - anchor) @ axis)
+            sign = 1.0 if s.kind in ("turn_on", "open") else -1.0
+            for flip in (sign, -sign):
+                tangent = np.cross(axis, radial / (np.linalg.norm(radial) + 1e-9)) * flip
+                start = lever - tangent * 0.04
+                yield from self._move(start + [0, 0, 0.1], 0.0, _CLOSE, "approach", j, tol=0.02)
+                yield from self._move(start, 0.0, _CLOSE, "approach", j, tol=0.01)
+                for _ in range(8):
+                    if self.env._tracker._goal(s):
+                        break
+                    yield from self._move(self._eef() + tangent * 0.03, 0.0, _CLOSE, "turn", j + 1, steps=8)
+                yield from self._move(self._eef() + [0, 0, 0.1], None, _CLOSE, "retreat", j + 1, tol=0.02, steps=20)
+                if self.env._tracker._goal(s):
+                    return
+
+    # --- low level ------------------------------------------------------------------------
+
+    def _move(self, target, yaw, gripper, primitive, j, tol=0.01, steps=80):
+        self._gripper = gripper
+        target = np.asarray(target, float)
+        for _ in range(steps):
+            error = target - self._eef()
+            turn = 0.0 if yaw is None else _wrap(yaw - self._fingers_yaw())
+            if np.linalg.norm(error) < tol and abs(turn) < 0.05:
+                return
+            action = np.zeros(7, np.float32)
+            action[:3] = np.clip(error * _GAIN, -_MAX_SPEED, _MAX_SPEED)
+            action[5] = np.clip(2.0 * turn, -0.5, 0.5)
+            action[6] = gripper
+            yield action, primitive, j
+
+    def _hold(self, gripper, steps, primitive, j):
+        self._gripper = gripper
+        for _ in range(steps):
+            yield np.array([0, 0, 0, 0, 0, 0, gripper], np.float32), primitive, j
+
+    def _eef(self) -> np.ndarray:
+        scene = self.env._scene
+        return scene.sim.data.site_xpos[scene.base.robots[0].eef_site_id].copy()
+
+    def _fingers_yaw(self) -> float:
+        scene = self.env._scene
+        gripper, data = scene.base.robots[0].gripper, scene.sim.data
+        left, right = (data.get_geom_xpos(gripper.important_geoms[k][0]) for k in ("left_fingerpad", "right_fingerpad"))
+        d = left - right
+        return float(np.arctan2(d[1], d[0]))
+
+    def _object_xy(self, obj: str) -> np.ndarray:
+        return self._geometry(obj).centre[:2]
+
+    def _geometry(self, obj: str) -> _Geometry:
+        return self._body_geometry(self.env._scene.base.obj_body_id[obj])
+
+    def _body_geometry(self, body: int, near: np.ndarray | None = None) -> _Geometry:
+        """World AABB of the collision geoms of ``body`` and its descendants, and the narrow yaw.
+
+        ``near``: only geoms whose horizontal centre lies within 0.15 m of this point (a region
+        of a large fixture: the walls around a drawer, not the whole cabinet).
+        """
+        scene = self.env._scene
+        model, data = scene.sim.model._model, scene.sim.data._data
+        bodies = {body} | {b for b in range(model.nbody) if _descends(model, b, body)}
+        points = []
+        for g in range(model.ngeom):
+            if model.geom_bodyid[g] not in bodies or not model.geom_contype[g]:
+                continue
+            if near is not None and np.linalg.norm(data.geom_xpos[g][:2] - near[:2]) > 0.15:
+                continue
+            points.append(_geom_points(model, data, g))
+        pts = np.concatenate(points)
+        lo, hi = pts.min(0), pts.max(0)
+        frame = data.xmat[body].reshape(3, 3)
+        local = (pts - data.xpos[body]) @ frame
+        extent = np.ptp(local[:, :2], axis=0)
+        axis = frame[:, int(np.argmin(extent))]
+        return _Geometry((lo + hi) / 2, (hi - lo) / 2, float(np.arctan2(axis[1], axis[0])))
+
+
+def _geom_points(model, data, g: int) -> np.ndarray:
+    """World points spanning geom ``g`` (mesh vertices, or the corners of its local box)."""
+    rot, pos = data.geom_xmat[g].reshape(3, 3), data.geom_xpos[g]
+    if model.geom_type[g] == 7:  # mesh
+        m = model.geom_dataid[g]
+        start, count = model.mesh_vertadr[m], model.mesh_vertnum[m]
+        local = model.mesh_vert[start : start + count]
+    else:
+        size = model.geom_size[g].copy()
+        if model.geom_type[g] in (2,):  # sphere
+            size[1:] = size[0]
+        elif model.geom_type[g] in (3, 5):  # capsule, cylinder: radius, half-length
+            size = np.array([size[0], size[0], size[1] + (size[0] if model.geom_type[g] == 3 else 0)])
+        local = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * size
+    return local @ rot.T + pos
+
+
+def _descends(model, body: int, root: int) -> bool:
+    while body not in (0, root):
+        body = int(model.body_parentid[body])
+    return body == root and body != 0
+
+
+def _wrap(angle: float) -> float:
+    """``angle`` folded into (-pi/2, pi/2]: the fingers are symmetric under a half turn."""
+    return float((angle + np.pi / 2) % np.pi - np.pi / 2)
+
+
+def run_episode(env, init_state: int, seed: int = 0, expert: ScriptedExpert | None = None):
+    """Yields ``(obs, action, primitive, stage_index, info)`` for one expert episode to the time limit."""
+    obs, info = env.reset(seed=seed, options={"init_state": init_state})
+    expert = expert or ScriptedExpert(env.unwrapped)
+    expert.reset()
+    while True:
+        action, primitive = expert.act()
+        yield obs, action, primitive, expert.stage_index, info
+        obs, _, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            yield obs, None, None, expert.stage_index, info
+            return
+
+
+def evaluate(suite: str, task_ids: list[int], init_states: list[int]) -> dict[int, list[bool]]:
+    """Per task, expert success on each init state (state observations, no rendering)."""
+    import gymnasium as gym
+    from tqdm import tqdm
+
+    results = {}
+    for task_id in tqdm(task_ids, desc=suite, leave=False):
+        env = gym.make(f"MuGIL/{suite}", task_id=task_id, obs_mode="state")
+        try:
+            results[task_id] = []
+            for i in init_states:
+                *_, last = run_episode(env, i)
+                results[task_id].append(bool(last[-1]["is_success"]))
+        finally:
+            env.close()
+    return results
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``eval --suite S [--init-states N]``: print the expert's per-task success table."""
+    from mugil_envs.suites import check_suite, suite_tasks
+
+    parser = argparse.ArgumentParser(prog="python -m mugil_envs.expert")
+    sub = parser.add_subparsers(dest="command", required=True)
+    ev = sub.add_parser("eval", help="success rate per task over init states")
+    ev.add_argument("--suite", default="LIBERO-Object", help="a suite, or 'all' for the four evaluation suites")
+    ev.add_argument("--tasks", type=int, nargs="*", help="task ids (default: all)")
+    ev.add_argument("--init-states", type=int, default=50, help="evaluate init states 0..N-1")
+    args = parser.parse_args(argv)
+    suites = ["LIBERO-Goal", "LIBERO-Object", "LIBERO-Spatial", "LIBERO-10"] if args.suite == "all" else [args.suite]
+    print("| suite | task | success | instruction |\n|---|---|---|---|")
+    total = []
+    for suite in suites:
+        tasks = suite_tasks(check_suite(suite))
+        ids = args.tasks if args.tasks is not None else list(range(len(tasks)))
+        for task_id, flags in evaluate(suite, ids, list(range(args.init_states))).items():
+            total += flags
+            print(f"| {suite} | {task_id} | {sum(flags)}/{len(flags)} | {tasks[task_id].language} |", flush=True)
+    print(f"\nmean success {np.mean(total):.1%} over {len(total)} episodes")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,90 @@
+"""Expert demos in LIBERO's HDF5 layout: generation (resumable), the reader on both kinds of file, replay."""
+
+import shutil
+
+import h5py
+import numpy as np
+import pytest
+
+import mugil_envs  # noqa: F401
+from mugil_envs.demos import DemoFileError, load, write_demo_file
+from mugil_envs.demos.generate import demo_path, generate_task
+from mugil_envs.demos.replay import replay_demo
+from mugil_envs.suites import get_task
+
+pytestmark = pytest.mark.sim
+TASK = get_task("LIBERO-Object", 0)
+
+
+@pytest.fixture(scope="module")
+def demo_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demos")
+    generate_task(TASK, out, num_demos=2, size=32)
+    return out
+
+
+def test_generated_file_follows_the_libero_layout_with_labels(demo_dir):
+    with load(demo_path(demo_dir, TASK), expect_task=TASK) as f:
+        assert f.num_demos == 2 and f.has_labels() and f.attrs["render_quality"] == "fast"
+        demo = f.demo(0)
+        t = int(demo.attrs["num_samples"])
+        assert demo["obs/agentview_rgb"].shape == (t, 32, 32, 3) and demo["actions"].shape == (t, 7)
+        assert np.abs(demo["actions"][()]).max() <= 1.0
+        np.testing.assert_array_equal(demo.attrs["init_state"], demo["states"][0])
+        labels = f.labels(0)
+        assert labels["stage"][0] == 0 and np.all(np.diff(labels["stage"]) >= 0) and labels["stage"][-1] == 3
+        assert labels["stage_names"][0] == "reach:alphabet_soup_1" and "grasp" in labels["primitive_names"]
+        assert f.attrs["total"] == sum(int(f.demo(i).attrs["num_samples"]) for i in range(2))
+
+
+def test_replay_reproduces_success(demo_dir):
+    with load(demo_path(demo_dir, TASK)) as f:
+        assert all(replay_demo(f, i) for i in range(f.num_demos))
+
+
+def test_rerun_resumes_without_duplicates(demo_dir, tmp_path):
+    out = tmp_path / "copy"
+    shutil.copytree(demo_dir, out)
+    demo_path(out, TASK).unlink()  # as if killed after the parts, before the task file
+    first_part = next((out / ".parts" / TASK.name).glob("init_0.hdf5"))
+    stamp = first_part.stat().st_mtime_ns
+    result = generate_task(TASK, out, num_demos=2, size=32)
+    assert result["written"] == 2 and first_part.stat().st_mtime_ns == stamp  # nothing re-recorded
+    with load(demo_path(out, TASK)) as a, load(demo_path(demo_dir, TASK)) as b:
+        np.testing.assert_array_equal(a.demo(1)["actions"][()], b.demo(1)["actions"][()])
+
+
+def test_reader_accepts_an_official_file_without_labels(demo_dir, tmp_path):
+    with load(demo_path(demo_dir, TASK)) as f:
+        g = f.demo(0)
+        demo = {k: g[k][()] for k in ("actions", "states", "robot_states", "rewards", "dones")}
+        demo["obs"] = {k: g["obs"][k][()] for k in g["obs"]}
+        demo.update(model_file=g.attrs["model_file"], init_state=g.attrs["init_state"])
+    official = tmp_path / "official_demo.hdf5"
+    write_demo_file(official, TASK, [demo], {"env_args": "{}", "macros_image_convention": "opengl"})
+    with load(official, expect_task=TASK) as f:
+        assert f.num_demos == 1 and not f.has_labels()
+        with pytest.raises(DemoFileError, match="no 'mugil' label group"):
+            f.labels(0)
+
+
+def test_bad_files_give_clear_errors(demo_dir, tmp_path):
+    source = demo_path(demo_dir, TASK)
+    truncated = tmp_path / "truncated.hdf5"
+    truncated.write_bytes(source.read_bytes()[:5000])
+    with pytest.raises(DemoFileError, match="not a readable HDF5 file"):
+        load(truncated)
+    with pytest.raises(DemoFileError, match="expected demos of LIBERO-10 task 3"):
+        load(source, expect_task=get_task("LIBERO-10", 3))
+    broken = tmp_path / "broken.hdf5"
+    shutil.copy(source, broken)
+    with h5py.File(broken, "a") as f:
+        del f["data/demo_1/obs/joint_states"]
+    with pytest.raises(DemoFileError, match="demo_1 lacks the dataset 'obs/joint_states'"):
+        load(broken)
+    with h5py.File(broken, "a") as f:
+        del f["data/demo_1"]
+    with pytest.raises(DemoFileError, match="num_demos says 2, found 1"):
+        load(broken)
+    with pytest.raises(DemoFileError, match="no such demonstration file"):
+        load(tmp_path / "missing.hdf5")
