@@ -261,9 +261,10 @@ class ScriptedExpert:
         for g in range(model.ngeom):
             if model.geom_bodyid[g] not in bodies or not model.geom_contype[g]:
                 continue
-            if near is not None and np.linalg.norm(data.geom_xpos[g][:2] - near[:2]) > 0.15:
-                continue
-            points.append(_geom_points(model, data, g))
+            if near is None or np.linalg.norm(data.geom_xpos[g][:2] - near[:2]) <= 0.15:
+                points.append(_geom_points(model, data, g))
+        if not points:  # nothing close to ``near``: the whole body
+            return self._body_geometry(body)
         pts = np.concatenate(points)
         lo, hi = pts.min(0), pts.max(0)
         frame = data.xmat[body].reshape(3, 3)

@@ -1,7 +1,4 @@
-"""Replay a demo's actions from its first state: does it reproduce success?
-
-``python -m mugil_envs.demos replay FILE`` prints the replay success rate of a file's demos.
-"""
+"""Replay a demo's actions from its first state: does it reproduce success?"""
 
 from __future__ import annotations
 
