@@ -263,9 +263,9 @@ class ScriptedExpert:
                 continue
             if near is None or np.linalg.norm(data.geom_xpos[g][:2] - near[:2]) <= 0.15:
                 points.append(_geom_points(model, data, g))
-        if not points:  # nothing close to ``near``: the whole body
+        if not points and near is not None:  # nothing close to ``near``: the whole body
             return self._body_geometry(body)
-        pts = np.concatenate(points)
+        pts = np.concatenate(points) if points else data.xpos[body][None]  # no collision geoms: its origin
         lo, hi = pts.min(0), pts.max(0)
         frame = data.xmat[body].reshape(3, 3)
         local = (pts - data.xpos[body]) @ frame
