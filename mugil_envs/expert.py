@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mugil_envs.stages import Stage
+from mugil_envs.tracker import descends
 
 __all__ = ["PRIMITIVES", "ScriptedExpert", "evaluate"]
 
@@ -119,7 +120,7 @@ class ScriptedExpert:
         xy, top, clear = self._target_point(target, place.kind == "place_in")
         lift = max(eef[2] + _SAFE_Z, clear + below + 0.04)
         yield from self._move(np.array([eef[0], eef[1], lift]), None, _CLOSE, "lift", j, tol=0.02)
-        offset = self._object_xy(obj) - self._eef()[:2]  # keep the object, not the hand, over the target
+        offset = self._geometry(obj).centre[:2] - self._eef()[:2]  # keep the object, not the hand, over the target
         high = lift
         yield from self._move(np.array([*(xy - offset), high]), None, _CLOSE, "transport", j, tol=0.01, steps=120)
         yield from self._move(np.array([*(xy - offset), top + below + 0.015]), None, _CLOSE, "release", j + 1, tol=0.01)
@@ -242,9 +243,6 @@ class ScriptedExpert:
         d = left - right
         return float(np.arctan2(d[1], d[0]))
 
-    def _object_xy(self, obj: str) -> np.ndarray:
-        return self._geometry(obj).centre[:2]
-
     def _geometry(self, obj: str) -> _Geometry:
         return self._body_geometry(self.env._scene.base.obj_body_id[obj])
 
@@ -256,7 +254,7 @@ class ScriptedExpert:
         """
         scene = self.env._scene
         model, data = scene.sim.model._model, scene.sim.data._data
-        bodies = {body} | {b for b in range(model.nbody) if _descends(model, b, body)}
+        bodies = {body} | {b for b in range(model.nbody) if descends(model, b, body)}
         points = []
         for g in range(model.ngeom):
             if model.geom_bodyid[g] not in bodies or not model.geom_contype[g]:
@@ -289,12 +287,6 @@ def _geom_points(model, data, g: int) -> np.ndarray:
             size = np.array([size[0], size[0], size[1] + (size[0] if model.geom_type[g] == 3 else 0)])
         local = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * size
     return local @ rot.T + pos
-
-
-def _descends(model, body: int, root: int) -> bool:
-    while body not in (0, root):
-        body = int(model.body_parentid[body])
-    return body == root and body != 0
 
 
 def _wrap(angle: float) -> float:
@@ -336,7 +328,7 @@ def evaluate(suite: str, task_ids: list[int], init_states: list[int]) -> dict[in
 
 def main(argv: list[str] | None = None) -> None:
     """``eval --suite S [--init-states N]``: print the expert's per-task success table."""
-    from mugil_envs.suites import check_suite, suite_tasks
+    from mugil_envs.suites import EVAL_SUITES, check_suite, suite_tasks
 
     parser = argparse.ArgumentParser(prog="python -m mugil_envs.expert")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -345,7 +337,7 @@ def main(argv: list[str] | None = None) -> None:
     ev.add_argument("--tasks", type=int, nargs="*", help="task ids (default: all)")
     ev.add_argument("--init-states", type=int, default=50, help="evaluate init states 0..N-1")
     args = parser.parse_args(argv)
-    suites = ["LIBERO-Goal", "LIBERO-Object", "LIBERO-Spatial", "LIBERO-10"] if args.suite == "all" else [args.suite]
+    suites = EVAL_SUITES if args.suite == "all" else (args.suite,)
     print("| suite | task | success | instruction |\n|---|---|---|---|")
     total = []
     for suite in suites:

@@ -16,6 +16,7 @@ from functools import cache
 from pathlib import Path
 
 __all__ = [
+    "EVAL_SUITES",
     "SUITES",
     "SUITE_MAX_STEPS",
     "LIBERO_SUITE_NAMES",
@@ -37,6 +38,8 @@ LIBERO_SUITE_NAMES: dict[str, str] = {
 """Our suite names (as in the env ids) -> LIBERO's benchmark names."""
 
 SUITES: tuple[str, ...] = tuple(LIBERO_SUITE_NAMES)
+EVAL_SUITES: tuple[str, ...] = ("LIBERO-Goal", "LIBERO-Object", "LIBERO-Spatial", "LIBERO-10")
+"""The four suites of the paper's Table II."""
 
 SUITE_MAX_STEPS: dict[str, int] = {
     # OpenVLA / OpenVLA-OFT / openpi budgets: "longest training demo + margin"

@@ -10,9 +10,7 @@ import argparse
 import json
 
 from mugil_envs.stages import plan_for
-from mugil_envs.suites import SUITES, suite_tasks
-
-EVAL_SUITES = ("LIBERO-Goal", "LIBERO-Object", "LIBERO-Spatial", "LIBERO-10")
+from mugil_envs.suites import EVAL_SUITES, SUITES, suite_tasks
 
 
 def export(suites: tuple[str, ...]) -> list[dict]:

@@ -17,7 +17,7 @@ import numpy as np
 from mugil_envs.scene import ARTICULATED_JOINT_TYPES
 from mugil_envs.stages import Stage, StagePlan
 
-__all__ = ["REACH_KINDS", "REACH_MARGIN", "StageTracker"]
+__all__ = ["REACH_KINDS", "REACH_MARGIN", "StageTracker", "descends"]
 
 REACH_MARGIN = 0.03
 """Gripper-to-geometry distance (m) under which a reach stage holds."""
@@ -124,7 +124,7 @@ class StageTracker:
         model = self._model
         # reach: a movable object; reach_handle / _door / _knob: the body the fixture's joint moves
         root = self.scene.base.obj_body_id[s.obj] if s.kind == "reach" else self._moving_body(s.obj)
-        bodies = {root} | {b for b in range(model.nbody) if _descends(model, b, root)}
+        bodies = {root} | {b for b in range(model.nbody) if descends(model, b, root)}
         return [g for g in range(model.ngeom) if model.geom_bodyid[g] in bodies and model.geom_contype[g]]
 
     def _moving_body(self, name: str) -> int:
@@ -136,7 +136,8 @@ class StageTracker:
         return int(model._model.jnt_bodyid[model.joint_name2id(joints[0])])
 
 
-def _descends(model, body: int, root: int) -> bool:
+def descends(model, body: int, root: int) -> bool:
+    """Whether ``body`` is ``root`` or below it in the kinematic tree (the world body never is)."""
     while body not in (0, root):
         body = int(model.body_parentid[body])
     return body == root and body != 0

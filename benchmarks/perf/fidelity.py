@@ -14,7 +14,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter
 
 import mugil_envs  # noqa: F401  (sets MUJOCO_GL before robosuite is imported)
-from mugil_envs.suites import check_suite, suite_tasks
+from mugil_envs.suites import EVAL_SUITES, check_suite, suite_tasks
 
 CHECKPOINTS = (0, 40, 80)
 """Steps after settling at which frames are compared."""
@@ -71,7 +71,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--suite", default="eval", help="a suite name, or 'eval' for the four evaluation suites")
     parser.add_argument("--size", type=int, default=128)
     args = parser.parse_args(argv)
-    suites = ("LIBERO-Goal", "LIBERO-Object", "LIBERO-Spatial", "LIBERO-10") if args.suite == "eval" else (args.suite,)
+    suites = EVAL_SUITES if args.suite == "eval" else (args.suite,)
     from tqdm import tqdm
 
     tasks = [t for s in suites for t in suite_tasks(check_suite(s))]

@@ -17,11 +17,9 @@ import os
 import tempfile
 from pathlib import Path
 
-from mugil_envs.suites import TaskSpec, check_suite, suite_tasks
+from mugil_envs.suites import EVAL_SUITES, TaskSpec, check_suite, suite_tasks
 
 __all__ = ["demo_path", "generate_task", "main"]
-
-EVAL_SUITES = ("LIBERO-Goal", "LIBERO-Object", "LIBERO-Spatial", "LIBERO-10")
 
 
 def demo_path(out: str | os.PathLike, task: TaskSpec) -> Path:

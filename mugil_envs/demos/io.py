@@ -16,7 +16,7 @@ import h5py
 import numpy as np
 
 from mugil_envs.demos.schema import DEMO_ATTRS, DEMO_DATASETS, FILE_ATTRS, LABEL_GROUP, OBS_DATASETS
-from mugil_envs.suites import TaskSpec, suite_tasks
+from mugil_envs.suites import SUITES, TaskSpec, suite_tasks
 
 __all__ = ["DemoFile", "DemoFileError", "arrays", "load", "write_demo_file"]
 
@@ -184,7 +184,7 @@ def _task_of(path: Path, attrs) -> TaskSpec:
     """The task a file's ``bddl_file_name`` / ``problem_info`` names."""
     bddl = str(attrs["bddl_file_name"]).replace("\\", "/")
     tail = "/".join(bddl.split("/")[-2:])
-    for suite in ("LIBERO-Goal", "LIBERO-Object", "LIBERO-Spatial", "LIBERO-10", "LIBERO-90"):
+    for suite in SUITES:
         for task in suite_tasks(suite):
             if task.bddl_file.endswith(tail):
                 return task
