@@ -3,3 +3,21 @@
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def expert_demos(tmp_path_factory):
+    """A tiny generated dataset shared by the demo, annotation, agent and runner tests.
+
+    Two expert demos of LIBERO-Object task 0 at 32x32 (``mugil_envs.demos.generate`` layout);
+    returns ``(out_dir, task)``. Treat it as read-only: copy it before changing anything.
+    """
+    from mugil_envs.demos.generate import generate_task
+    from mugil_envs.suites import get_task
+
+    task = get_task("LIBERO-Object", 0)
+    out = tmp_path_factory.mktemp("expert_demos")
+    generate_task(task, out, num_demos=2, size=32)
+    return out, task

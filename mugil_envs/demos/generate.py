@@ -39,7 +39,7 @@ def generate_task(
     path = demo_path(out, task)
     parts = Path(out) / ".parts" / task.name
     parts.mkdir(parents=True, exist_ok=True)
-    env_kwargs = {"obs_mode": "rgb", "cameras": ("agentview", "eye_in_hand"), "camera_size": size,
+    env_kwargs = {"obs_mode": "rgb+state", "cameras": ("agentview", "eye_in_hand"), "camera_size": size,
                   "image_flip": "vertical", "render_quality": render_quality}  # fmt: skip
     if path.exists():
         with load(path, expect_task=task) as existing:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from mugil_envs import constants as C
+from mugil_envs.demos.schema import OBJECT_STATE
 from mugil_envs.expert import PRIMITIVES, ScriptedExpert
 
 __all__ = ["record_episode"]
@@ -21,7 +22,7 @@ def _axis_angle(quat_xyzw: np.ndarray) -> np.ndarray:
 
 
 def record_episode(env, init_state: int, seed: int = 0) -> dict | None:
-    """Run the expert from ``init_state`` in ``env`` (a ``gym.make``-ed MuGIL env with both cameras).
+    """Run the expert from ``init_state`` in ``env`` (a MuGIL env, ``obs_mode="rgb+state"``, both cameras).
 
     Returns the demo's arrays and attributes (observations recorded *before* each action), or
     ``None`` when the expert fails within the time limit.
@@ -31,7 +32,8 @@ def record_episode(env, init_state: int, seed: int = 0) -> dict | None:
     expert = ScriptedExpert(env.unwrapped)
     expert.reset()
     rows: dict[str, list] = {
-        k: [] for k in ("actions", "states", "robot", "agentview", "wrist", "stage", "tracker_stage", "primitive")
+        k: []
+        for k in ("actions", "states", "robot", "agentview", "wrist", "object", "stage", "tracker_stage", "primitive")
     }
     model_file = scene.model_xml()
     success = False
@@ -43,6 +45,7 @@ def record_episode(env, init_state: int, seed: int = 0) -> dict | None:
         rows["robot"].append(robot)
         rows["agentview"].append(obs[C.OBS_AGENTVIEW])
         rows["wrist"].append(obs[C.OBS_WRIST])
+        rows["object"].append(obs[C.OBS_STATE])
         rows["stage"].append(expert.stage_index)  # the plan stage whose primitive acts: true boundaries
         rows["tracker_stage"].append(info["stage"])  # the env's ordered stage predicate before acting
         rows["primitive"].append(PRIMITIVES.index(primitive))
@@ -75,6 +78,7 @@ def record_episode(env, init_state: int, seed: int = 0) -> dict | None:
             "ee_states": np.hstack([eef_pos, ee_ori]),
             "ee_pos": eef_pos,
             "ee_ori": ee_ori,
+            OBJECT_STATE: np.asarray(rows["object"], np.float32),
         },
         "labels": {
             "stage": np.asarray(rows["stage"], np.int16),

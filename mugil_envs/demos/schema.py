@@ -31,6 +31,10 @@ OBS_DATASETS = {
 }
 """Required ``obs/`` datasets -> trailing shape (None: an image, checked as (H, W, 3))."""
 
+OBJECT_STATE = "object_state"
+"""Optional ``obs/`` dataset in our files: the env's privileged ``state`` observation, float32
+(T, STATE_DIM), for ``obs_mode="state"`` agents. Official files do not have it."""
+
 FILE_ATTRS = ("problem_info", "env_args", "bddl_file_name", "num_demos", "total")
 DEMO_ATTRS = ("model_file", "init_state", "num_samples")
 

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import mugil_envs  # noqa: F401
+from mugil_envs.constants import STATE_DIM
 from mugil_envs.demos import DemoFileError, load, write_demo_file
 from mugil_envs.demos.generate import demo_path, generate_task
 from mugil_envs.demos.replay import replay_demo
@@ -17,9 +18,9 @@ TASK = get_task("LIBERO-Object", 0)
 
 
 @pytest.fixture(scope="module")
-def demo_dir(tmp_path_factory):
-    out = tmp_path_factory.mktemp("demos")
-    generate_task(TASK, out, num_demos=2, size=32)
+def demo_dir(expert_demos):
+    out, task = expert_demos
+    assert task == TASK
     return out
 
 
@@ -29,6 +30,7 @@ def test_generated_file_follows_the_libero_layout_with_labels(demo_dir):
         demo = f.demo(0)
         t = int(demo.attrs["num_samples"])
         assert demo["obs/agentview_rgb"].shape == (t, 32, 32, 3) and demo["actions"].shape == (t, 7)
+        assert demo["obs/object_state"].shape == (t, STATE_DIM) and np.abs(demo["obs/object_state"][0]).max() > 0
         assert np.abs(demo["actions"][()]).max() <= 1.0
         np.testing.assert_array_equal(demo.attrs["init_state"], demo["states"][0])
         labels = f.labels(0)
