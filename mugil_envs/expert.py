@@ -30,11 +30,12 @@ from mugil_envs.tracker import descends
 
 __all__ = ["PRIMITIVES", "ScriptedExpert", "evaluate"]
 
-PRIMITIVES = ("approach", "grasp", "lift", "transport", "release", "push", "turn", "press", "retreat")
+PRIMITIVES = ("approach", "grasp", "lift", "transport", "release", "push", "turn", "press", "pull", "retreat")
 _OPEN, _CLOSE = -1.0, 1.0
 _SAFE_Z = 0.12  # transport clearance above the table's objects (m)
 _GAIN = 15.0  # action per metre of error (OSC: action 1 = 5 cm per step)
 _MAX_SPEED = 0.8
+_DOWN = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # the hand's start frame: pointing down
 
 
 @dataclass
@@ -84,15 +85,15 @@ class ScriptedExpert:
         j = 0
         while j < len(stages):
             s = stages[j]
-            if s.kind == "reach":
+            if s.kind == "reach" and j + 1 < len(stages) and stages[j + 1].kind == "push":
+                yield from self._push(stages[j + 1], j)
+                j += 2  # reach + push
+            elif s.kind == "reach":
                 yield from self._pick(s.obj, j)
                 j += 2  # reach + grasp
             elif s.kind == "carry":
                 yield from self._place(stages[j + 1], j)
                 j += 2  # carry + place
-            elif s.kind == "push":
-                yield from self._push(s, j)
-                j += 1
             elif s.kind in ("reach_knob", "reach_handle", "reach_door"):
                 yield from self._articulate(stages[j + 1], j)
                 j += 2
@@ -158,21 +159,24 @@ class ScriptedExpert:
     # --- push, knobs, drawers and doors ------------------------------------------------------
 
     def _push(self, s: Stage, j: int):
+        """Closed fingers behind the object, then advance it towards the target, re-aiming every few steps."""
         g = self._geometry(s.obj)
         goal = self.env._scene.sim.data.get_site_xpos(s.target)[:2]
-        direction = goal - g.centre[:2]
-        direction /= np.linalg.norm(direction) + 1e-9
-        start = g.centre[:2] - direction * (np.max(g.half[:2]) + 0.03)
-        z = g.centre[2]
-        yield from self._move(np.array([*start, z + 0.1]), 0.0, _CLOSE, "approach", j, tol=0.02)
-        yield from self._move(np.array([*start, z]), 0.0, _CLOSE, "approach", j, tol=0.01)
-        for _ in range(6):
+        radius, z = float(np.max(g.half[:2])), float(g.centre[2] - g.half[2]) + 0.008  # low: do not tip it
+        direction = (goal - g.centre[:2]) / (np.linalg.norm(goal - g.centre[:2]) + 1e-9)
+        start = g.centre[:2] - direction * (radius + 0.03)
+        yaw = float(np.arctan2(direction[1], direction[0])) + np.pi / 2  # fingers across the push: a paddle
+        yield from self._move(np.array([*start, z + 0.08]), yaw, _CLOSE, "approach", j, tol=0.02)
+        yield from self._move(np.array([*start, z]), yaw, _CLOSE, "approach", j, tol=0.01, steps=40)
+        for _ in range(25):
             if self.env._tracker._goal(s):
                 break
-            g = self._geometry(s.obj)
-            error = goal - g.centre[:2]
-            target = self._eef()[:2] + np.clip(error, -0.03, 0.03)
-            yield from self._move(np.array([*target, z]), 0.0, _CLOSE, "push", j + 1, tol=0.005, steps=10)
+            centre = self._geometry(s.obj).centre[:2]
+            error = goal - centre
+            direction = error / (np.linalg.norm(error) + 1e-9)
+            yaw = float(np.arctan2(direction[1], direction[0])) + np.pi / 2
+            target = centre - direction * (radius + 0.005) + direction * min(0.04, float(np.linalg.norm(error)))
+            yield from self._move(np.array([*target, z]), yaw, _CLOSE, "push", j + 1, tol=0.005, steps=8)
         yield from self._move(self._eef() + [0, 0, 0.1], None, _CLOSE, "retreat", j + 1, tol=0.02, steps=30)
 
     def _articulate(self, s: Stage, j: int):
@@ -182,48 +186,130 @@ class ScriptedExpert:
         joint = next(int(i) for i in range(model.njnt) if model.jnt_bodyid[i] == body)
         g = self._body_geometry(body)
         anchor, axis = data.xanchor[joint].copy(), data.xaxis[joint].copy()
-        if model.jnt_type[joint] == 2:  # slide (drawer): press the front face along -axis to close
-            sign = 1.0 if s.kind == "open" else -1.0
-            front = g.centre + axis * g.half @ np.abs(axis) * 1.0
-            yield from self._move(front + [0, 0, 0.1] + axis * 0.05, 0.0, _CLOSE, "approach", j, tol=0.02)
-            yield from self._move(front + axis * 0.03, 0.0, _CLOSE, "approach", j, tol=0.01)
-            for _ in range(10):
-                if self.env._tracker._goal(s):
-                    break
-                yield from self._move(self._eef() + sign * axis * 0.04, 0.0, _CLOSE, "press", j + 1, steps=8)
-        else:  # hinge (knob or door): sweep tangentially around the axis at the part's far point
-            radial = g.centre - anchor
-            radial -= axis * (radial @ axis)
-            if np.linalg.norm(radial) < 0.01:  # a knob: use its widest horizontal extent
-                radial = np.array([g.half[0], 0.0, 0.0])
-            lever = anchor + radial + axis * ((g.centre - anchor) @ axis)
-            sign = 1.0 if s.kind in ("turn_on", "open") else -1.0
-            for flip in (sign, -sign):
-                tangent = np.cross(axis, radial / (np.linalg.norm(radial) + 1e-9)) * flip
-                start = lever - tangent * 0.04
-                yield from self._move(start + [0, 0, 0.1], 0.0, _CLOSE, "approach", j, tol=0.02)
-                yield from self._move(start, 0.0, _CLOSE, "approach", j, tol=0.01)
-                for _ in range(8):
-                    if self.env._tracker._goal(s):
-                        break
-                    yield from self._move(self._eef() + tangent * 0.03, 0.0, _CLOSE, "turn", j + 1, steps=8)
-                yield from self._move(self._eef() + [0, 0, 0.1], None, _CLOSE, "retreat", j + 1, tol=0.02, steps=20)
-                if self.env._tracker._goal(s):
-                    return
+        if model.jnt_type[joint] == 2 and s.kind == "open":
+            yield from self._pull_drawer(s, j, body, joint)
+        elif model.jnt_type[joint] == 2:
+            yield from self._push_drawer(s, j, body, joint)
+        elif abs(axis[2]) > 0.9 and np.linalg.norm((g.centre - anchor)[:2]) < 0.03 and g.half[:2].max() < 0.07:  # knob
+            yield from self._turn_knob(s, j, body, joint)
+        else:
+            yield from self._swing_door(s, j, body, joint)
+
+    def _swing_door(self, s: Stage, j: int, body: int, joint: int):
+        """Push a hinged door at its far edge along the arc, re-aiming at the edge as it swings."""
+        scene = self.env._scene
+        model, data = scene.sim.model._model, scene.sim.data._data
+        bodies = {body} | {b for b in range(model.nbody) if descends(model, b, body)}
+        geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] in bodies and _collides(model, g)]
+        far = model.jnt_range[joint][int(np.argmax(np.abs(model.jnt_range[joint])))]
+        turn = np.sign(far) * (1.0 if s.kind == "open" else -1.0)  # about the joint axis
+
+        def edge() -> tuple[np.ndarray, np.ndarray]:
+            points = np.concatenate([_geom_points(model, data, g) for g in geoms])
+            anchor, axis = data.xanchor[joint], data.xaxis[joint]
+            radial = points - anchor
+            radial -= np.outer(radial @ axis, axis)
+            r = radial[int(np.argmax(np.linalg.norm(radial, axis=1)))]
+            tangent = np.cross(axis, r / np.linalg.norm(r)) * turn
+            point = anchor + r * (1 - 0.03 / np.linalg.norm(r))
+            return np.array([*point[:2], points[:, 2].mean()]), tangent
+
+        point, tangent = edge()
+        yaw = float(np.arctan2(tangent[1], tangent[0])) + np.pi / 2
+        start = point - tangent * 0.05
+        yield from self._move(start + [0, 0, 0.08], yaw, _CLOSE, "approach", j, tol=0.02)
+        yield from self._move(start, yaw, _CLOSE, "approach", j, tol=0.01, steps=40)
+        for _ in range(15):
+            if self.env._tracker._goal(s):
+                break
+            point, tangent = edge()
+            yaw = float(np.arctan2(tangent[1], tangent[0])) + np.pi / 2
+            yield from self._move(point + tangent * 0.03, yaw, _CLOSE, "press", j + 1, steps=8)
+        yield from self._move(self._eef() - tangent * 0.05 + [0, 0, 0.05], None, _OPEN, "retreat", j + 1, steps=30)
+
+    def _turn_knob(self, s: Stage, j: int, body: int, joint: int):
+        """Pinch the knob's handle bar across its width, then turn the wrist about the knob's axis."""
+        scene = self.env._scene
+        model, data = scene.sim.model._model, scene.sim.data._data
+        parts = [_geom_points(model, data, g) for g in range(model.ngeom)
+                 if model.geom_bodyid[g] == body and _collides(model, g)]  # fmt: skip
+        top = max(float(p[:, 2].max()) for p in parts)
+        bar = np.concatenate([p for p in parts if p[:, 2].max() > top - 0.02])  # the handle above the base
+        flat = bar[:, :2] - bar[:, :2].mean(0)
+        long = np.linalg.eigh(flat.T @ flat)[1][:, -1]
+        yaw = float(np.arctan2(long[1], long[0])) + np.pi / 2  # fingers across the bar
+        grip = np.array([*data.xanchor[joint][:2], top - 0.02])
+        sign = 1.0 if s.kind == "turn_on" else -1.0
+        sign *= np.sign(data.xaxis[joint][2])  # the hand turns about +z
+        yield from self._move(grip + [0, 0, 0.08], yaw, _OPEN, "approach", j, tol=0.02)
+        yield from self._move(grip, yaw, _OPEN, "approach", j, tol=0.006, steps=50)
+        yield from self._hold(_CLOSE, 12, "grasp", j)
+        for _ in range(8):
+            if self.env._tracker._goal(s):
+                break
+            yield from self._move(grip, self._fingers_yaw() + sign * 0.35, _CLOSE, "turn", j + 1, tol=0.01, steps=8)
+        yield from self._hold(_OPEN, 8, "release", j + 1)
+        yield from self._move(self._eef() + [0, 0, 0.08], None, _OPEN, "retreat", j + 1, tol=0.02, steps=30)
+
+    def _drawer_handle(self, body: int, joint: int) -> tuple[np.ndarray, np.ndarray]:
+        """(opening direction (3,), handle centre (3,)) of a drawer, read from its joint and geoms."""
+        scene = self.env._scene
+        model, data = scene.sim.model._model, scene.sim.data._data
+        far = model.jnt_range[joint][int(np.argmax(np.abs(model.jnt_range[joint])))]
+        out = np.sign(far) * data.xaxis[joint]  # the opening end of the range is the far one
+        geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == body and _collides(model, g)]
+        handle = max(geoms, key=lambda g: data.geom_xpos[g] @ out)  # the part that sticks out furthest
+        return out, _geom_points(model, data, handle).mean(0)
+
+    def _push_drawer(self, s: Stage, j: int, body: int, joint: int):
+        """Closed fingers spread across the drawer in front of its handle, then press it shut."""
+        out, bar = self._drawer_handle(body, joint)
+        yaw = float(np.arctan2(out[1], out[0])) + np.pi / 2
+        start = bar + out * 0.05
+        yield from self._move(start + [0, 0, 0.08], yaw, _CLOSE, "approach", j, tol=0.02)
+        yield from self._move(start, yaw, _CLOSE, "approach", j, tol=0.01, steps=40)
+        for _ in range(10):
+            if self.env._tracker._goal(s):
+                break
+            yield from self._move(self._eef() - out * 0.04, yaw, _CLOSE, "press", j + 1, steps=8)
+        yield from self._move(
+            self._eef() + out * 0.05 + [0, 0, 0.05], None, _OPEN, "retreat", j + 1, tol=0.02, steps=30
+        )
+
+    def _pull_drawer(self, s: Stage, j: int, body: int, joint: int):
+        """Grip the handle bar with the hand pointing into the drawer, fingers spread vertically; pull."""
+        out, bar = self._drawer_handle(body, joint)
+        fingers = np.array([0.0, 0.0, -1.0])
+        rot = np.column_stack([fingers, np.cross(-out, fingers), -out])  # site axes: x fingers, z pointing
+        yield from self._move(bar + out * 0.12, None, _OPEN, "approach", j, tol=0.01, steps=120, rot=rot)
+        yield from self._move(bar - out * 0.002, None, _OPEN, "approach", j, tol=0.004, steps=60, rot=rot)
+        yield from self._hold(_CLOSE, 15, "grasp", j)
+        for _ in range(12):
+            if self.env._tracker._goal(s):
+                break
+            yield from self._move(self._eef() + out * 0.03, None, _CLOSE, "pull", j + 1, steps=8, rot=rot)
+        yield from self._hold(_OPEN, 8, "release", j + 1)
+        back = self._eef() + out * 0.06 + [0, 0, 0.04]
+        yield from self._move(back, None, _OPEN, "retreat", j + 1, tol=0.03, steps=40, rot=_DOWN)
 
     # --- low level ------------------------------------------------------------------------
 
-    def _move(self, target, yaw, gripper, primitive, j, tol=0.01, steps=80):
+    def _move(self, target, yaw, gripper, primitive, j, tol=0.01, steps=80, rot=None):
+        """Way-point move; ``yaw``: finger yaw to hold, or ``rot``: a full (3, 3) target site frame."""
         self._gripper = gripper
         target = np.asarray(target, float)
         for _ in range(steps):
             error = target - self._eef()
-            turn = 0.0 if yaw is None else _wrap(yaw - self._fingers_yaw())
-            if np.linalg.norm(error) < tol and abs(turn) < 0.05:
+            turn = np.zeros(3)
+            if rot is not None:
+                turn = _rotation_error(rot, self._eef_frame())
+            elif yaw is not None:
+                turn[2] = _wrap(yaw - self._fingers_yaw())
+            if np.linalg.norm(error) < tol and np.linalg.norm(turn) < 0.05:
                 return
             action = np.zeros(7, np.float32)
             action[:3] = np.clip(error * _GAIN, -_MAX_SPEED, _MAX_SPEED)
-            action[5] = np.clip(2.0 * turn, -0.5, 0.5)
+            action[3:6] = np.clip(2.0 * turn, -0.5, 0.5)
             action[6] = gripper
             yield action, primitive, j
 
@@ -235,6 +321,10 @@ class ScriptedExpert:
     def _eef(self) -> np.ndarray:
         scene = self.env._scene
         return scene.sim.data.site_xpos[scene.base.robots[0].eef_site_id].copy()
+
+    def _eef_frame(self) -> np.ndarray:
+        scene = self.env._scene
+        return scene.sim.data.site_xmat[scene.base.robots[0].eef_site_id].reshape(3, 3).copy()
 
     def _fingers_yaw(self) -> float:
         scene = self.env._scene
@@ -257,7 +347,7 @@ class ScriptedExpert:
         bodies = {body} | {b for b in range(model.nbody) if descends(model, b, body)}
         points = []
         for g in range(model.ngeom):
-            if model.geom_bodyid[g] not in bodies or not model.geom_contype[g]:
+            if model.geom_bodyid[g] not in bodies or not _collides(model, g):
                 continue
             if near is None or np.linalg.norm(data.geom_xpos[g][:2] - near[:2]) <= 0.15:
                 points.append(_geom_points(model, data, g))
@@ -270,6 +360,11 @@ class ScriptedExpert:
         extent = np.ptp(local[:, :2], axis=0)
         axis = frame[:, int(np.argmin(extent))]
         return _Geometry((lo + hi) / 2, (hi - lo) / 2, float(np.arctan2(axis[1], axis[0])))
+
+
+def _collides(model, g: int) -> bool:
+    """Whether geom ``g`` takes part in collisions (LIBERO sets contype or only conaffinity)."""
+    return bool(model.geom_contype[g] or model.geom_conaffinity[g])
 
 
 def _geom_points(model, data, g: int) -> np.ndarray:
@@ -287,6 +382,16 @@ def _geom_points(model, data, g: int) -> np.ndarray:
             size = np.array([size[0], size[0], size[1] + (size[0] if model.geom_type[g] == 3 else 0)])
         local = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * size
     return local @ rot.T + pos
+
+
+def _rotation_error(target: np.ndarray, current: np.ndarray) -> np.ndarray:
+    """(3,) world axis-angle rotating frame ``current`` onto ``target`` (both (3, 3))."""
+    r = target @ current.T
+    angle = np.arccos(np.clip((np.trace(r) - 1) / 2, -1.0, 1.0))
+    if angle < 1e-6:
+        return np.zeros(3)
+    axis = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]]) / (2 * np.sin(angle))
+    return axis * angle
 
 
 def _wrap(angle: float) -> float:

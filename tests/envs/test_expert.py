@@ -1,0 +1,37 @@
+"""The scripted expert: one short episode per primitive type succeeds on a fixed init state."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import mugil_envs  # noqa: F401
+from mugil_envs.expert import PRIMITIVES, run_episode
+
+pytestmark = pytest.mark.sim
+
+CASES = {
+    "pick_place": ("LIBERO-Object", 0, "transport"),
+    "drawer_open": ("LIBERO-Goal", 0, "pull"),
+    "drawer_close": ("LIBERO-90", 0, "press"),
+    "knob": ("LIBERO-Goal", 7, "turn"),
+    "push": ("LIBERO-Goal", 5, "push"),
+    "door_close": ("LIBERO-90", 33, "press"),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_primitive_episode_succeeds(case):
+    suite, task_id, primitive = CASES[case]
+    env = gym.make(f"MuGIL/{suite}", task_id=task_id, obs_mode="state")
+    try:
+        steps = list(run_episode(env, init_state=0))
+    finally:
+        env.close()
+    *acting, (_, _, _, _, last) = steps
+    assert last["is_success"], f"{case}: expert failed, furthest stage {last['stage']}/{last['num_stages']}"
+    actions = np.array([a for _, a, *_ in acting])
+    assert actions.shape[1] == 7 and np.abs(actions).max() <= 1.0
+    used = {p for _, _, p, *_ in acting}
+    assert primitive in used and used <= set(PRIMITIVES)
+    plan_stages = np.array([s for *_, s, _ in acting])
+    assert plan_stages[0] == 0 and np.all(np.diff(plan_stages) >= 0), "plan stages run in order"
