@@ -166,7 +166,7 @@ class LiberoEnv(gym.Env):
         self._task_id, self._init_state = task.index, init_state
         self._success = scene.is_success()
         self._tracker.reset()
-        self._tracker.update()
+        self._tracker.update(success=self._success)
         return self._observation(), self._info()
 
     def step(self, action):
@@ -175,7 +175,7 @@ class LiberoEnv(gym.Env):
             raise gym.error.ResetNeeded("call reset() before step()")
         self._scene.step(_check_action(action))
         self._success = self._scene.is_success()
-        self._tracker.update()
+        self._tracker.update(success=self._success)
         if self.reward_mode == "stages":
             reward = 1.0 if self._success else self._tracker.progress
         else:

@@ -40,10 +40,14 @@ class StageTracker:
         self.depth = 0
         self.reached = [False] * self.plan.num_stages
 
-    def update(self) -> None:
-        """Evaluate every stage predicate on the current state; latch flags, advance the depth."""
+    def update(self, success: bool = False) -> None:
+        """Evaluate every stage predicate on the current state; latch flags, advance the depth.
+
+        ``success`` (the task's BDDL goal holds) completes every stage: LIBERO counts an object
+        as placed while the gripper may still hold it, which the ``place_*`` predicates do not.
+        """
         self._grasp_cache.clear()  # one contact scan per object per step
-        holds = [self._holds(s) for s in self.plan.stages]
+        holds = [success or self._holds(s) for s in self.plan.stages]
         self.reached = [r or h for r, h in zip(self.reached, holds, strict=True)]
         while self.depth < self.plan.num_stages and holds[self.depth]:
             self.depth += 1

@@ -29,6 +29,7 @@ def test_primitive_episode_succeeds(case):
         env.close()
     *acting, (_, _, _, _, last) = steps
     assert last["is_success"], f"{case}: expert failed, furthest stage {last['stage']}/{last['num_stages']}"
+    assert all(last["stages_reached"]) and last["stage"] == last["num_stages"], "success completes every stage"
     actions = np.array([a for _, a, *_ in acting])
     assert actions.shape[1] == 7 and np.abs(actions).max() <= 1.0
     used = {p for _, _, p, *_ in acting}
