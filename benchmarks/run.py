@@ -1,39 +1,244 @@
-"""``python -m benchmarks.run``: demos -> annotation -> training -> evaluation -> leaderboard.
+"""The benchmark job: demos -> annotation -> training -> evaluation -> results -> leaderboard.
 
-Not built yet (issue 8): the command says what it will do and exits non-zero rather than
-pretend to produce a leaderboard row.
+``python -m benchmarks.run --agent mugil`` runs the ``quick`` preset end to end; every stage is
+cached under ``--out`` (default ``runs/``), so a second run reuses what exists and an
+interrupted one resumes (demo generation, annotation, training and evaluation are each
+resumable). Results go to ``leaderboard/results/<run id>.json`` and the leaderboard pages
+(``leaderboard/README.md``, per-suite tables, stage-wise plots) are regenerated from all of them.
+
+Examples::
+
+    python -m benchmarks.run --agent mugil                         # quick: one suite on a laptop CPU
+    python -m benchmarks.run --agent mdt --preset smoke            # CI-sized, about two minutes
+    python -m benchmarks.run --agent scripted --suite all --rollouts 20
+    python -m benchmarks.run --agent mugil --preset paper --suite all --data /path/to/libero/datasets
+    python -m benchmarks.run --agent mugil --checkpoint runs/train/x/checkpoint.pt --eval-language oracle-fine
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import sys
+import time
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
 
-PIPELINE = (
-    "generate scripted-expert demonstrations (mugil_envs.demos)",
-    "annotate them with fine instructions and stage labels (mugil_envs.annotate)",
-    "train the agent (agents.train)",
-    "evaluate it on the suite's tasks and fixed init states (benchmarks.evaluate)",
-    "write leaderboard/results/*.json and regenerate leaderboard/README.md",
-)
+from mugil_envs.suites import EVAL_SUITES, check_suite, suite_tasks
+
+__all__ = ["PRESETS", "RunPreset", "main", "run"]
+
+LEARNED = ("mdt", "mugil")
+
+
+@dataclass(frozen=True)
+class RunPreset:
+    """What one preset runs. Sizes were chosen by measurement on a 2-core CPU (README "Presets").
+
+    Attributes:
+        suite: default suite (``--suite`` overrides; ``all`` = the four evaluation suites).
+        task_ids: tasks per suite (``None``: all).
+        demos_per_task: expert demonstrations generated per task.
+        image_size: demo frame side (pixels).
+        render_quality: ``fast`` or ``full`` for demos and evaluation.
+        train_preset: the ``agents.train`` preset.
+        rollouts: evaluation episodes per task.
+        max_steps: one step limit for every suite, or ``None`` for the per-suite limits.
+        settle_steps: uncounted settle no-ops after each reset.
+    """
+
+    suite: str
+    task_ids: tuple[int, ...] | None
+    demos_per_task: int
+    image_size: int
+    render_quality: str
+    train_preset: str
+    rollouts: int
+    max_steps: int | None = None
+    settle_steps: int = 10
+
+
+PRESETS = {
+    "smoke": RunPreset("LIBERO-Object", (0,), demos_per_task=2, image_size=32, render_quality="fast",
+                       train_preset="smoke", rollouts=2),
+    "quick": RunPreset("LIBERO-Object", None, demos_per_task=10, image_size=64, render_quality="fast",
+                       train_preset="quick", rollouts=5),
+    # The paper's protocol: 20 demos and 20 rollouts per task, MDT/MoDE's 520 steps and 5 settle steps.
+    "paper": RunPreset("all", None, demos_per_task=20, image_size=128, render_quality="full",
+                       train_preset="paper", rollouts=20, max_steps=520, settle_steps=5),
+}  # fmt: skip
+
+
+def _say(message: str) -> None:
+    print(f"[{time.strftime('%H:%M:%S')}] {message}", flush=True)
+
+
+def _suites(suite: str) -> tuple[str, ...]:
+    return EVAL_SUITES if suite == "all" else (check_suite(suite),)
+
+
+def _tasks(suites: tuple[str, ...], task_ids: tuple[int, ...] | None) -> list:
+    tasks = []
+    for suite in suites:
+        table = suite_tasks(suite)
+        tasks += [table[i] for i in (task_ids if task_ids is not None else range(len(table)))]
+    return tasks
+
+
+def make_demos(preset: RunPreset, suites: tuple[str, ...], out: Path, workers: int) -> Path:
+    """Generate (or finish generating) the preset's expert demos; returns their folder."""
+    from mugil_envs.demos.generate import generate_tasks
+
+    folder = out / "demos" / f"{preset.demos_per_task}x{preset.image_size}-{preset.render_quality}"
+    tasks = _tasks(suites, preset.task_ids)
+    _say(f"demos: {len(tasks)} tasks x {preset.demos_per_task} expert demos at {preset.image_size}px -> {folder}")
+    results = generate_tasks(tasks, folder, preset.demos_per_task, preset.image_size, preset.render_quality, workers)
+    failed = [f"{s} task {i}: {r['error']}" for s, i, r in results if "error" in r]
+    if failed:
+        raise RuntimeError("demo generation failed for " + "; ".join(failed))
+    return folder
+
+
+def annotate(data: Path, out: Path) -> Path:
+    """Annotate every demo file of ``data`` (template generator, S = 4); returns the annotated folder."""
+    from mugil_envs.annotate.pipeline import annotate_dir
+    from mugil_envs.annotate.template import TemplateGenerator
+
+    key = hashlib.sha256(str(data.resolve()).encode()).hexdigest()[:10]
+    folder = out / "annotated" / f"{data.name}-{key}"
+    rows = annotate_dir(data, folder, TemplateGenerator())
+    done = sum(r["status"] == "annotated" for r in rows)
+    _say(f"annotate: {done} files annotated, {len(rows) - done} reused -> {folder}")
+    return folder
+
+
+def train_agent(agent: str, preset: RunPreset, data: Path, out: Path, suite_key: str) -> Path:
+    """Train ``agent`` on ``data`` (or resume / reuse a finished run); returns the checkpoint."""
+    from agents.checkpoint import load_checkpoint, policy_class
+    from agents.train import CHECKPOINT, train
+
+    folder = out / "train" / f"{agent}-{preset.train_preset}-{suite_key}-{data.name}"
+    checkpoint = folder / CHECKPOINT
+    if checkpoint.exists():
+        payload = load_checkpoint(checkpoint)
+        total = policy_class(agent).config_class.from_dict(payload["config"]).max_steps
+        if payload["step"] >= total:
+            _say(f"train: reusing {checkpoint} (finished, {total} steps)")
+            return checkpoint
+        _say(f"train: resuming {checkpoint} at step {payload['step']} of {total}")
+    else:
+        _say(f"train: {agent} ({preset.train_preset}) on {data} -> {folder}")
+    return train(agent, data, folder, preset=preset.train_preset, resume=checkpoint.exists())
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def run(args: argparse.Namespace) -> Path:
+    """Run the pipeline for parsed ``args``; returns the result file."""
+    from benchmarks.evaluate import AgentFactory, EvalSpec, evaluate
+    from benchmarks.leaderboard import build, write
+    from benchmarks.results import load_results
+
+    preset = PRESETS[args.preset]
+    if args.rollouts is not None:
+        preset = replace(preset, rollouts=args.rollouts)
+    suites = _suites(args.suite or preset.suite)
+    suite_key = "all" if len(suites) > 1 else suites[0]
+    out = Path(args.out)
+    agent_kwargs: dict[str, Any] = {"spec": args.agent}
+    config: dict[str, Any] = {}
+    env_kwargs: dict[str, Any] = {"render_quality": preset.render_quality}
+    if args.agent in LEARNED:
+        checkpoint = Path(args.checkpoint) if args.checkpoint else None
+        if checkpoint is None:
+            data = Path(args.data) if args.data else make_demos(preset, suites, out, args.workers)
+            checkpoint = train_agent(args.agent, preset, annotate(data, out), out, suite_key)
+        from agents.checkpoint import load_checkpoint
+
+        payload = load_checkpoint(checkpoint)
+        agent_kwargs["checkpoint"] = str(checkpoint)
+        config = {**payload["config"], "train_preset": payload["preset"], "checkpoint_sha256": _sha256(checkpoint)}
+    elif args.agent == "random":
+        agent_kwargs["seed"] = args.seed
+    if args.agent in ("scripted", "random"):
+        env_kwargs["obs_mode"] = "state"  # no frames needed: privileged or blind
+    if args.checkpoint and args.agent not in LEARNED:
+        raise ValueError(f"--checkpoint is for the learned agents {LEARNED}, got --agent {args.agent}")
+    spec = EvalSpec(
+        agent=AgentFactory("agents:make_agent", agent_kwargs, label=args.agent),
+        suites=suites, task_ids=preset.task_ids, rollouts=preset.rollouts, seed=args.seed,
+        language=args.eval_language, max_steps=preset.max_steps, settle_steps=preset.settle_steps,
+        env_kwargs=env_kwargs, preset=args.preset, config=config,
+    )  # fmt: skip
+    recorder = None
+    if args.rerun:
+        from benchmarks.recording import RerunRecorder
+
+        recorder = RerunRecorder(str(args.rerun))
+    episodes = len(spec.episodes())
+    _say(f"evaluate: {args.agent} on {', '.join(suites)}, {episodes} episodes, {args.workers} workers")
+    from tqdm import tqdm
+
+    bar = tqdm(total=episodes, desc="evaluate", unit="episode", dynamic_ncols=True)
+
+    def progress(record, done: int, total: int) -> None:
+        bar.total = total
+        bar.n = done
+        bar.set_postfix(success=f"{record.success}")
+        bar.refresh()
+
+    try:
+        result = evaluate(spec, args.results, workers=args.workers, ray_address=args.ray, recorder=recorder,
+                          progress=progress)  # fmt: skip
+    finally:
+        bar.close()
+    path = Path(args.results) / f"{spec.run_id()}.json"
+    rate = sum(e.success for e in result.episodes) / max(1, len(result.episodes))
+    _say(f"results: {rate:.1%} success over {len(result.episodes)} episodes -> {path}")
+    files = build(load_results(args.results))
+    write(files, args.leaderboard)
+    _say(f"leaderboard: {len(files)} files regenerated in {args.leaderboard}/ (README.md, tables, stage-wise plots)")
+    return path
+
+
+def parser() -> argparse.ArgumentParser:
+    """The command line."""
+    p = argparse.ArgumentParser(prog="python -m benchmarks.run", description=__doc__.splitlines()[0])
+    p.add_argument("--agent", required=True, help="mugil | mdt | scripted | random | sb3:PATH")
+    p.add_argument("--suite", default=None, help="LIBERO-Goal | LIBERO-Object | LIBERO-Spatial | LIBERO-10 | all")
+    p.add_argument("--preset", default="quick", choices=sorted(PRESETS))
+    p.add_argument("--data", default=None, help="demo folder (official LIBERO or generated) instead of generating")
+    p.add_argument("--checkpoint", default=None, help="evaluate this checkpoint instead of training")
+    p.add_argument("--rollouts", type=int, default=None, help="episodes per task (default: the preset's)")
+    p.add_argument("--workers", type=int, default=2, help="worker processes for demos and evaluation")
+    p.add_argument("--ray", default=None, metavar="ADDRESS", help="'local' or a Ray cluster address")
+    p.add_argument("--eval-language", default="coarse", choices=("coarse", "oracle-fine", "predicted"))
+    p.add_argument("--rerun", default=None, metavar="DIR", help="write one .rrd recording per episode here")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="runs", help="cache of demos, annotations and training runs")
+    p.add_argument("--results", default="leaderboard/results")
+    p.add_argument("--leaderboard", default="leaderboard")
+    return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Parse the CLI, print the planned pipeline and fail clearly: the runner is not built yet."""
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.run", description=__doc__.splitlines()[0])
-    parser.add_argument("--agent", default="mugil", help="mugil | mdt | scripted | random | sb3:PATH")
-    parser.add_argument("--suite", default="LIBERO-Object")
-    parser.add_argument("--preset", default="quick", choices=("smoke", "quick", "paper"))
-    args = parser.parse_args(argv)
-    print(f"benchmarks.run --agent {args.agent} --suite {args.suite} --preset {args.preset} will:")
-    for i, step in enumerate(PIPELINE, 1):
-        print(f"  {i}. {step}")
-    print(
-        "error: the benchmark runner is not implemented yet (issue 8); nothing was run.\n"
-        "The environments work today: import mugil_envs; gymnasium.make('MuGIL/LIBERO-10').",
-        file=sys.stderr,
-    )
-    return 2
+    """Entry point."""
+    args = parser().parse_args(argv)
+    if args.rollouts is not None and args.rollouts <= 0:
+        raise SystemExit(f"--rollouts must be positive, got {args.rollouts}")
+    if args.workers < 0:
+        raise SystemExit(f"--workers must be >= 0, got {args.workers}")
+    start = time.perf_counter()
+    run(args)
+    _say(f"done in {time.perf_counter() - start:.0f} s; preset {args.preset}: {asdict(PRESETS[args.preset])}")
+    return 0
 
 
 if __name__ == "__main__":

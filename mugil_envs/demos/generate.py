@@ -19,7 +19,7 @@ from pathlib import Path
 
 from mugil_envs.suites import EVAL_SUITES, TaskSpec, check_suite, suite_tasks
 
-__all__ = ["demo_path", "generate_task", "main"]
+__all__ = ["demo_path", "generate_task", "generate_tasks", "main"]
 
 
 def demo_path(out: str | os.PathLike, task: TaskSpec) -> Path:
@@ -115,6 +115,21 @@ def _worker(job: tuple) -> tuple[str, int, dict]:
         return task.suite, task.index, {"error": str(error)}
 
 
+def generate_tasks(
+    tasks: list[TaskSpec], out: str | os.PathLike, num_demos: int, size: int, render_quality: str, workers: int
+) -> list[tuple[str, int, dict]]:
+    """:func:`generate_task` for each task on ``workers`` processes, with a progress bar.
+
+    Returns ``(suite, task index, result)`` per task; a task whose expert fails too often has
+    ``{"error": message}`` as its result.
+    """
+    from tqdm import tqdm
+
+    jobs = [(task, out, num_demos, size, render_quality) for task in tasks]
+    with mp.get_context("spawn").Pool(workers) as pool:  # EGL contexts are not fork-safe
+        return list(tqdm(pool.imap(_worker, jobs), total=len(jobs), desc="demos: tasks", unit="task"))
+
+
 def main(argv: list[str] | None = None) -> None:
     """The ``generate`` command."""
     parser = argparse.ArgumentParser(prog="python -m mugil_envs.demos")
@@ -131,15 +146,11 @@ def main(argv: list[str] | None = None) -> None:
     if args.demos_per_task <= 0 or args.workers <= 0 or args.size <= 0:
         parser.error("--demos-per-task, --workers and --size must be positive")
     suites = EVAL_SUITES if args.suite == "all" else (check_suite(args.suite),)
-    jobs = []
+    tasks = []
     for suite in suites:
-        tasks = suite_tasks(suite)
-        ids = args.tasks if args.tasks is not None else range(len(tasks))
-        jobs += [(tasks[i], args.out, args.demos_per_task, args.size, args.render_quality) for i in ids]
-    from tqdm import tqdm
-
-    with mp.get_context("spawn").Pool(args.workers) as pool:  # EGL contexts are not fork-safe
-        results = list(tqdm(pool.imap(_worker, jobs), total=len(jobs), desc="tasks"))
+        table = suite_tasks(suite)
+        tasks += [table[i] for i in (args.tasks if args.tasks is not None else range(len(table)))]
+    results = generate_tasks(tasks, args.out, args.demos_per_task, args.size, args.render_quality, args.workers)
     print("| suite | task | demos | failed attempts | file |\n|---|---|---|---|---|")
     for suite, index, r in results:
         if "error" in r:
