@@ -172,7 +172,7 @@ def run(args: argparse.Namespace) -> Path:
     if args.checkpoint and args.agent not in LEARNED:
         raise ValueError(f"--checkpoint is for the learned agents {LEARNED}, got --agent {args.agent}")
     spec = EvalSpec(
-        agent=AgentFactory("agents:make_agent", agent_kwargs, label=args.agent),
+        agent=AgentFactory("agents.registry:make_agent", agent_kwargs, label=args.agent),
         suites=suites, task_ids=preset.task_ids, rollouts=preset.rollouts, seed=args.seed,
         language=args.eval_language, max_steps=preset.max_steps, settle_steps=preset.settle_steps,
         env_kwargs=env_kwargs, preset=args.preset, config=config,
