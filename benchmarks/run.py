@@ -62,7 +62,8 @@ class RunPreset:
 PRESETS = {
     "smoke": RunPreset("LIBERO-Object", (0,), demos_per_task=2, image_size=32, render_quality="fast",
                        train_preset="smoke", rollouts=2),
-    "quick": RunPreset("LIBERO-Object", None, demos_per_task=10, image_size=64, render_quality="fast",
+    # The quick policy reads privileged state (agents.mdt.config): small frames keep generation cheap.
+    "quick": RunPreset("LIBERO-Object", None, demos_per_task=10, image_size=32, render_quality="fast",
                        train_preset="quick", rollouts=5),
     # The paper's protocol: 20 demos and 20 rollouts per task, MDT/MoDE's 520 steps and 5 settle steps.
     "paper": RunPreset("all", None, demos_per_task=20, image_size=128, render_quality="full",
