@@ -9,6 +9,8 @@ import numpy as np
 from gymnasium import spaces
 
 from mugil_envs import constants as C
+from mugil_envs.bddl import load_problem
+from mugil_envs.premises import failing_premises
 from mugil_envs.stages import plan_for
 from mugil_envs.suites import TaskSpec, check_index, get_task, suite_tasks
 
@@ -59,6 +61,9 @@ class LiberoEnv(gym.Env):
     ``stage_name``, ``num_stages``, ``stages_reached`` (latched per-stage flags, any order),
     ``stage_progress`` (``stage / num_stages``), ``instruction`` (``{"coarse", "fine", "both",
     "non_semantic"}`` for the current stage), and ``language`` = ``instruction[language_mode]``.
+    ``reset`` adds ``premise_ok``: whether the task's BDDL ``:init`` atoms hold after settling
+    (:mod:`mugil_envs.premises`; ``False`` flags a scene the physics broke, e.g. an object that
+    slid off its support).
 
     ## Arguments
     suite: ``"LIBERO-Goal" | "LIBERO-Object" | "LIBERO-Spatial" | "LIBERO-10" | "LIBERO-90"``.
@@ -167,7 +172,8 @@ class LiberoEnv(gym.Env):
         self._success = scene.is_success()
         self._tracker.reset()
         self._tracker.update(success=self._success)
-        return self._observation(), self._info()
+        premise_ok = not failing_premises(scene, load_problem(task))
+        return self._observation(), {**self._info(), "premise_ok": premise_ok}
 
     def step(self, action):
         """Apply one 20 Hz control step; returns ``obs, reward, terminated, truncated, info``."""
