@@ -205,7 +205,12 @@ class LiberoEnv(gym.Env):
         if self._scene is not None and self._scene.task == task:
             return self._scene
         self.close()
-        from mugil_envs.scene import LiberoScene  # imports robosuite: keep it out of registration
+        from mugil_envs.gl import gl_error, is_gl_failure
+
+        try:  # imports robosuite and MuJoCo, which loads the MUJOCO_GL backend: keep it out of registration
+            from mugil_envs.scene import LiberoScene
+        except (ImportError, RuntimeError) as error:
+            raise (gl_error(error) if is_gl_failure(error) else error) from error
         from mugil_envs.tracker import StageTracker
 
         self._scene = LiberoScene(task, render_quality=self.render_quality)

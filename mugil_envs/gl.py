@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["GL_BACKENDS", "GLBackendError", "configure_headless_gl"]
+__all__ = ["GL_BACKENDS", "GLBackendError", "configure_headless_gl", "gl_error", "is_gl_failure"]
 
 GL_BACKENDS = ("egl", "osmesa", "glx")
 """Values of ``MUJOCO_GL`` that render without a window on Linux."""
@@ -14,8 +14,9 @@ _HINT = (
     "Set MUJOCO_GL to a working headless backend before starting Python:\n"
     "  MUJOCO_GL=egl     GPU or Mesa EGL      (Debian: apt-get install libegl1 libgl1-mesa-dri)\n"
     "  MUJOCO_GL=osmesa  pure-CPU OSMesa      (Debian: apt-get install libosmesa6)\n"
-    "or use obs_mode='state', which renders nothing."
+    "obs_mode='state' renders nothing, but MuJoCo still loads the backend MUJOCO_GL names at import."
 )
+_GL_WORDS = ("MUJOCO_GL", "EGL", "OSMesa", "OpenGL", "GLFW", "gladLoadGL", "display")
 
 
 class GLBackendError(RuntimeError):
@@ -32,6 +33,11 @@ def configure_headless_gl() -> str:
     if backend in ("egl", "osmesa"):
         os.environ.setdefault("PYOPENGL_PLATFORM", backend)
     return backend
+
+
+def is_gl_failure(error: BaseException) -> bool:
+    """Whether ``error`` (raised while importing or starting MuJoCo) is about the GL backend."""
+    return any(word.lower() in str(error).lower() for word in _GL_WORDS)
 
 
 def gl_error(error: BaseException) -> GLBackendError:

@@ -42,17 +42,16 @@ class SceneRenderer:
         self.model = model
         self.cameras = cameras
         self._camera_ids = {c: _camera_id(model, MUJOCO_CAMERAS[c]) for c in cameras}
-        try:
-            self._gl = gl_context.GLContext(size, size)
-            self._gl.make_current()
-        except Exception as error:  # the GL backends raise many unrelated types
-            raise gl_error(error) from error
         # the offscreen buffer is sized from the model at context creation: exactly the frame, since
         # clearing and resolving a larger (default 640x480, multisampled) buffer is most of a small frame
         saved = model.vis.global_.offwidth, model.vis.global_.offheight
         model.vis.global_.offwidth = model.vis.global_.offheight = size
         try:
+            self._gl = gl_context.GLContext(size, size)
+            self._gl.make_current()
             self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        except Exception as error:  # the GL backends raise many unrelated types
+            raise gl_error(error) from error
         finally:
             model.vis.global_.offwidth, model.vis.global_.offheight = saved
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)

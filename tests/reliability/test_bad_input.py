@@ -172,7 +172,6 @@ _BROKEN_GL = [
 
 
 @pytest.mark.sim
-@pytest.mark.xfail(strict=True, reason="import mujoco / MjrContext fail outside gl_error's try: no GLBackendError")
 @pytest.mark.parametrize("broken", _BROKEN_GL)
 def test_no_working_gl_backend_names_mujoco_gl_and_the_packages(broken):
     env = {**os.environ, **broken}
