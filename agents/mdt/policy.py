@@ -1,0 +1,212 @@
+"""MDT as a trainable policy (losses, sampling) and as an :class:`~agents.base.Agent` (action chunks).
+
+Training goal = language (the paper's primary goal condition); the visual goal is used only by
+CLA, as the paper keeps it "for auxiliary objectives introduced in MDT". One step:
+
+1. observation features from the ResNets (or the state MLP), with random shifts;
+2. context = encoder([goal_emb(language), obs tokens]);
+3. diffusion loss (EDM, truncated log-logistic sigma) of the decoder on the action chunk;
+4. MGF: masked patches of the frames ``mgf_offset`` steps ahead from the context;
+5. CLA: symmetric InfoNCE between the static-token latent of the language pass and of a second
+   encoder pass whose goal token is the goal observation (through the static encoder and
+   ``image_goal_emb``), gathered over all processes.
+
+``L = L_diff + mgf_weight * L_MGF + cla_weight * L_CLA`` (paper: alpha = beta = 0.1).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import torch
+import torch.distributed as dist
+import torch.nn.functional as F
+from torch import nn
+
+from agents.base import ChunkedAgent
+from agents.data import FUTURE, GOAL, DemoDataset
+from agents.language import Vocabulary
+from agents.mdt.config import MDTConfig
+from agents.mdt.diffusion import ddim_sample, edm_loss, exponential_sigmas, sample_log_logistic
+from agents.mdt.foresight import MaskedForesight
+from agents.mdt.model import MDTTransformer, ObservationEncoder
+from agents.normalizer import Normalizer
+from agents.vision import prepare_images
+from mugil_envs import constants as C
+
+__all__ = ["MDTAgent", "MDTPolicy"]
+
+LossTerms = dict[str, tuple[float, torch.Tensor]]
+"""Loss name -> (weight, scalar value)."""
+
+
+class MDTPolicy(nn.Module):
+    """MDT's networks, losses and DDIM sampler.
+
+    Args:
+        config: the configuration.
+        lang_dim: width of the language embeddings (``Vocabulary.dim``).
+    """
+
+    name = "mdt"
+    config_class = MDTConfig
+
+    def __init__(self, config: MDTConfig, lang_dim: int):
+        super().__init__()
+        self.config = config
+        self.init_kwargs: dict[str, Any] = {"lang_dim": lang_dim}
+        """Constructor arguments besides ``config`` (stored in checkpoints)."""
+        low_dim = {C.OBS_PROPRIO: C.PROPRIO_DIM, C.OBS_STATE: C.STATE_DIM}
+        self.normalizer = Normalizer(low_dim if config.obs_mode == "state" else {})
+        self.obs_encoder = ObservationEncoder(config)
+        self.transformer = MDTTransformer(config, lang_dim, self.obs_encoder.num_tokens)
+        self.foresight = None
+        if config.mgf_weight > 0:
+            self.foresight = MaskedForesight(config.latent_dim, len(config.cameras), config.mgf_image_size,
+                                             config.mgf_patch, config.mgf_dim, config.mgf_layers, config.mgf_heads,
+                                             config.mgf_mask_ratio)  # fmt: skip
+        self.logit_scale = nn.Parameter(torch.tensor(math.log(1 / 0.07))) if config.cla_weight > 0 else None
+        sigmas = exponential_sigmas(config.sampling_steps, config.sigma_min, config.sigma_max)
+        self.register_buffer("sampling_sigmas", sigmas, persistent=False)
+
+    # -- construction from data --
+
+    @classmethod
+    def dataset_kwargs(cls, config: MDTConfig) -> dict[str, Any]:
+        """:class:`~agents.data.DemoDataset` arguments for this policy: coarse language only, no labels."""
+        return {"obs_mode": config.obs_mode, "cameras": config.cameras, "chunk": config.chunk,
+                "future_offset": config.mgf_offset if config.mgf_weight > 0 else None,
+                "goal_window": config.goal_window if config.cla_weight > 0 else None}  # fmt: skip
+
+    @classmethod
+    def policy_kwargs(cls, dataset: DemoDataset, vocabulary: Vocabulary) -> dict[str, Any]:
+        """Constructor arguments besides the config that depend on the data."""
+        return {"lang_dim": vocabulary.dim}
+
+    # -- forward pieces --
+
+    def observation_inputs(self, batch: dict[str, torch.Tensor], prefix: str = "", augment: bool = False,
+                           cameras: tuple[str, ...] | None = None) -> dict:  # fmt: skip
+        """Encoder inputs from a batch's raw ``prefix + key`` entries (uint8 frames of ``cameras``, or low-dim)."""
+        c = self.config
+        if c.obs_mode == "rgb":
+            pads = c.shift_pads if augment else dict.fromkeys(c.cameras, 0)
+            return {cam: prepare_images(batch[prefix + C.CAMERA_KEYS[cam]], c.image_sizes[cam], pads[cam])
+                    for cam in cameras or c.cameras}  # fmt: skip
+        return {k: self.normalizer.normalize(k, batch[prefix + k].float()) for k in (C.OBS_PROPRIO, C.OBS_STATE)}
+
+    def encode(self, obs_features: torch.Tensor, language: torch.Tensor) -> torch.Tensor:
+        """Context ``(B, 1 + N, D)`` from observation features ``(B, N, D)`` and language embeddings ``(B, L)``."""
+        return self.transformer.encode(self.transformer.goal_emb(language), obs_features)
+
+    def loss_terms(
+        self, batch: dict[str, torch.Tensor], obs_features: torch.Tensor, context: torch.Tensor
+    ) -> LossTerms:
+        """The weighted loss terms of one batch (MuGIL adds its own)."""
+        c = self.config
+        actions = batch["action"]
+        sigma = sample_log_logistic(len(actions), c.sigma_sample_loc, c.sigma_sample_scale, c.sigma_min, c.sigma_max)
+        sigma = sigma.to(actions)
+
+        def network(x_in: torch.Tensor, c_noise: torch.Tensor) -> torch.Tensor:
+            return self.transformer.decode(x_in, c_noise, context)
+
+        terms: LossTerms = {
+            "diffusion": (1.0, edm_loss(network, actions, sigma, torch.randn_like(actions), c.sigma_data))
+        }
+        if self.foresight is not None:
+            future = [prepare_images(batch[FUTURE + C.CAMERA_KEYS[cam]], c.mgf_image_size) for cam in c.cameras]
+            terms["mgf"] = (c.mgf_weight, self.foresight(context, future))
+        if self.logit_scale is not None:
+            terms["cla"] = (c.cla_weight, self.cla_loss(batch, obs_features, context))
+        return terms
+
+    def cla_loss(
+        self, batch: dict[str, torch.Tensor], obs_features: torch.Tensor, context: torch.Tensor
+    ) -> torch.Tensor:
+        """Symmetric InfoNCE between the static-token latents of the language and the visual-goal pass."""
+        inputs = self.observation_inputs(batch, GOAL, augment=self.training, cameras=self.config.cameras[:1])
+        goal = self.obs_encoder.encode_goal(inputs)
+        visual = self.transformer.encode(self.transformer.image_goal_emb(goal), obs_features)
+        z_visual, z_language = F.normalize(visual[:, 1], dim=-1), F.normalize(context[:, 1], dim=-1)
+        if dist.is_available() and dist.is_initialized() and dist.get_world_size() > 1:
+            from torch.distributed.nn.functional import all_gather  # differentiable: negatives from every process
+
+            z_visual, z_language = torch.cat(all_gather(z_visual)), torch.cat(all_gather(z_language))
+        logits = self.logit_scale.exp() * z_visual @ z_language.T
+        labels = torch.arange(len(logits), device=logits.device)
+        return (F.cross_entropy(logits, labels) + F.cross_entropy(logits.T, labels)) / 2
+
+    # -- the interface --
+
+    def compute_loss(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
+        """Total training loss and its terms (unweighted) for a batch from :class:`~agents.data.DemoDataset`."""
+        features = self.obs_encoder(self.observation_inputs(batch, augment=self.training))
+        context = self.encode(features, batch["language"])
+        terms = self.loss_terms(batch, features, context)
+        loss = sum(weight * value for weight, value in terms.values())
+        metrics = {name: float(value.detach()) for name, (_, value) in terms.items()}
+        metrics["loss"] = float(loss.detach())
+        return loss, metrics
+
+    @torch.no_grad()
+    def sample(
+        self, batch: dict[str, torch.Tensor], language: torch.Tensor, generator: torch.Generator | None = None
+    ) -> torch.Tensor:
+        """Action chunks ``(B, Ta, 7)`` by DDIM from ``N(0, sigma_max^2)``; the encoder runs once for all steps."""
+        context = self.encode(self.obs_encoder(self.observation_inputs(batch)), language)
+        c = self.config
+        noise = torch.randn(len(context), c.chunk, C.ACTION_DIM, generator=generator).to(context)
+
+        def network(x_in: torch.Tensor, c_noise: torch.Tensor) -> torch.Tensor:
+            return self.transformer.decode(x_in, c_noise, context)
+
+        return ddim_sample(network, noise * c.sigma_max, self.sampling_sigmas, c.sigma_data)
+
+    def num_parameters(self) -> int:
+        """Trainable parameters."""
+        return sum(p.numel() for p in self.parameters() if p.requires_grad)
+
+
+class MDTAgent(ChunkedAgent):
+    """A trained :class:`MDTPolicy` (EMA weights) behind the runner's interface; chunks execute whole.
+
+    Args:
+        policy: the policy (put in eval mode).
+        vocabulary: instruction embeddings; unseen instructions are embedded on first use.
+        env_kwargs: ``gymnasium.make`` keyword arguments of an env whose observations match training.
+        seed: seed of an own generator for the sampling noise (same seed, same actions); ``None``
+            draws from torch's global generator, which ``benchmarks.evaluate`` seeds per episode.
+        device: where the policy runs (default: its parameters' device).
+    """
+
+    name = "mdt"
+
+    def __init__(self, policy: MDTPolicy, vocabulary: Vocabulary, env_kwargs: dict[str, Any],
+                 seed: int | None = None, device: str | torch.device | None = None):  # fmt: skip
+        super().__init__()
+        self.device = torch.device(device) if device is not None else next(policy.parameters()).device
+        self.policy = policy.to(self.device).eval()
+        self.vocabulary = vocabulary
+        self.env_kwargs = dict(env_kwargs)
+        self.seed = seed
+        self._generator = None if seed is None else torch.Generator().manual_seed(seed)
+
+    def _batch(self, obs: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
+        c = self.policy.config
+        keys = [C.CAMERA_KEYS[cam] for cam in c.cameras] if c.obs_mode == "rgb" else [C.OBS_PROPRIO, C.OBS_STATE]
+        missing = [k for k in keys if k not in obs]
+        if missing:
+            raise ValueError(f"{self.name}: observation lacks {missing} (trained on {keys}; build the env with "
+                             f"agent.env_kwargs = {self.env_kwargs}), got keys {sorted(obs)}")  # fmt: skip
+        return {k: torch.as_tensor(np.asarray(obs[k]))[None].to(self.device) for k in keys}
+
+    def _language(self, language: str) -> torch.Tensor:
+        return self.vocabulary.lookup(language)[None].to(self.device)
+
+    def predict_action_chunk(self, obs: dict[str, np.ndarray], language: str) -> np.ndarray:
+        """float32 ``(chunk, 7)`` for one unbatched observation dict and instruction string."""
+        chunk = self.policy.sample(self._batch(obs), self._language(language), self._generator)
+        return chunk[0].float().cpu().numpy()

@@ -1,0 +1,1 @@
+"""MuGIL: MDT with mixed-granularity language sampling and the subtask-aware loss."""

@@ -1,0 +1,299 @@
+"""Train MDT or MuGIL: ``python -m agents.train --agent mdt|mugil --data DIR --preset smoke|quick|paper --out DIR``.
+
+Examples::
+
+    python -m agents.train --agent mugil --data data/demos/libero_object --preset smoke --out runs/smoke
+    python -m agents.train --agent mugil --data DIR --preset quick --out runs/q --resume   # continue
+    python -m agents.train --agent mdt --data DIR --preset quick --out runs/q --set latent_dim=128
+    torchrun --nproc-per-node 2 -m agents.train --agent mugil --data DIR --preset paper --out runs/p
+
+Writes ``OUT/checkpoint.pt`` (atomically, every ``--save-every`` steps and at the end; see
+:mod:`agents.checkpoint`), ``OUT/config.json``, ``OUT/losses.csv`` and ``OUT/losses.png``.
+``--resume`` continues the run in ``OUT`` from its checkpoint with the same configuration (only
+``epochs`` may be raised with ``--set``). Under ``torchrun`` each process trains on its share of
+every batch with DDP (NCCL on GPUs, gloo on CPUs); ``batch_size`` is the global batch.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import os
+import sys
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import torch
+import torch.distributed as dist
+from torch import nn
+from torch.utils.data import DataLoader
+from tqdm import tqdm
+
+from agents.checkpoint import agent_payload, load_checkpoint, policy_class, save_checkpoint
+from agents.data import DemoDataset, EpochBatchSampler, collate_batch
+from agents.language import build_vocabulary
+from agents.mdt.config import MDTConfig
+from agents.optim import EMA, tri_stage_factor
+
+__all__ = ["CHECKPOINT", "PAPER_PARAMETERS", "env_kwargs", "main", "parse_overrides", "train"]
+
+PAPER_PARAMETERS = 78.3e6
+"""Trainable parameters the paper's Table I reports."""
+CHECKPOINT = "checkpoint.pt"
+"""File name of a run's checkpoint in its ``--out`` folder."""
+
+
+class _LossModule(nn.Module):
+    """``forward = policy.compute_loss``, so DDP's gradient hooks see the training pass."""
+
+    def __init__(self, policy: nn.Module):
+        super().__init__()
+        self.policy = policy
+
+    def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
+        return self.policy.compute_loss(batch)
+
+
+def parse_overrides(items: list[str]) -> dict[str, Any]:
+    """``["key=value", ...]`` -> dict; values parse as JSON (``3``, ``0.1``, ``["agentview"]``), else stay strings."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--set expects KEY=VALUE, got {item!r}")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
+
+
+def _atomic_write(path: Path, text: str | bytes) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(text.encode() if isinstance(text, str) else text)
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+
+
+def _write_curves(out: Path, history: list[dict[str, float]]) -> None:
+    """``losses.csv`` and ``losses.png`` (one log-scale panel per logged loss) from the history rows."""
+    columns = list(dict.fromkeys(k for row in history for k in row))
+    text = io.StringIO()
+    writer = csv.DictWriter(text, columns)
+    writer.writeheader()
+    writer.writerows(history)
+    _atomic_write(out / "losses.csv", text.getvalue())
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = [k for k in columns if k == "loss" or k in ("diffusion", "mgf", "cla", "sal")]
+    fig, axes = plt.subplots(1, len(names), figsize=(3.2 * len(names), 2.8), squeeze=False)
+    for ax, name in zip(axes[0], names, strict=True):
+        rows = [r for r in history if name in r]
+        ax.plot([r["step"] for r in rows], [r[name] for r in rows])
+        ax.set(title=name, xlabel="step", yscale="log")
+    fig.tight_layout()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=100)
+    plt.close(fig)
+    _atomic_write(out / "losses.png", buffer.getvalue())
+
+
+def _setup_distributed(device: str | None) -> tuple[int, int, torch.device]:
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    cuda = torch.cuda.is_available() and device != "cpu"
+    if world > 1:
+        dist.init_process_group("nccl" if cuda else "gloo")
+        local = int(os.environ.get("LOCAL_RANK", "0"))
+        return dist.get_rank(), world, torch.device(f"cuda:{local}" if cuda else "cpu")
+    return 0, 1, torch.device(device or ("cuda" if cuda else "cpu"))
+
+
+def train(
+    agent: str,
+    data: str | os.PathLike,
+    out: str | os.PathLike,
+    preset: str | None = None,
+    overrides: dict[str, Any] | None = None,
+    resume: bool = False,
+    device: str | None = None,
+    cache_dir: str | os.PathLike | None = None,
+    log_every: int | None = None,
+    save_every: int | None = None,
+    progress: bool = True,
+) -> Path:
+    """Train (or resume) one run; returns the checkpoint path. See the module docstring."""
+    out = Path(out)
+    cls = policy_class(agent)
+    overrides = dict(overrides or {})
+    payload = None
+    if resume:
+        payload = load_checkpoint(out / CHECKPOINT)
+        if payload["agent"] != agent or (preset is not None and preset != payload["preset"]):
+            raise ValueError(f"{out}: the checkpoint is a {payload['agent']} / {payload['preset']} run, "
+                             f"asked to resume {agent} / {preset}")  # fmt: skip
+        if set(overrides) - {"epochs"}:
+            raise ValueError(f"--resume keeps the run's configuration; only epochs may change, got {sorted(overrides)}")
+        preset = payload["preset"]
+        config = cls.config_class.from_dict({**payload["config"], **overrides})
+    else:
+        preset = preset or "quick"
+        config = cls.config_class.preset(preset, **overrides)
+    rank, world, dev = _setup_distributed(device)
+    try:
+        return _run(agent, cls, config, preset, Path(data), out, payload, rank, world, dev, cache_dir,
+                    log_every, save_every, progress)  # fmt: skip
+    finally:
+        if world > 1:
+            dist.destroy_process_group()
+
+
+def _run(agent: str, cls: type, config: MDTConfig, preset: str, data: Path, out: Path, payload: dict | None,
+         rank: int, world: int, device: torch.device, cache_dir: str | os.PathLike | None, log_every: int | None,
+         save_every: int | None, progress: bool) -> Path:  # fmt: skip
+    """One process's share of :func:`train`: data, vocabulary, model, optimiser, then the loop."""
+    if config.batch_size % world:
+        raise ValueError(f"batch_size {config.batch_size} must be divisible by the {world} processes")
+
+    def say(text: str) -> None:
+        if rank == 0:
+            print(text, flush=True)
+
+    torch.manual_seed(config.seed)  # identical initial weights on every rank
+    dataset = DemoDataset(data, seed=config.seed, **cls.dataset_kwargs(config))
+    say(f"data: {len(dataset)} samples, {len(dataset.tasks)} tasks, {len(dataset.demo_lengths)} demos from "
+        f"{len(dataset.files)} files in {dataset.load_seconds:.1f} s")  # fmt: skip
+    for turn in range(2):  # rank 0 embeds (and caches) the vocabulary first; the others read its cache
+        if (rank == 0) == (turn == 0):
+            vocabulary = build_vocabulary(dataset.texts, config.language_encoder, cache_dir)
+        if world > 1:
+            dist.barrier()
+    if payload is not None and payload["vocabulary"]["texts"][: len(dataset.texts)] != dataset.texts:
+        raise ValueError(f"{data}: the instructions differ from the checkpoint's (other data than the run's?)")
+    dataset.set_vocabulary(vocabulary)
+    policy = cls(config, **cls.policy_kwargs(dataset, vocabulary))
+    if config.obs_mode == "state":
+        policy.normalizer.fit(dataset.low_dim)
+    policy.to(device)
+    say(f"{agent} ({preset}): {policy.num_parameters() / 1e6:.2f} M trainable parameters"
+        + (f" (the paper reports {PAPER_PARAMETERS / 1e6:.1f} M)" if preset == "paper" else ""))  # fmt: skip
+    ema = EMA(policy, config.ema_max_decay)
+    optimizer = torch.optim.AdamW(policy.parameters(), lr=config.lr, betas=config.betas,
+                                  weight_decay=config.weight_decay)  # fmt: skip
+    max_steps = config.max_steps
+    schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda s: tri_stage_factor(
+        s, max_steps, config.lr_phases, config.lr_init_scale, config.lr_final_scale))  # fmt: skip
+    step, history = 0, []
+    if payload is not None:
+        policy.load_state_dict(payload["model"])
+        ema.module.load_state_dict(payload["ema"])
+        optimizer.load_state_dict(payload["optimizer"])
+        schedule.load_state_dict(payload["scheduler"])
+        step, history = payload["step"], payload["history"]
+        say(f"resumed {out / CHECKPOINT} at step {step} of {max_steps}")
+    torch.manual_seed(config.seed + 1_000 * rank + 7_919 * step)  # noise, masks, shifts: fresh per rank and resume
+    dataset.generator.manual_seed(config.seed + 1_000 * rank + 7_919 * step + 1)
+    model = _LossModule(policy)
+    if world > 1:
+        model = nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
+    sampler = EpochBatchSampler(len(dataset), config.batch_size // world, config.seed, rank, world, start_batch=step)
+    batches = iter(
+        DataLoader(dataset, batch_sampler=sampler, collate_fn=collate_batch, pin_memory=device.type == "cuda")
+    )
+    log_every = log_every or max(1, min(50, config.steps_per_epoch // 4))
+    save_every = save_every or config.steps_per_epoch
+    out.mkdir(parents=True, exist_ok=True)
+    if rank == 0:
+        _atomic_write(out / "config.json", json.dumps({"agent": agent, "preset": preset, **config.to_dict()}, indent=2))
+    window: dict[str, list[float]] = defaultdict(list)
+    data_time = step_time = 0.0
+    bar = tqdm(total=max_steps, initial=step, desc=f"{agent} {preset}", disable=rank != 0 or not progress,
+               dynamic_ncols=True)  # fmt: skip
+    policy.train()
+    while step < max_steps:
+        t0 = time.perf_counter()
+        batch = {k: v.to(device, non_blocking=True) for k, v in next(batches).items()}
+        t1 = time.perf_counter()
+        loss, metrics = model(batch)
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+        schedule.step()
+        step += 1
+        ema.update(policy, step)
+        data_time += t1 - t0
+        step_time += time.perf_counter() - t0
+        for k, v in metrics.items():
+            window[k].append(v)
+        bar.update(1)
+        if step % log_every == 0 or step == max_steps:
+            n = len(window["loss"])
+            row = {"step": step, "epoch": step / config.steps_per_epoch, "lr": schedule.get_last_lr()[0],
+                   **{k: sum(v) / len(v) for k, v in window.items()},
+                   "samples_per_s": n * config.batch_size / step_time, "data_share": data_time / step_time}  # fmt: skip
+            history.append(row)
+            window.clear()
+            data_time = step_time = 0.0
+            bar.set_postfix(loss=f"{row['loss']:.4f}", sps=f"{row['samples_per_s']:.0f}")
+            if rank == 0:
+                _write_curves(out, history)
+        if step % save_every == 0 or step == max_steps:
+            if rank == 0:
+                save_checkpoint(out / CHECKPOINT, {
+                    **agent_payload(ema.module, vocabulary, env_kwargs(config, dataset), preset),
+                    "model": policy.state_dict(), "optimizer": optimizer.state_dict(),
+                    "scheduler": schedule.state_dict(), "step": step, "history": history,
+                    "data": {"path": str(data), "files": [str(f) for f in dataset.files], "samples": len(dataset)},
+                })  # fmt: skip
+            if world > 1:
+                dist.barrier()
+    bar.close()
+    say(f"saved {out / CHECKPOINT} (step {step})")
+    return out / CHECKPOINT
+
+
+def env_kwargs(config: MDTConfig, dataset: DemoDataset) -> dict[str, Any]:
+    """``gymnasium.make`` arguments whose observations match the training data."""
+    kwargs: dict[str, Any] = {"obs_mode": config.obs_mode, "render_quality": dataset.render_quality}
+    if config.obs_mode == "rgb":
+        kwargs.update(cameras=list(config.cameras), camera_size=dataset.camera_size)
+    return kwargs
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The command line (see the module docstring)."""
+    parser = argparse.ArgumentParser(prog="python -m agents.train", description=__doc__.splitlines()[0])
+    parser.add_argument("--agent", required=True, choices=("mdt", "mugil"))
+    parser.add_argument("--data", required=True, help="folder of *_demo.hdf5 files (LIBERO layout)")
+    parser.add_argument("--preset", choices=("smoke", "quick", "paper"), default=None, help="default: quick")
+    parser.add_argument("--out", required=True, help="run folder (checkpoint, config, loss curves)")
+    parser.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config field")
+    parser.add_argument("--device", default=None, help="cpu | cuda | cuda:1 (default: cuda if available)")
+    parser.add_argument("--cache-dir", default=None, help="language-embedding cache (default ~/.cache/mugil)")
+    parser.add_argument("--log-every", type=int, default=None)
+    parser.add_argument("--save-every", type=int, default=None)
+    parser.add_argument("--threads", type=int, default=None, help="torch CPU threads (1 is fastest on a busy CPU)")
+    parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
+    args = parser.parse_args(argv)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    train(args.agent, args.data, args.out, preset=args.preset, overrides=parse_overrides(args.set),
+          resume=args.resume, device=args.device, cache_dir=args.cache_dir, log_every=args.log_every,
+          save_every=args.save_every, progress=not args.no_progress)  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,181 @@
+"""MDT / MuGIL networks and losses: sizes, parity details, learning on tiny data (agents.mdt, agents.mugil)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from agents.checkpoint import agent_payload, load_agent, save_checkpoint
+from agents.data import DemoDataset
+from agents.language import ENCODER_DIMS, build_vocabulary
+from agents.mdt.config import MDTConfig
+from agents.mdt.policy import MDTAgent, MDTPolicy
+from agents.mugil.config import MuGILConfig
+from agents.mugil.policy import MuGILPolicy
+from agents.normalizer import Normalizer
+from agents.optim import tri_stage_factor
+from agents.train import PAPER_PARAMETERS
+from agents.vision import ResNet18GN, prepare_images, random_shift
+
+TINY_STATE = {"obs_mode": "state", "mgf_weight": 0.0, "latent_dim": 64, "n_heads": 4, "n_enc_layers": 1,
+              "n_dec_layers": 2, "state_hidden": 64, "attn_pdrop": 0.0, "resid_pdrop": 0.0,
+              "mlp_pdrop": 0.0}  # fmt: skip
+
+
+def test_resnet18_groupnorm_has_torchvisions_size():
+    net = ResNet18GN(out_dim=512)
+    trunk = sum(p.numel() for n, p in net.named_parameters() if not n.startswith("proj"))
+    assert trunk == 11_176_512  # torchvision resnet18 without fc (GroupNorm and BatchNorm have equal affine sizes)
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in net.modules())
+    assert net(torch.randn(2, 3, 64, 64)).shape == (2, 512)
+
+
+def test_paper_preset_has_the_papers_parameter_count():
+    config = MDTConfig.preset("paper")
+    assert (config.latent_dim, config.n_enc_layers, config.n_dec_layers, config.n_heads, config.chunk) == (
+        512,
+        4,
+        6,
+        8,
+        10,
+    )
+    assert (config.lr, config.betas, config.weight_decay, config.batch_size, config.epochs) == (
+        1e-4,
+        (0.9, 0.9),
+        0.05,
+        64,
+        50,
+    )  # noqa: E501
+    count = MuGILPolicy(MuGILConfig.preset("paper"), ENCODER_DIMS["clip"], num_stage_classes=4).num_parameters()
+    print(f"paper preset: {count:,} trainable parameters (paper: 78.3 M)")
+    assert abs(count - PAPER_PARAMETERS) / PAPER_PARAMETERS < 0.05
+
+
+def test_random_shift_translates_by_whole_pixels():
+    images = torch.rand(4, 3, 12, 12)
+    assert torch.equal(random_shift(images, 0), images)
+    torch.manual_seed(0)
+    shifted = random_shift(images, 2)
+    padded = torch.nn.functional.pad(images, (2, 2, 2, 2), mode="replicate")
+    for i in range(4):
+        crops = [padded[i, :, y : y + 12, x : x + 12] for y in range(5) for x in range(5)]
+        assert any(torch.equal(shifted[i], c) for c in crops)
+    normalised = prepare_images(torch.full((1, 8, 8, 3), 255, dtype=torch.uint8), size=4)
+    torch.testing.assert_close(
+        normalised[0, :, 0, 0],
+        (1 - torch.tensor([0.4815, 0.4578, 0.4082])) / torch.tensor([0.2686, 0.2613, 0.2758]),
+        atol=1e-3,
+        rtol=0,
+    )  # noqa: E501
+
+
+def test_cross_attention_is_top_left_causal_and_the_encoder_ignores_sigma():
+    policy = MDTPolicy(MDTConfig.preset("smoke"), lang_dim=8).eval()
+    t = policy.transformer
+    context = torch.randn(1, 3, 64)
+    x, c_noise = torch.randn(1, 10, 7), torch.tensor([0.3])
+    base = t.decode(x, c_noise, context)
+    changed = context.clone()
+    changed[:, 2] += 1.0  # the gripper token
+    out = t.decode(x, c_noise, changed)
+    torch.testing.assert_close(out[:, :2], base[:, :2])  # actions 0, 1 see context tokens 0..i only (MDT's quirk)
+    assert not torch.allclose(out[:, 2:], base[:, 2:])
+
+
+def test_normalizer_round_trip():
+    norm = Normalizer({"state": 3})
+    data = np.array([[0.0, 1.0, 5.0], [2.0, 1.0, 7.0], [4.0, 1.0, 9.0]])
+    norm.fit({"state": data})
+    x = torch.tensor(data, dtype=torch.float32)
+    torch.testing.assert_close(norm.unnormalize("state", norm.normalize("state", x)), x)
+    assert norm.normalize("state", x)[:, 1].abs().max() == 0  # constant feature: std floored, value centred
+    restored = Normalizer({"state": 3})
+    restored.load_state_dict(norm.state_dict())
+    torch.testing.assert_close(restored.normalize("state", x), norm.normalize("state", x))
+
+
+def _state_policy(annotated_demos, language_cache, cls=MDTPolicy, **overrides):
+    config = cls.config_class.preset("smoke", **{**TINY_STATE, **overrides})
+    dataset = DemoDataset(annotated_demos, seed=0, **cls.dataset_kwargs(config))
+    vocabulary = build_vocabulary(dataset.texts, config.language_encoder, language_cache)
+    dataset.set_vocabulary(vocabulary)
+    torch.manual_seed(0)
+    policy = cls(config, **cls.policy_kwargs(dataset, vocabulary))
+    policy.normalizer.fit(dataset.low_dim)
+    return policy, dataset, vocabulary
+
+
+def test_a_tiny_dataset_is_overfitted(annotated_demos, language_cache):
+    policy, dataset, _ = _state_policy(annotated_demos, language_cache, cla_weight=0.1)
+    batch = dataset.__getitems__(list(range(0, len(dataset), len(dataset) // 16))[:16])
+    optimizer = torch.optim.AdamW(policy.parameters(), lr=3e-3)
+    steps = 500
+    schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda s: tri_stage_factor(s, steps, (0.05, 0.25, 0.7),
+                                                                                         0.1, 1e-3))  # fmt: skip
+
+    def loss_terms() -> dict[str, float]:
+        policy.eval()
+        torch.manual_seed(123)  # the same noise levels and noise before and after
+        with torch.no_grad():
+            return policy.compute_loss(batch)[1]
+
+    before = loss_terms()
+    policy.train()
+    for _ in range(steps):
+        loss, _ = policy.compute_loss(batch)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        schedule.step()
+    after = loss_terms()
+    assert after["loss"] < before["loss"] / 10, f"loss {before} -> {after}"
+
+
+def test_sal_head_beats_chance_on_a_toy(annotated_demos, language_cache):
+    """The stage is a function of the (privileged) state; SAL's head must learn it from the pooled latents."""
+    policy, dataset, _ = _state_policy(annotated_demos, language_cache, cls=MuGILPolicy, lr=1e-3, cla_weight=0.0)
+    g = torch.Generator().manual_seed(0)
+    n = 768
+    state = torch.zeros(n, 78)  # like the env's zero-padded state: one object's pose
+    state[:, :7] = torch.randn(n, 7, generator=g)
+    stage = torch.bucketize(state[:, 0], torch.tensor([-0.67, 0.0, 0.67]))  # 4 equally likely classes
+    toy = {"proprio": torch.randn(n, 16, generator=g), "state": state, "stage": stage,
+           "action": torch.randn(n, 10, 7, generator=g).clamp(-1, 1),
+           "language": dataset.embeddings[torch.zeros(n, dtype=torch.long)]}  # fmt: skip
+    policy.normalizer.fit({"proprio": np.zeros((2, 16)), "state": np.zeros((2, 78))})  # identity: toy is standardised
+    optimizer = torch.optim.AdamW(policy.parameters(), lr=1e-3)
+    policy.train()
+    for _ in range(300):
+        rows = torch.randint(512, (64,), generator=g)
+        loss, metrics = policy.compute_loss({k: v[rows] for k, v in toy.items()})
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    policy.eval()
+    held_out = {k: v[512:] for k, v in toy.items()}
+    with torch.no_grad():
+        features = policy.obs_encoder(policy.observation_inputs(held_out))
+        predicted = policy.stage_logits(policy.encode(features, held_out["language"])).argmax(-1)
+    accuracy = (predicted == held_out["stage"]).float().mean().item()
+    print(f"held-out stage accuracy {accuracy:.2f}")
+    assert "sal" in metrics and accuracy > 0.5, f"held-out stage accuracy {accuracy:.2f} (chance 0.25)"
+
+
+def test_checkpoint_round_trip_gives_identical_actions(annotated_demos, language_cache, tmp_path):
+    policy, dataset, vocabulary = _state_policy(annotated_demos, language_cache, cls=MuGILPolicy)
+    env_kwargs = {"obs_mode": "state", "render_quality": "fast"}
+    obs = {k: v.numpy() for k, v in dataset[40].items() if k in ("proprio", "state")}
+    text = dataset.texts[1]
+    before = MDTAgent(policy, vocabulary, env_kwargs, seed=7).predict_action_chunk(obs, text)
+    save_checkpoint(tmp_path / "c.pt", agent_payload(policy, vocabulary, env_kwargs, "smoke"))
+    agent = load_agent(tmp_path / "c.pt", expect="mugil", seed=7)
+    assert agent.name == "mugil" and agent.env_kwargs == env_kwargs
+    assert agent.predict_stage(obs, text) in range(4)  # the SAL head's class, for the evaluator's "predicted" mode
+    np.testing.assert_array_equal(agent.predict_action_chunk(obs, text), before)
+    other_seed = load_agent(tmp_path / "c.pt", seed=8).predict_action_chunk(obs, text)
+    assert before.shape == (10, 7) and not np.array_equal(other_seed, before)
+    with pytest.raises(ValueError, match="expected a 'mdt' checkpoint"):
+        load_agent(tmp_path / "c.pt", expect="mdt")
+    with pytest.raises(ValueError, match="observation lacks"):
+        agent.select_action({"proprio": obs["proprio"]}, text)
