@@ -45,6 +45,7 @@ __all__ = [
     "DemoDataset",
     "EpochBatchSampler",
     "MissingLabelsError",
+    "check_language_ratios",
     "collate_batch",
     "find_demo_files",
 ]
@@ -58,6 +59,14 @@ FUTURE, GOAL = "future_", "goal_"
 _UNFLIP = {"none": (), "vertical": (1,), "horizontal": (2,)}
 """A file's ``image_flip`` attr -> axes of ``(T, H, W, 3)`` to flip back to upright (the flips are involutions)."""
 _LABEL_KEYS = ("segment", "stage_label", "fine_instructions", "num_stage_classes")
+
+
+def check_language_ratios(ratios: tuple[float, ...]) -> tuple[float, float, float]:
+    """``(p_coarse, p_fine, p_both)`` as floats, or ``ValueError`` unless three non-negatives summing to 1."""
+    ratios = tuple(float(p) for p in ratios)
+    if len(ratios) != 3 or min(ratios) < 0 or abs(sum(ratios) - 1.0) > 1e-6:
+        raise ValueError(f"language ratios must be (p_coarse, p_fine, p_both) >= 0 summing to 1, got {ratios}")
+    return ratios
 
 
 class MissingLabelsError(DemoFileError):
@@ -90,7 +99,7 @@ class DemoDataset(Dataset):
         chunk: action chunk length Ta.
         future_offset: MGF's foresight distance (``None``: no ``future_*`` frames).
         goal_window: goal observations are 1..goal_window steps ahead (``None``: no ``goal_*`` observation).
-        language_probs: ``(p_coarse, p_fine, p_both)``; anything but coarse-only needs labels.
+        language_ratios: ``(p_coarse, p_fine, p_both)``; anything but coarse-only needs labels.
         fine_kind: ``semantic`` or ``non_semantic`` fine instructions.
         need_labels: require (and return) the annotator's stage labels, as MuGIL does.
         seed: seed of the per-sample draws (language mode, goal offset).
@@ -105,22 +114,18 @@ class DemoDataset(Dataset):
         chunk: int = 10,
         future_offset: int | None = 3,
         goal_window: int | None = 49,
-        language_probs: tuple[float, float, float] = (1.0, 0.0, 0.0),
+        language_ratios: tuple[float, float, float] = (1.0, 0.0, 0.0),
         fine_kind: str = "semantic",
         need_labels: bool = False,
         seed: int = 0,
     ):
         start = time.perf_counter()
-        probs = torch.tensor(language_probs, dtype=torch.float64)
-        if probs.shape != (3,) or (probs < 0).any() or abs(float(probs.sum()) - 1.0) > 1e-6:
-            raise ValueError(
-                f"language_probs must be (p_coarse, p_fine, p_both) >= 0 summing to 1, got {language_probs}"
-            )
+        probs = torch.tensor(check_language_ratios(language_ratios))
         if fine_kind not in FINE_KINDS:
             raise ValueError(f"fine_kind must be one of {list(FINE_KINDS)}, got {fine_kind!r}")
         self.obs_mode, self.cameras, self.chunk = obs_mode, tuple(cameras) if obs_mode == "rgb" else (), chunk
         self.future_offset, self.goal_window = future_offset, goal_window
-        self.language_probs, self.fine_kind = probs.float(), fine_kind
+        self.language_ratios, self.fine_kind = probs, fine_kind
         self.need_labels = need_labels or bool(probs[1:].sum() > 0)
         self.generator = torch.Generator().manual_seed(seed)
         self.files = find_demo_files(data_dir)
@@ -250,7 +255,7 @@ class DemoDataset(Dataset):
         idx = torch.as_tensor(indices, dtype=torch.long)
         last = self.last[idx]
         rows = torch.minimum(idx[:, None] + torch.arange(self.chunk), last[:, None])
-        mode = torch.multinomial(self.language_probs, len(idx), replacement=True, generator=self.generator)
+        mode = torch.multinomial(self.language_ratios, len(idx), replacement=True, generator=self.generator)
         batch = {"action": self.arrays["action"][rows], "language_mode": mode}
         language = self.arrays["coarse"][idx].clone()
         for m, name in enumerate(LANGUAGE_MODES[1:], start=1):

@@ -132,8 +132,14 @@ def train(
     log_every: int | None = None,
     save_every: int | None = None,
     progress: bool = True,
+    threads: int | None = None,
 ) -> Path:
-    """Train (or resume) one run; returns the checkpoint path. See the module docstring."""
+    """Train (or resume) one run; returns the checkpoint path. See the module docstring.
+
+    ``threads`` sets torch's intra-op threads of this process; on a CPU it defaults to 1, which
+    measured 600+ samples/s against 19 with 2 threads for ``quick`` on a shared 2-core machine
+    (``benchmarks/perf/train_speed.py``): with more threads than free cores torch's workers spin.
+    """
     out = Path(out)
     cls = policy_class(agent)
     overrides = dict(overrides or {})
@@ -151,6 +157,8 @@ def train(
         preset = preset or "quick"
         config = cls.config_class.preset(preset, **overrides)
     rank, world, dev = _setup_distributed(device)
+    if threads or dev.type == "cpu":
+        torch.set_num_threads(threads or 1)
     try:
         return _run(agent, cls, config, preset, Path(data), out, payload, rank, world, dev, cache_dir,
                     log_every, save_every, progress)  # fmt: skip
@@ -284,14 +292,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cache-dir", default=None, help="language-embedding cache (default ~/.cache/mugil)")
     parser.add_argument("--log-every", type=int, default=None)
     parser.add_argument("--save-every", type=int, default=None)
-    parser.add_argument("--threads", type=int, default=None, help="torch CPU threads (1 is fastest on a busy CPU)")
+    parser.add_argument("--threads", type=int, default=None, help="torch intra-op threads (default on a CPU: 1)")
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
     args = parser.parse_args(argv)
-    if args.threads:
-        torch.set_num_threads(args.threads)
     train(args.agent, args.data, args.out, preset=args.preset, overrides=parse_overrides(args.set),
           resume=args.resume, device=args.device, cache_dir=args.cache_dir, log_every=args.log_every,
-          save_every=args.save_every, progress=not args.no_progress)  # fmt: skip
+          save_every=args.save_every, progress=not args.no_progress, threads=args.threads)  # fmt: skip
     return 0
 
 

@@ -8,13 +8,17 @@ three presets:
   Table I are MDT's count with a static *and* a gripper ResNet-18 (the paper's text says
   "static camera" only; that would be 66.9 M). CLIP ViT-B/32 language goals, 224 / 112 px
   images, 50 epochs of 1000 steps (MDT's ``limit_train_batches``) at batch 64.
-* ``quick``: a whole LIBERO suite (10 tasks x 20 demos) in about 20-25 CPU minutes. Chosen by
-  measurement (``benchmarks/perf/train_speed.py``, README numbers): privileged ``state``
-  observations through the MLP state encoder and a 4-layer, 256-wide transformer. A narrow
-  ResNet on 64 px images trains several times slower per sample, i.e. only a few epochs in the
-  same time. MGF needs images, so it is off with state observations; CLA aligns against the
-  goal *state*.
-* ``smoke``: a tiny model for CI, trains in seconds.
+* ``quick``: a whole LIBERO suite (10 tasks x 20 demos, ~25k samples) in about 20-25 CPU
+  minutes. Chosen by measurement (``python -m benchmarks.perf.train_speed --preset quick``, one
+  thread on a shared 2-core Xeon): privileged ``state`` observations (proprio + object poses)
+  through the MLP state encoder, a 128-wide transformer with 2 encoder / 3 decoder layers (1.9 M
+  parameters), batch 128, 4000 steps: 600-660 samples/s idle-ish, 385-550 under load, i.e. 20
+  passes over the suite in 21.8 min; MuGIL trained so reached 48 % success on LIBERO-Object
+  (50 rollouts, 95 % CI 35-62 %). The image variant (``--set obs_mode=rgb --set mgf_weight=0.1``:
+  one 64 px camera, ResNet-18 of width 16, MGF at 64 px) trains at ~100 samples/s, 6x slower,
+  i.e. ~3 passes in the same time. MGF needs images, so it is off with state observations;
+  CLA aligns against the goal *state*.
+* ``smoke``: a tiny image model for CI (both 32 px cameras, all losses), 80 steps in ~20 s.
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from agents.data import FINE_KINDS
+from agents.data import FINE_KINDS, check_language_ratios
 from agents.mdt.config import MDTConfig
 
 __all__ = ["MuGILConfig"]
@@ -14,8 +14,8 @@ __all__ = ["MuGILConfig"]
 class MuGILConfig(MDTConfig):
     """MDT's fields (same presets) plus MuGIL's; the defaults are the paper's."""
 
-    language_probs: tuple[float, float, float] = (0.6, 0.1, 0.3)
-    """Per-timestep language mode probabilities (p_coarse, p_fine, p_both) (paper: 0.6 : 0.1 : 0.3)."""
+    language_ratios: tuple[float, float, float] = (0.6, 0.1, 0.3)
+    """Per-timestep language mode sampling ratio p_coarse : p_fine : p_both (paper: 0.6 : 0.1 : 0.3; sums to 1)."""
     fine_kind: str = "semantic"
     """``semantic`` fine instructions, or the paper's ``non_semantic`` ablation "Task k. Step j"."""
     sal_weight: float = 0.2
@@ -23,11 +23,7 @@ class MuGILConfig(MDTConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        self.language_probs = tuple(float(p) for p in self.language_probs)
-        if len(self.language_probs) != 3 or min(self.language_probs) < 0 or abs(sum(self.language_probs) - 1) > 1e-6:
-            raise ValueError(
-                f"language_probs must be 3 non-negative probabilities summing to 1, got {self.language_probs}"
-            )
+        self.language_ratios = check_language_ratios(self.language_ratios)
         if self.fine_kind not in FINE_KINDS:
             raise ValueError(f"fine_kind must be one of {list(FINE_KINDS)}, got {self.fine_kind!r}")
         if self.sal_weight < 0:

@@ -1,7 +1,7 @@
 """MuGIL = MDT + mixed language instructions + the subtask-aware loss (SAL).
 
 The mixed strategy lives in the data (:class:`~agents.data.DemoDataset` draws the language mode
-of every sample from ``language_probs``); SAL pools the encoder's latent tokens (mean over the
+of every sample from ``language_ratios``); SAL pools the encoder's latent tokens (mean over the
 goal and observation tokens), classifies the stage with a linear head over S classes, and adds
 ``sal_weight * CE`` to MDT's loss (paper: lambda = 0.2, S = 4). Acting is MDT's
 (:class:`MuGILAgent` adds ``predict_stage``, for ``benchmarks.evaluate``'s ``predicted`` language).
@@ -46,7 +46,7 @@ class MuGILPolicy(MDTPolicy):
     @classmethod
     def dataset_kwargs(cls, config: MuGILConfig) -> dict[str, Any]:
         """MDT's plus the language mode probabilities, the fine kind and the stage labels."""
-        return {**super().dataset_kwargs(config), "language_probs": config.language_probs,
+        return {**super().dataset_kwargs(config), "language_ratios": config.language_ratios,
                 "fine_kind": config.fine_kind, "need_labels": True}  # fmt: skip
 
     @classmethod

@@ -15,7 +15,7 @@ from mugil_envs.demos import DemoFileError, load
 from mugil_envs.instructions import both_instruction, non_semantic_instruction
 from mugil_envs.stages import plan_for
 
-MUGIL = {"language_probs": (0.6, 0.1, 0.3), "need_labels": True}
+MUGIL = {"language_ratios": (0.6, 0.1, 0.3), "need_labels": True}
 
 
 def _file(root):

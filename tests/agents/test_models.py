@@ -139,7 +139,7 @@ def test_sal_head_beats_chance_on_a_toy(annotated_demos, language_cache):
     n = 768
     state = torch.zeros(n, 78)  # like the env's zero-padded state: one object's pose
     state[:, :7] = torch.randn(n, 7, generator=g)
-    stage = torch.bucketize(state[:, 0], torch.tensor([-0.67, 0.0, 0.67]))  # 4 equally likely classes
+    stage = torch.bucketize(state[:, 0].contiguous(), torch.tensor([-0.67, 0.0, 0.67]))  # 4 equally likely classes
     toy = {"proprio": torch.randn(n, 16, generator=g), "state": state, "stage": stage,
            "action": torch.randn(n, 10, 7, generator=g).clamp(-1, 1),
            "language": dataset.embeddings[torch.zeros(n, dtype=torch.long)]}  # fmt: skip

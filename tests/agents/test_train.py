@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def _train(*args: str, launcher: tuple[str, ...] = (sys.executable, "-m")) -> subprocess.CompletedProcess:
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    cmd = [*launcher, "agents.train", *args, "--no-progress", "--threads", "1"]
+    cmd = [*launcher, "agents.train", *args, "--no-progress"]
     done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     return done
@@ -45,7 +45,7 @@ def test_smoke_training_saves_a_checkpoint_the_interface_acts_with(smoke_run, an
     assert {"diffusion", "mgf", "cla", "sal", "samples_per_s", "data_share"} <= set(rows[0])
     assert float(rows[-1]["loss"]) < float(rows[0]["loss"])
     payload = load_checkpoint(smoke_run / "checkpoint.pt")
-    assert payload["step"] == 80 and payload["config"]["language_probs"] == (0.6, 0.1, 0.3)
+    assert payload["step"] == 80 and payload["config"]["language_ratios"] == (0.6, 0.1, 0.3)
     agent = make_agent("mugil", checkpoint=str(smoke_run / "checkpoint.pt"))
     assert isinstance(agent, Agent) and agent.env_kwargs["camera_size"] == 32
     sample = DemoDataset(annotated_demos, cameras=("agentview", "eye_in_hand"))[0]
