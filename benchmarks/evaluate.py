@@ -306,6 +306,8 @@ class EpisodeRunner:
         self.env_kwargs = dict(env_kwargs)
         self.recorder = recorder
         self.agent = spec.agent()
+        if "torch" in sys.modules:  # a process per core: more intra-op threads only contend (20 ms vs 2.4 s a chunk)
+            sys.modules["torch"].set_num_threads(1)
         self._env = None
         self._suite: str | None = None
 
