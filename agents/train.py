@@ -149,10 +149,12 @@ def train(
         if payload["agent"] != agent or (preset is not None and preset != payload["preset"]):
             raise ValueError(f"{out}: the checkpoint is a {payload['agent']} / {payload['preset']} run, "
                              f"asked to resume {agent} / {preset}")  # fmt: skip
-        if set(overrides) - {"epochs"}:
-            raise ValueError(f"--resume keeps the run's configuration; only epochs may change, got {sorted(overrides)}")
         preset = payload["preset"]
+        stored = cls.config_class.from_dict(payload["config"]).to_dict()
         config = cls.config_class.from_dict({**payload["config"], **overrides})
+        changed = sorted(k for k, v in config.to_dict().items() if k != "epochs" and v != stored[k])
+        if changed:  # the run's own values (the same command again) are fine
+            raise ValueError(f"--resume keeps the run's configuration; only epochs may change, got {changed}")
     else:
         preset = preset or "quick"
         config = cls.config_class.preset(preset, **overrides)
@@ -219,6 +221,9 @@ def _run(agent: str, cls: type, config: MDTConfig, preset: str, data: Path, out:
     batches = iter(
         DataLoader(dataset, batch_sampler=sampler, collate_fn=collate_batch, pin_memory=device.type == "cuda")
     )
+    if payload is not None and "rng" in payload and world == 1:  # continue the interrupted streams exactly
+        torch.set_rng_state(payload["rng"]["torch"])  # after the loader's iterator, which draws from it
+        dataset.generator.set_state(payload["rng"]["data"])
     log_every = log_every or max(1, min(50, config.steps_per_epoch // 4))
     save_every = save_every or config.steps_per_epoch
     out.mkdir(parents=True, exist_ok=True)
@@ -262,6 +267,7 @@ def _run(agent: str, cls: type, config: MDTConfig, preset: str, data: Path, out:
                     **agent_payload(ema.module, vocabulary, env_kwargs(config, dataset), preset),
                     "model": policy.state_dict(), "optimizer": optimizer.state_dict(),
                     "scheduler": schedule.state_dict(), "step": step, "history": history,
+                    "rng": {"torch": torch.get_rng_state(), "data": dataset.generator.get_state()},
                     "data": {"path": str(data), "files": [str(f) for f in dataset.files], "samples": len(dataset)},
                 })  # fmt: skip
             if world > 1:

@@ -154,6 +154,11 @@ class MDTConfig:
             raise ValueError("obs_mode='rgb' needs at least one camera, got cameras=()")
         if self.language_encoder not in ENCODERS:
             raise ValueError(f"language_encoder must be one of {sorted(ENCODERS)}, got {self.language_encoder!r}")
+        for name in ("image_size", "latent_dim", "n_heads", "n_enc_layers", "n_dec_layers", "resnet_width"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not self.lr > 0:
+            raise ValueError(f"lr must be > 0, got {self.lr}")
         if self.latent_dim % self.n_heads:
             raise ValueError(f"latent_dim {self.latent_dim} must be divisible by n_heads {self.n_heads}")
         if self.mgf_weight > 0 and self.obs_mode != "rgb":

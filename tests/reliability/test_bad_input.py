@@ -113,7 +113,6 @@ def test_loading_a_checkpoint_of_another_agent_or_no_checkpoint(reference_traini
         load_agent(other)
 
 
-@pytest.mark.xfail(strict=True, reason="agents.checkpoint.load_checkpoint lets torch.load's OSError/EOFError through")
 @pytest.mark.parametrize("keep", [0, 10_000], ids=["empty", "truncated"])
 def test_truncated_checkpoint_is_a_clear_error(reference_training, tmp_path, keep):
     broken = tmp_path / "checkpoint.pt"
@@ -121,9 +120,6 @@ def test_truncated_checkpoint_is_a_clear_error(reference_training, tmp_path, kee
     broken.write_bytes(broken.read_bytes()[:keep])
     with pytest.raises(ValueError, match="checkpoint.pt: not a readable checkpoint"):
         load_agent(broken)
-
-
-_UNCHECKED = pytest.mark.xfail(strict=True, reason="MDTConfig.__post_init__ does not check this field")
 
 
 @pytest.mark.parametrize(
@@ -144,12 +140,12 @@ _UNCHECKED = pytest.mark.xfail(strict=True, reason="MDTConfig.__post_init__ does
         (MuGILConfig, {"language_probs": (1.2, -0.2, 0.0)}, "language_probs must be 3 non-negative"),
         (MuGILConfig, {"sal_weight": -1}, "sal_weight must be >= 0, got -1"),
         (MDTConfig, {"epochs": 1, "weights": 3}, r"unknown MDTConfig fields \['weights'\]"),
-        pytest.param(MDTConfig, {"image_size": -32}, "image_size must be >= 1, got -32", marks=_UNCHECKED),
-        pytest.param(MDTConfig, {"latent_dim": -64}, "latent_dim must be >= 1, got -64", marks=_UNCHECKED),
-        pytest.param(MDTConfig, {"n_heads": 0}, "n_heads must be >= 1, got 0", marks=_UNCHECKED),
-        pytest.param(MDTConfig, {"n_enc_layers": -1}, "n_enc_layers must be >= 1, got -1", marks=_UNCHECKED),
-        pytest.param(MDTConfig, {"resnet_width": 0}, "resnet_width must be >= 1, got 0", marks=_UNCHECKED),
-        pytest.param(MDTConfig, {"lr": -1e-4}, "lr must be > 0, got -0.0001", marks=_UNCHECKED),
+        (MDTConfig, {"image_size": -32}, "image_size must be >= 1, got -32"),
+        (MDTConfig, {"latent_dim": -64}, "latent_dim must be >= 1, got -64"),
+        (MDTConfig, {"n_heads": 0}, "n_heads must be >= 1, got 0"),
+        (MDTConfig, {"n_enc_layers": -1}, "n_enc_layers must be >= 1, got -1"),
+        (MDTConfig, {"resnet_width": 0}, "resnet_width must be >= 1, got 0"),
+        (MDTConfig, {"lr": -1e-4}, "lr must be > 0, got -0.0001"),
     ],
 )
 def test_invalid_config_values_name_the_field_and_value(cls, overrides, match):

@@ -101,8 +101,6 @@ def test_training_killed_after_a_checkpoint_resumes_with_nothing_lost_or_repeate
     assert csv_steps == list(range(1, TRAIN_STEPS + 1))
 
 
-@pytest.mark.xfail(strict=True, reason="agents.train reseeds torch and the data generator on resume "
-                                       "(seed + 7919 * step) instead of restoring their saved states")  # fmt: skip
 def test_resumed_training_equals_the_uninterrupted_run(resumed_training, reference_training):
     ours = load_checkpoint(resumed_training / "checkpoint.pt")
     theirs = load_checkpoint(reference_training[0] / "checkpoint.pt")
@@ -111,9 +109,6 @@ def test_resumed_training_equals_the_uninterrupted_run(resumed_training, referen
         assert torch.equal(ours["ema"][key], value), key
 
 
-@pytest.mark.xfail(
-    strict=True, reason="agents.train --resume refuses the run's own --set values (only epochs may change)"
-)
 def test_training_rerun_of_the_same_command_with_resume_is_accepted(reference_training, expert_demos):
     out, cache = reference_training
     done = subprocess.run([*train_command(expert_demos[0], out, cache), "--resume"], cwd=ROOT, capture_output=True,
