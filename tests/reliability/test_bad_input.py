@@ -133,11 +133,10 @@ def test_truncated_checkpoint_is_a_clear_error(reference_training, tmp_path, kee
         (MDTConfig, {"latent_dim": 62}, "latent_dim 62 must be divisible by n_heads 4"),
         (
             MuGILConfig,
-            {"language_probs": (0.5, 0.5, 0.5)},
-            "language_probs must be 3 non-negative probabilities "
-            r"summing to 1, got \(0.5, 0.5, 0.5\)",
+            {"language_ratios": (0.5, 0.5, 0.5)},
+            r"language ratios must be \(p_coarse, p_fine, p_both\) >= 0 summing to 1, got \(0.5, 0.5, 0.5\)",
         ),  # fmt: skip
-        (MuGILConfig, {"language_probs": (1.2, -0.2, 0.0)}, "language_probs must be 3 non-negative"),
+        (MuGILConfig, {"language_ratios": (1.2, -0.2, 0.0)}, r"language ratios must be .* got \(1.2, -0.2, 0.0\)"),
         (MuGILConfig, {"sal_weight": -1}, "sal_weight must be >= 0, got -1"),
         (MDTConfig, {"epochs": 1, "weights": 3}, r"unknown MDTConfig fields \['weights'\]"),
         (MDTConfig, {"image_size": -32}, "image_size must be >= 1, got -32"),
