@@ -25,7 +25,7 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from mugil_envs.suites import EVAL_SUITES, check_suite, suite_tasks
+from mugil_envs.suites import resolve_suites, select_tasks
 
 __all__ = ["PRESETS", "RunPreset", "main", "run"]
 
@@ -75,24 +75,12 @@ def _say(message: str) -> None:
     print(f"[{time.strftime('%H:%M:%S')}] {message}", flush=True)
 
 
-def _suites(suite: str) -> tuple[str, ...]:
-    return EVAL_SUITES if suite == "all" else (check_suite(suite),)
-
-
-def _tasks(suites: tuple[str, ...], task_ids: tuple[int, ...] | None) -> list:
-    tasks = []
-    for suite in suites:
-        table = suite_tasks(suite)
-        tasks += [table[i] for i in (task_ids if task_ids is not None else range(len(table)))]
-    return tasks
-
-
 def make_demos(preset: RunPreset, suites: tuple[str, ...], out: Path, workers: int) -> Path:
     """Generate (or finish generating) the preset's expert demos; returns their folder."""
     from mugil_envs.demos.generate import generate_tasks
 
     folder = out / "demos" / f"{preset.demos_per_task}x{preset.image_size}-{preset.render_quality}"
-    tasks = _tasks(suites, preset.task_ids)
+    tasks = select_tasks(suites, preset.task_ids)
     _say(f"demos: {len(tasks)} tasks x {preset.demos_per_task} expert demos at {preset.image_size}px -> {folder}")
     results = generate_tasks(tasks, folder, preset.demos_per_task, preset.image_size, preset.render_quality, workers)
     failed = [f"{s} task {i}: {r['error']}" for s, i, r in results if "error" in r]
@@ -150,7 +138,7 @@ def run(args: argparse.Namespace) -> Path:
     preset = PRESETS[args.preset]
     if args.rollouts is not None:
         preset = replace(preset, rollouts=args.rollouts)
-    suites = _suites(args.suite or preset.suite)
+    suites = resolve_suites(args.suite or preset.suite)
     suite_key = "all" if len(suites) > 1 else suites[0]
     out = Path(args.out)
     agent_kwargs: dict[str, Any] = {"spec": args.agent}

@@ -165,7 +165,7 @@ class ScriptedExpert:
         radius, z = float(np.max(g.half[:2])), float(g.centre[2] - g.half[2]) + 0.008  # low: do not tip it
         direction = (goal - g.centre[:2]) / (np.linalg.norm(goal - g.centre[:2]) + 1e-9)
         start = g.centre[:2] - direction * (radius + 0.03)
-        yaw = float(np.arctan2(direction[1], direction[0])) + np.pi / 2  # fingers across the push: a paddle
+        yaw = _yaw_across(direction)  # fingers across the push: a paddle
         yield from self._move(np.array([*start, z + 0.08]), yaw, _CLOSE, "approach", j, tol=0.02)
         yield from self._move(np.array([*start, z]), yaw, _CLOSE, "approach", j, tol=0.01, steps=40)
         for _ in range(25):
@@ -174,7 +174,7 @@ class ScriptedExpert:
             centre = self._geometry(s.obj).centre[:2]
             error = goal - centre
             direction = error / (np.linalg.norm(error) + 1e-9)
-            yaw = float(np.arctan2(direction[1], direction[0])) + np.pi / 2
+            yaw = _yaw_across(direction)
             target = centre - direction * (radius + 0.005) + direction * min(0.04, float(np.linalg.norm(error)))
             yield from self._move(np.array([*target, z]), yaw, _CLOSE, "push", j + 1, tol=0.005, steps=8)
         yield from self._move(self._eef() + [0, 0, 0.1], None, _CLOSE, "retreat", j + 1, tol=0.02, steps=30)
@@ -201,7 +201,7 @@ class ScriptedExpert:
         model, data = scene.sim.model._model, scene.sim.data._data
         bodies = {body} | {b for b in range(model.nbody) if descends(model, b, body)}
         geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] in bodies and _collides(model, g)]
-        far = model.jnt_range[joint][int(np.argmax(np.abs(model.jnt_range[joint])))]
+        far = _open_end(model, joint)
         turn = np.sign(far) * (1.0 if s.kind == "open" else -1.0)  # about the joint axis
 
         def edge() -> tuple[np.ndarray, np.ndarray]:
@@ -215,7 +215,7 @@ class ScriptedExpert:
             return np.array([*point[:2], points[:, 2].mean()]), tangent
 
         point, tangent = edge()
-        yaw = float(np.arctan2(tangent[1], tangent[0])) + np.pi / 2
+        yaw = _yaw_across(tangent)
         start = point - tangent * 0.05
         yield from self._move(start + [0, 0, 0.08], yaw, _CLOSE, "approach", j, tol=0.02)
         yield from self._move(start, yaw, _CLOSE, "approach", j, tol=0.01, steps=40)
@@ -223,7 +223,7 @@ class ScriptedExpert:
             if self.env._tracker._goal(s):
                 break
             point, tangent = edge()
-            yaw = float(np.arctan2(tangent[1], tangent[0])) + np.pi / 2
+            yaw = _yaw_across(tangent)
             yield from self._move(point + tangent * 0.03, yaw, _CLOSE, "press", j + 1, steps=8)
         yield from self._move(self._eef() - tangent * 0.05 + [0, 0, 0.05], None, _OPEN, "retreat", j + 1, steps=30)
 
@@ -237,7 +237,7 @@ class ScriptedExpert:
         bar = np.concatenate([p for p in parts if p[:, 2].max() > top - 0.02])  # the handle above the base
         flat = bar[:, :2] - bar[:, :2].mean(0)
         long = np.linalg.eigh(flat.T @ flat)[1][:, -1]
-        yaw = float(np.arctan2(long[1], long[0])) + np.pi / 2  # fingers across the bar
+        yaw = _yaw_across(long)  # fingers across the bar
         grip = np.array([*data.xanchor[joint][:2], top - 0.02])
         sign = 1.0 if s.kind == "turn_on" else -1.0
         sign *= np.sign(data.xaxis[joint][2])  # the hand turns about +z
@@ -255,7 +255,7 @@ class ScriptedExpert:
         """(opening direction (3,), handle centre (3,)) of a drawer, read from its joint and geoms."""
         scene = self.env._scene
         model, data = scene.sim.model._model, scene.sim.data._data
-        far = model.jnt_range[joint][int(np.argmax(np.abs(model.jnt_range[joint])))]
+        far = _open_end(model, joint)
         out = np.sign(far) * data.xaxis[joint]  # the opening end of the range is the far one
         geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == body and _collides(model, g)]
         handle = max(geoms, key=lambda g: data.geom_xpos[g] @ out)  # the part that sticks out furthest
@@ -264,7 +264,7 @@ class ScriptedExpert:
     def _push_drawer(self, s: Stage, j: int, body: int, joint: int):
         """Closed fingers spread across the drawer in front of its handle, then press it shut."""
         out, bar = self._drawer_handle(body, joint)
-        yaw = float(np.arctan2(out[1], out[0])) + np.pi / 2
+        yaw = _yaw_across(out)
         start = bar + out * 0.05
         yield from self._move(start + [0, 0, 0.08], yaw, _CLOSE, "approach", j, tol=0.02)
         yield from self._move(start, yaw, _CLOSE, "approach", j, tol=0.01, steps=40)
@@ -392,6 +392,17 @@ def _rotation_error(target: np.ndarray, current: np.ndarray) -> np.ndarray:
         return np.zeros(3)
     axis = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]]) / (2 * np.sin(angle))
     return axis * angle
+
+
+def _yaw_across(direction: np.ndarray) -> float:
+    """Finger yaw perpendicular to horizontal ``direction``: the hand's wide side faces it."""
+    return float(np.arctan2(direction[1], direction[0])) + np.pi / 2
+
+
+def _open_end(model, joint: int) -> float:
+    """The joint's open position: LIBERO's articulated parts close near 0, so the far end of the range."""
+    low, high = model.jnt_range[joint]
+    return float(low if abs(low) >= abs(high) else high)
 
 
 def _wrap(angle: float) -> float:

@@ -118,6 +118,23 @@ def get_task(suite: str, task_id: int) -> TaskSpec:
     return tasks[check_index("task_id", task_id, len(tasks), suite)]
 
 
+def resolve_suites(suite: str) -> tuple[str, ...]:
+    """A suite name, or ``"all"`` for the four evaluation suites (:data:`EVAL_SUITES`)."""
+    return EVAL_SUITES if suite == "all" else (check_suite(suite),)
+
+
+def select_tasks(suites: tuple[str, ...], task_ids=None) -> list[TaskSpec]:
+    """Tasks ``task_ids`` (default: all) of every suite in ``suites``, suite by suite."""
+    tasks = []
+    for suite in suites:
+        table = suite_tasks(suite)
+        tasks += [
+            table[check_index("task_id", i, len(table), suite)]
+            for i in (task_ids if task_ids is not None else range(len(table)))
+        ]
+    return tasks
+
+
 def all_tasks() -> tuple[TaskSpec, ...]:
     """Every task of every suite."""
     return tuple(t for suite in SUITES for t in suite_tasks(suite))

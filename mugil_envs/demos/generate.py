@@ -17,7 +17,7 @@ import os
 import tempfile
 from pathlib import Path
 
-from mugil_envs.suites import EVAL_SUITES, TaskSpec, check_suite, suite_tasks
+from mugil_envs.suites import TaskSpec, resolve_suites, select_tasks
 
 __all__ = ["demo_path", "generate_task", "generate_tasks", "main"]
 
@@ -145,11 +145,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.demos_per_task <= 0 or args.workers <= 0 or args.size <= 0:
         parser.error("--demos-per-task, --workers and --size must be positive")
-    suites = EVAL_SUITES if args.suite == "all" else (check_suite(args.suite),)
-    tasks = []
-    for suite in suites:
-        table = suite_tasks(suite)
-        tasks += [table[i] for i in (args.tasks if args.tasks is not None else range(len(table)))]
+    tasks = select_tasks(resolve_suites(args.suite), args.tasks)
     results = generate_tasks(tasks, args.out, args.demos_per_task, args.size, args.render_quality, args.workers)
     print("| suite | task | demos | failed attempts | file |\n|---|---|---|---|---|")
     for suite, index, r in results:
