@@ -35,6 +35,7 @@ _OPEN, _CLOSE = -1.0, 1.0
 _SAFE_Z = 0.12  # transport clearance above the table's objects (m)
 _GAIN = 15.0  # action per metre of error (OSC: action 1 = 5 cm per step)
 _MAX_SPEED = 0.8
+_GRIP_OPEN = 0.08  # distance between the open finger pads (m)
 _DOWN = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # the hand's start frame: pointing down
 
 
@@ -43,6 +44,8 @@ class _Geometry:
     centre: np.ndarray  # (3,) world AABB centre of the collision geoms
     half: np.ndarray  # (3,) world AABB half extents
     narrow_yaw: float  # world yaw of the narrow horizontal axis of the body frame
+    width: float  # extent along that axis (m): what the fingers must span
+    length: float  # extent along the other horizontal body axis (m)
 
     @property
     def top(self) -> float:
@@ -105,7 +108,8 @@ class ScriptedExpert:
     def _pick(self, obj: str, j: int):
         for _ in range(self.max_retries + 1):
             grasp, yaw = self._grasp_pose(obj)
-            yield from self._move(grasp + [0, 0, 0.1], yaw, _OPEN, "approach", j, tol=0.02)
+            above = max(grasp[2] + 0.1, max((o.top for o in self._neighbours(obj, grasp)), default=0) + 0.04)
+            yield from self._move(np.array([*grasp[:2], above]), yaw, _OPEN, "approach", j, tol=0.02)
             grasp, yaw = self._grasp_pose(obj)
             yield from self._move(grasp, yaw, _OPEN, "approach", j, tol=0.008, steps=60)
             yield from self._hold(_CLOSE, 12, "grasp", j + 1)
@@ -132,13 +136,48 @@ class ScriptedExpert:
         g = self._geometry(obj)
         top = g.centre[2] + g.half[2]
         height = 2 * g.half[2]
-        narrow = min(g.half[:2]) * 2
-        if narrow > 0.07:  # wider than the open gripper (bowls, plates): grasp the rim nearest the robot
+        if g.width > 0.07:  # wider than the open gripper (bowls, plates): grasp the rim nearest the robot
             radius = float(np.max(g.half[:2]))
             point = g.centre + [-(radius - 0.015), 0, 0]
             return np.array([point[0], point[1], top - min(0.02, 0.5 * height)]), 0.0
-        depth = min(0.03, 0.5 * height)
-        return np.array([g.centre[0], g.centre[1], top - depth]), g.narrow_yaw
+        point = np.array([g.centre[0], g.centre[1], top - min(0.03, 0.5 * height)])
+        return point + self._clearance_shift(obj, point, g), g.narrow_yaw
+
+    def _neighbours(self, obj: str, point: np.ndarray, radius: float = 0.2) -> list[_Geometry]:
+        """Geometry of the other objects whose centres lie within ``radius`` (m) of ``point`` horizontally."""
+        others = (self._geometry(o) for o in self.env._scene.base.obj_body_id if o != obj)
+        return [o for o in others if np.linalg.norm((o.centre - point)[:2]) < radius]
+
+    def _clearance_shift(self, obj: str, point: np.ndarray, g: _Geometry) -> np.ndarray:
+        """(3,) horizontal shift of the grasp point, within the grip's slack across the object and
+        its length along it, that keeps the open fingers and the hand clear of neighbours (a milk
+        carton beside a flat box); zero when the centred grasp is already clear."""
+        line = np.array([np.cos(g.narrow_yaw), np.sin(g.narrow_yaw)])
+        perp = np.array([-line[1], line[0]])
+        across = max(0.0, (_GRIP_OPEN - g.width) / 2 - 0.008)
+        along = max(0.0, g.length / 2 - 0.012)
+        others = [o for o in self._neighbours(obj, point) if o.top > point[2]]
+        # the open gripper seen from above: (offset along the line, half along the line, half across, bottom z)
+        parts = [(-0.052, 0.013, 0.011, -0.01), (0.052, 0.013, 0.011, -0.01), (0.0, 0.1, 0.032, 0.03)]
+
+        def clearance(shift: np.ndarray) -> float:
+            gaps = [np.inf]
+            for offset, half_line, half_perp, bottom in parts:
+                centre = point[:2] + shift + line * offset
+                half = np.abs(line) * half_line + np.abs(perp) * half_perp  # world AABB of the part
+                gaps += [
+                    np.linalg.norm(np.maximum(np.abs(centre - o.centre[:2]) - half - o.half[:2], 0))
+                    for o in others
+                    if o.top > point[2] + bottom
+                ]
+            return float(min(gaps))
+
+        shifts = [line * a + perp * b for a in np.linspace(-across, across, 5) for b in np.linspace(-along, along, 7)]
+        if clearance(np.zeros(2)) >= 0.015:
+            return np.zeros(3)
+        clear = [sh for sh in shifts if clearance(sh) >= 0.015]
+        best = min(clear, key=np.linalg.norm) if clear else max(shifts, key=clearance)
+        return np.array([*best, 0.0])
 
     def _target_point(self, target: str, inside: bool) -> tuple[np.ndarray, float, float]:
         """(xy, release surface z, clearance z) for an object released over ``target``."""
@@ -359,7 +398,7 @@ class ScriptedExpert:
         local = (pts - data.xpos[body]) @ frame
         extent = np.ptp(local[:, :2], axis=0)
         axis = frame[:, int(np.argmin(extent))]
-        return _Geometry((lo + hi) / 2, (hi - lo) / 2, float(np.arctan2(axis[1], axis[0])))
+        return _Geometry((lo + hi) / 2, (hi - lo) / 2, float(np.arctan2(axis[1], axis[0])), float(extent.min()), float(extent.max()))
 
 
 def _collides(model, g: int) -> bool:
