@@ -149,9 +149,11 @@ class ScriptedExpert:
         return [o for o in others if np.linalg.norm((o.centre - point)[:2]) < radius]
 
     def _clearance_shift(self, obj: str, point: np.ndarray, g: _Geometry) -> np.ndarray:
-        """(3,) horizontal shift of the grasp point, within the grip's slack across the object and
-        its length along it, that keeps the open fingers and the hand clear of neighbours (a milk
-        carton beside a flat box); zero when the centred grasp is already clear."""
+        """(3,) horizontal shift of the grasp point that keeps the open gripper clear of neighbours.
+
+        The shift stays within the grip's slack across the object and its length along it (a flat
+        box beside a milk carton); zero when the centred grasp is already clear.
+        """
         line = np.array([np.cos(g.narrow_yaw), np.sin(g.narrow_yaw)])
         perp = np.array([-line[1], line[0]])
         across = max(0.0, (_GRIP_OPEN - g.width) / 2 - 0.008)
@@ -398,7 +400,8 @@ class ScriptedExpert:
         local = (pts - data.xpos[body]) @ frame
         extent = np.ptp(local[:, :2], axis=0)
         axis = frame[:, int(np.argmin(extent))]
-        return _Geometry((lo + hi) / 2, (hi - lo) / 2, float(np.arctan2(axis[1], axis[0])), float(extent.min()), float(extent.max()))
+        yaw = float(np.arctan2(axis[1], axis[0]))
+        return _Geometry((lo + hi) / 2, (hi - lo) / 2, yaw, float(extent.min()), float(extent.max()))
 
 
 def _collides(model, g: int) -> bool:
