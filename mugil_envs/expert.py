@@ -35,6 +35,7 @@ _OPEN, _CLOSE = -1.0, 1.0
 _SAFE_Z = 0.12  # transport clearance above the table's objects (m)
 _GAIN = 15.0  # action per metre of error (OSC: action 1 = 5 cm per step)
 _MAX_SPEED = 0.8
+_STALL_STEPS = 8  # a move ends once the grip has moved < 2 mm (and turned < 2 mrad) in this many steps
 _GRIP_OPEN = 0.08  # distance between the open finger pads (m)
 _DOWN = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # the hand's start frame: pointing down
 
@@ -122,7 +123,7 @@ class ScriptedExpert:
         obj, target = place.obj, place.target
         eef = self._eef()
         below = eef[2] - self._geometry(obj).centre[2] + self._geometry(obj).half[2]  # grip to object bottom
-        xy, top, clear = self._target_point(target, place.kind == "place_in")
+        xy, top, clear = self._target_point(obj, target, place.kind == "place_in")
         lift = max(eef[2] + _SAFE_Z, clear + below + 0.04)
         yield from self._move(np.array([eef[0], eef[1], lift]), None, _CLOSE, "lift", j, tol=0.02)
         offset = self._geometry(obj).centre[:2] - self._eef()[:2]  # keep the object, not the hand, over the target
@@ -136,12 +137,37 @@ class ScriptedExpert:
         g = self._geometry(obj)
         top = g.centre[2] + g.half[2]
         height = 2 * g.half[2]
+        if g.width > 0.07 and height > g.width:  # tall and wider than the grip (a moka pot): its handle
+            return self._handle_pose(obj)
         if g.width > 0.07:  # wider than the open gripper (bowls, plates): grasp the rim nearest the robot
             radius = float(np.max(g.half[:2]))
             point = g.centre + [-(radius - 0.015), 0, 0]
             return np.array([point[0], point[1], top - min(0.02, 0.5 * height)]), 0.0
         point = np.array([g.centre[0], g.centre[1], top - min(0.03, 0.5 * height)])
         return point + self._clearance_shift(obj, point, g), g.narrow_yaw
+
+    def _handle_pose(self, obj: str) -> tuple[np.ndarray, float]:
+        """(grasp point (3,), finger yaw) at the tallest part standing out of the object's core.
+
+        The core is its largest collision geom; the fingers close across the part's thin side.
+        """
+        scene = self.env._scene
+        model, data = scene.sim.model._model, scene.sim.data._data
+        body = scene.base.obj_body_id[obj]
+        frame, origin = data.xmat[body].reshape(3, 3), data.xpos[body]
+        parts = [(_geom_points(model, data, g) - origin) @ frame for g in range(model.ngeom)
+                 if model.geom_bodyid[g] == body and _collides(model, g)]  # fmt: skip
+        core = max(parts, key=lambda p: np.prod(np.ptp(p, axis=0)))
+        centre, radius = core.mean(0)[:2], float(np.ptp(core[:, :2], axis=0).max() / 2)
+
+        def gap(p: np.ndarray) -> float:  # from the core's axis to the part's nearest side
+            return float(np.linalg.norm(np.clip(centre, p[:, :2].min(0), p[:, :2].max(0)) - centre))
+
+        outside = [p for p in parts if gap(p) > radius + 0.01] or [core]
+        handle = max(outside, key=lambda p: np.ptp(p[:, 2]))
+        thin = frame[:, int(np.argmin(np.ptp(handle[:, :2], axis=0)))]
+        point = origin + frame @ ((handle.min(0) + handle.max(0)) / 2)
+        return point, float(np.arctan2(thin[1], thin[0]))
 
     def _neighbours(self, obj: str, point: np.ndarray, radius: float = 0.2) -> list[_Geometry]:
         """Geometry of the other objects whose centres lie within ``radius`` (m) of ``point`` horizontally."""
@@ -157,7 +183,7 @@ class ScriptedExpert:
         line = np.array([np.cos(g.narrow_yaw), np.sin(g.narrow_yaw)])
         perp = np.array([-line[1], line[0]])
         across = max(0.0, (_GRIP_OPEN - g.width) / 2 - 0.008)
-        along = max(0.0, g.length / 2 - 0.012)
+        along = max(0.0, g.length / 2 - 0.012) if g.length > g.width + 0.02 else 0.0  # round: centred
         others = [o for o in self._neighbours(obj, point) if o.top > point[2]]
         # the open gripper seen from above: (offset along the line, half along the line, half across, bottom z)
         parts = [(-0.052, 0.013, 0.011, -0.01), (0.052, 0.013, 0.011, -0.01), (0.0, 0.1, 0.032, 0.03)]
@@ -181,10 +207,10 @@ class ScriptedExpert:
         best = min(clear, key=np.linalg.norm) if clear else max(shifts, key=clearance)
         return np.array([*best, 0.0])
 
-    def _target_point(self, target: str, inside: bool) -> tuple[np.ndarray, float, float]:
-        """(xy, release surface z, clearance z) for an object released over ``target``."""
+    def _target_point(self, obj: str, target: str, inside: bool) -> tuple[np.ndarray, float, float]:
+        """(xy, release surface z, clearance z) for ``obj`` released over ``target``."""
         base, data, model = self.env._scene.base, self.env._scene.sim.data, self.env._scene.sim.model
-        if target in base.object_sites_dict:  # a region: release at its centre (inside: at its floor)
+        if target in base.object_sites_dict:  # a region: release at a free spot (inside: at its floor)
             centre = data.get_site_xpos(target)
             size = np.abs(np.asarray(base.object_sites_dict[target].size, float))
             surface = float(centre[2] - (size[2] if inside and len(size) > 2 else 0.0))
@@ -192,10 +218,28 @@ class ScriptedExpert:
             clear = surface
             if owner and inside:  # a container: clear its walls
                 clear = max(surface, float(self._body_geometry(owner, near=centre).top))
-            return centre[:2].copy(), surface, clear
+            return self._free_spot(obj, centre[:2], size[:2], surface), surface, clear
         g = self._geometry(target)
         top = float(g.centre[2] + g.half[2])
         return g.centre[:2].copy(), (top if not inside else float(g.centre[2] - g.half[2] + 0.02)), top
+
+    def _free_spot(self, obj: str, centre: np.ndarray, half: np.ndarray, surface: float) -> np.ndarray:
+        """(2,) the point of a region nearest its ``centre`` (2,) where ``obj`` clears what stands on it.
+
+        ``half`` (2,): the region's half size; objects whose bottom lies above ``surface`` stand on it
+        (the first moka pot, when the second is placed).
+        """
+        radius = float(self._geometry(obj).half[:2].max())
+        others = self._neighbours(obj, np.array([*centre, 0.0]), radius=0.3)
+        others = [o for o in others if o.centre[2] - o.half[2] > surface - 0.02]
+
+        def clearance(xy: np.ndarray) -> float:
+            gaps = [np.linalg.norm(np.maximum(np.abs(xy - o.centre[:2]) - o.half[:2], 0)) - radius for o in others]
+            return min(gaps, default=np.inf)
+
+        grid = np.linspace(-0.6, 0.6, 7)
+        spots = sorted((centre + half * [a, b] for a in grid for b in grid), key=lambda p: np.linalg.norm(p - centre))
+        return next((p for p in spots if clearance(p) >= 0.01), max(spots, key=clearance))
 
     # --- push, knobs, drawers and doors ------------------------------------------------------
 
@@ -339,6 +383,7 @@ class ScriptedExpert:
         """Way-point move; ``yaw``: finger yaw to hold, or ``rot``: a full (3, 3) target site frame."""
         self._gripper = gripper
         target = np.asarray(target, float)
+        trail = []  # (grip position, rotation error), to stop a move that is blocked
         for _ in range(steps):
             error = target - self._eef()
             turn = np.zeros(3)
@@ -346,6 +391,9 @@ class ScriptedExpert:
                 turn = _rotation_error(rot, self._eef_frame())
             elif yaw is not None:
                 turn[2] = _wrap(yaw - self._fingers_yaw())
+            trail.append(np.concatenate([error, turn]))
+            if len(trail) > _STALL_STEPS and np.abs(trail[-1] - trail[-1 - _STALL_STEPS]).max() < 0.002:
+                return
             if np.linalg.norm(error) < tol and np.linalg.norm(turn) < 0.05:
                 return
             action = np.zeros(7, np.float32)
