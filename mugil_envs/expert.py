@@ -37,6 +37,9 @@ _GAIN = 15.0  # action per metre of error (OSC: action 1 = 5 cm per step)
 _MAX_SPEED = 0.8
 _STALL_STEPS = 8  # a move ends once the grip has moved < 2 mm (and turned < 2 mrad) in this many steps
 _GRIP_OPEN = 0.08  # distance between the open finger pads (m)
+# the open gripper seen from above, in the grip frame: (offset along the finger line, half extent
+# along it, half extent across it, bottom z), for the two fingers and the hand
+_GRIPPER_PARTS = ((-0.052, 0.013, 0.011, -0.01), (0.052, 0.013, 0.011, -0.01), (0.0, 0.1, 0.032, 0.03))
 _DOWN = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # the hand's start frame: pointing down
 
 
@@ -110,7 +113,8 @@ class ScriptedExpert:
         for _ in range(self.max_retries + 1):
             grasp, yaw = self._grasp_pose(obj)
             above = max(grasp[2] + 0.1, max((o.top for o in self._neighbours(obj, grasp)), default=0) + 0.04)
-            yield from self._move(np.array([*grasp[:2], above]), yaw, _OPEN, "approach", j, tol=0.02)
+            transit = max(above, self._eef()[2])  # never lower on the way: what was just left stays clear
+            yield from self._move(np.array([*grasp[:2], transit]), yaw, _OPEN, "approach", j, tol=0.02)
             grasp, yaw = self._grasp_pose(obj)
             yield from self._move(grasp, yaw, _OPEN, "approach", j, tol=0.008, steps=60)
             yield from self._hold(_CLOSE, 12, "grasp", j + 1)
@@ -127,11 +131,11 @@ class ScriptedExpert:
         lift = max(eef[2] + _SAFE_Z, clear + below + 0.04)
         yield from self._move(np.array([eef[0], eef[1], lift]), None, _CLOSE, "lift", j, tol=0.02)
         offset = self._geometry(obj).centre[:2] - self._eef()[:2]  # keep the object, not the hand, over the target
-        high = lift
-        yield from self._move(np.array([*(xy - offset), high]), None, _CLOSE, "transport", j, tol=0.01, steps=120)
+        yield from self._move(np.array([*(xy - offset), lift]), None, _CLOSE, "transport", j, tol=0.01, steps=120)
         yield from self._move(np.array([*(xy - offset), top + below + 0.015]), None, _CLOSE, "release", j + 1, tol=0.01)
         yield from self._hold(_OPEN, 10, "release", j + 1)
-        yield from self._move(self._eef() + [0, 0, 0.08], None, _OPEN, "retreat", j + 1, tol=0.02, steps=30)
+        up = max(self._eef()[2] + 0.08, clear + 0.06)  # fingertips clear of the container's walls
+        yield from self._move(np.array([*self._eef()[:2], up]), None, _OPEN, "retreat", j + 1, tol=0.02, steps=30)
 
     def _grasp_pose(self, obj: str) -> tuple[np.ndarray, float]:
         g = self._geometry(obj)
@@ -139,12 +143,32 @@ class ScriptedExpert:
         height = 2 * g.half[2]
         if g.width > 0.07 and height > g.width:  # tall and wider than the grip (a moka pot): its handle
             return self._handle_pose(obj)
-        if g.width > 0.07:  # wider than the open gripper (bowls, plates): grasp the rim nearest the robot
-            radius = float(np.max(g.half[:2]))
-            point = g.centre + [-(radius - 0.015), 0, 0]
-            return np.array([point[0], point[1], top - min(0.02, 0.5 * height)]), 0.0
+        if g.width > 0.07:  # wider than the open gripper (bowls, plates, mugs): a rim point clear of neighbours
+            return self._clearest(obj, self._rim_poses(obj, top - min(0.02, 0.5 * height)))
         point = np.array([g.centre[0], g.centre[1], top - min(0.03, 0.5 * height)])
         return point + self._clearance_shift(obj, point, g), g.narrow_yaw
+
+    def _rim_poses(self, obj: str, z: float) -> list[tuple[np.ndarray, float]]:
+        """Grasp poses on the rim at height ``z``, fingers radial; the side nearest the robot first.
+
+        The rim is read from the collision points in the object's top centimetre, so a mug's
+        handle neither shifts the centre nor counts as rim.
+        """
+        scene = self.env._scene
+        model, data = scene.sim.model._model, scene.sim.data._data
+        body = scene.base.obj_body_id[obj]
+        points = np.concatenate([_geom_points(model, data, g) for g in range(model.ngeom)
+                                 if model.geom_bodyid[g] == body and _collides(model, g)])  # fmt: skip
+        rim = points[points[:, 2] > points[:, 2].max() - 0.01, :2]  # the top centimetre
+        centre = (rim.min(0) + rim.max(0)) / 2
+        poses = []
+        for a in np.pi + np.radians([0, 30, -30, 60, -60, 90, -90, 120, -120, 180]):
+            u = np.array([np.cos(a), np.sin(a)])
+            along, across = (rim - centre) @ u, (rim - centre) @ [-u[1], u[0]]
+            if (np.abs(across) < 0.02).any():
+                reach = float(along[np.abs(across) < 0.02].max())
+                poses.append((np.array([*(centre + (reach - 0.015) * u), z]), float(a)))
+        return poses
 
     def _handle_pose(self, obj: str) -> tuple[np.ndarray, float]:
         """(grasp point (3,), finger yaw) at the tallest part standing out of the object's core.
@@ -184,14 +208,24 @@ class ScriptedExpert:
         perp = np.array([-line[1], line[0]])
         across = max(0.0, (_GRIP_OPEN - g.width) / 2 - 0.008)
         along = max(0.0, g.length / 2 - 0.012) if g.length > g.width + 0.02 else 0.0  # round: centred
-        others = [o for o in self._neighbours(obj, point) if o.top > point[2]]
-        # the open gripper seen from above: (offset along the line, half along the line, half across, bottom z)
-        parts = [(-0.052, 0.013, 0.011, -0.01), (0.052, 0.013, 0.011, -0.01), (0.0, 0.1, 0.032, 0.03)]
+        shifts = [line * a + perp * b for a in np.linspace(-across, across, 5) for b in np.linspace(-along, along, 7)]
+        shifts.sort(key=np.linalg.norm)
+        best = self._clearest(obj, [(point + [*sh, 0.0], g.narrow_yaw) for sh in shifts])
+        return best[0] - point
 
-        def clearance(shift: np.ndarray) -> float:
+    def _clearest(self, obj: str, poses: list[tuple[np.ndarray, float]]) -> tuple[np.ndarray, float]:
+        """The first grasp pose ``(point (3,), finger yaw)`` that keeps the open gripper 1.5 cm clear.
+
+        Clear of the neighbours of ``obj``; if none does, the pose that clears them most.
+        """
+        others = self._neighbours(obj, poses[0][0])
+
+        def clearance(point: np.ndarray, yaw: float) -> float:
+            line = np.array([np.cos(yaw), np.sin(yaw)])
+            perp = np.array([-line[1], line[0]])
             gaps = [np.inf]
-            for offset, half_line, half_perp, bottom in parts:
-                centre = point[:2] + shift + line * offset
+            for offset, half_line, half_perp, bottom in _GRIPPER_PARTS:
+                centre = point[:2] + line * offset
                 half = np.abs(line) * half_line + np.abs(perp) * half_perp  # world AABB of the part
                 gaps += [
                     np.linalg.norm(np.maximum(np.abs(centre - o.centre[:2]) - half - o.half[:2], 0))
@@ -200,12 +234,7 @@ class ScriptedExpert:
                 ]
             return float(min(gaps))
 
-        shifts = [line * a + perp * b for a in np.linspace(-across, across, 5) for b in np.linspace(-along, along, 7)]
-        if clearance(np.zeros(2)) >= 0.015:
-            return np.zeros(3)
-        clear = [sh for sh in shifts if clearance(sh) >= 0.015]
-        best = min(clear, key=np.linalg.norm) if clear else max(shifts, key=clearance)
-        return np.array([*best, 0.0])
+        return next((p for p in poses if clearance(*p) >= 0.015), max(poses, key=lambda p: clearance(*p)))
 
     def _target_point(self, obj: str, target: str, inside: bool) -> tuple[np.ndarray, float, float]:
         """(xy, release surface z, clearance z) for ``obj`` released over ``target``."""
@@ -218,27 +247,28 @@ class ScriptedExpert:
             clear = surface
             if owner and inside:  # a container: clear its walls
                 clear = max(surface, float(self._body_geometry(owner, near=centre).top))
-            return self._free_spot(obj, centre[:2], size[:2], surface), surface, clear
+            return self._free_spot(obj, centre[:2], size[:2], surface, inside), surface, clear
         g = self._geometry(target)
         top = float(g.centre[2] + g.half[2])
         return g.centre[:2].copy(), (top if not inside else float(g.centre[2] - g.half[2] + 0.02)), top
 
-    def _free_spot(self, obj: str, centre: np.ndarray, half: np.ndarray, surface: float) -> np.ndarray:
+    def _free_spot(self, obj: str, centre: np.ndarray, half: np.ndarray, surface: float, inside: bool) -> np.ndarray:
         """(2,) the point of a region nearest its ``centre`` (2,) where ``obj`` clears what stands on it.
 
-        ``half`` (2,): the region's half size; objects whose bottom lies above ``surface`` stand on it
-        (the first moka pot, when the second is placed).
+        ``half`` (2,): the region's half size; ``inside``: keep all of ``obj`` within it (a basket),
+        else only its centre. Objects whose bottom lies above ``surface`` stand on it (the first moka
+        pot, when the second is placed), unless they are larger than the region (the basket).
         """
-        radius = float(self._geometry(obj).half[:2].max())
+        size = self._geometry(obj).half[:2]
         others = self._neighbours(obj, np.array([*centre, 0.0]), radius=0.3)
-        others = [o for o in others if o.centre[2] - o.half[2] > surface - 0.02]
+        others = [o for o in others if o.centre[2] - o.half[2] > surface - 0.02 and (o.half[:2] < half).any()]
 
-        def clearance(xy: np.ndarray) -> float:
-            gaps = [np.linalg.norm(np.maximum(np.abs(xy - o.centre[:2]) - o.half[:2], 0)) - radius for o in others]
-            return min(gaps, default=np.inf)
+        def clearance(xy: np.ndarray) -> float:  # box separation; negative: overlap depth
+            return min((float(np.max(np.abs(xy - o.centre[:2]) - o.half[:2] - size)) for o in others), default=np.inf)
 
-        grid = np.linspace(-0.6, 0.6, 7)
-        spots = sorted((centre + half * [a, b] for a in grid for b in grid), key=lambda p: np.linalg.norm(p - centre))
+        reach = np.maximum(half - size, 0.005) if inside else 0.9 * half
+        grid = np.linspace(-1.0, 1.0, 7)
+        spots = sorted((centre + reach * [a, b] for a in grid for b in grid), key=lambda p: np.linalg.norm(p - centre))
         return next((p for p in spots if clearance(p) >= 0.01), max(spots, key=clearance))
 
     # --- push, knobs, drawers and doors ------------------------------------------------------
