@@ -36,6 +36,7 @@ _SAFE_Z = 0.12  # transport clearance above the table's objects (m)
 _GAIN = 15.0  # action per metre of error (OSC: action 1 = 5 cm per step)
 _MAX_SPEED = 0.8
 _STALL_STEPS = 8  # a move ends once the grip has moved < 2 mm (and turned < 2 mrad) in this many steps
+_PRESS_TILT = 0.35  # rad: the hand's tilt when pressing a drawer shut
 _GRIP_OPEN = 0.08  # distance between the open finger pads (m)
 # the open gripper seen from above, in the grip frame: (offset along the finger line, half extent
 # along it, half extent across it, bottom z), for the two fingers and the hand
@@ -377,18 +378,25 @@ class ScriptedExpert:
         return out, _geom_points(model, data, handle).mean(0)
 
     def _push_drawer(self, s: Stage, j: int, body: int, joint: int):
-        """Closed fingers spread across the drawer in front of its handle, then press it shut."""
+        """Closed fingers spread across the drawer in front of its handle, then press it shut.
+
+        The hand is tilted about the finger line so the fingertips lead: the forearm then stays
+        clear of the cabinet front above a bottom drawer.
+        """
         out, bar = self._drawer_handle(body, joint)
         yaw = _yaw_across(out)
         start = bar + out * 0.05
         yield from self._move(start + [0, 0, 0.08], yaw, _CLOSE, "approach", j, tol=0.02)
-        yield from self._move(start, yaw, _CLOSE, "approach", j, tol=0.01, steps=40)
-        for _ in range(10):
+        frame = self._eef_frame()
+        tilts = [_axis_rotation(frame[:, 0], a) @ frame for a in (_PRESS_TILT, -_PRESS_TILT)]
+        rot = min(tilts, key=lambda r: r[:, 2] @ out)  # pointing away from the drawer's opening side
+        yield from self._move(start, None, _CLOSE, "approach", j, tol=0.01, steps=40, rot=rot)
+        for _ in range(12):
             if self.env._tracker._goal(s):
                 break
-            yield from self._move(self._eef() - out * 0.04, yaw, _CLOSE, "press", j + 1, steps=8)
+            yield from self._move(self._eef() - out * 0.04, None, _CLOSE, "press", j + 1, steps=8, rot=rot)
         yield from self._move(
-            self._eef() + out * 0.05 + [0, 0, 0.05], None, _OPEN, "retreat", j + 1, tol=0.02, steps=30
+            self._eef() + out * 0.05 + [0, 0, 0.05], None, _OPEN, "retreat", j + 1, tol=0.02, steps=30, rot=_DOWN
         )
 
     def _pull_drawer(self, s: Stage, j: int, body: int, joint: int):
@@ -512,6 +520,12 @@ def _rotation_error(target: np.ndarray, current: np.ndarray) -> np.ndarray:
         return np.zeros(3)
     axis = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]]) / (2 * np.sin(angle))
     return axis * angle
+
+
+def _axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
+    """(3, 3) rotation by ``angle`` about unit ``axis`` (Rodrigues)."""
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
 
 
 def _yaw_across(direction: np.ndarray) -> float:
