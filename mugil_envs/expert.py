@@ -97,10 +97,13 @@ class ScriptedExpert:
                 yield from self._push(stages[j + 1], j)
                 j += 2  # reach + push
             elif s.kind == "reach":
-                yield from self._pick(s.obj, j)
+                place = stages[j + 3] if j + 3 < len(stages) else None
+                side = self._side_opening(place.target) if place is not None and place.kind == "place_in" else None
+                yield from self._pick(s.obj, j, by_handle=side is not None)
                 j += 2  # reach + grasp
             elif s.kind == "carry":
-                yield from self._place(stages[j + 1], j)
+                side = self._side_opening(stages[j + 1].target) if stages[j + 1].kind == "place_in" else None
+                yield from (self._place(stages[j + 1], j) if side is None else self._slide_in(stages[j + 1], j, side))
                 j += 2  # carry + place
             elif s.kind in ("reach_knob", "reach_handle", "reach_door"):
                 yield from self._articulate(stages[j + 1], j)
@@ -110,13 +113,15 @@ class ScriptedExpert:
 
     # --- pick and place --------------------------------------------------------------------
 
-    def _pick(self, obj: str, j: int):
+    def _pick(self, obj: str, j: int, by_handle: bool = False):
+        """``by_handle``: hold it by its handle (to slide it into a box open at the side)."""
+        pose = self._handle_pose if by_handle else self._grasp_pose
         for _ in range(self.max_retries + 1):
-            grasp, yaw = self._grasp_pose(obj)
+            grasp, yaw = pose(obj)
             above = max(grasp[2] + 0.1, max((o.top for o in self._neighbours(obj, grasp)), default=0) + 0.04)
             transit = max(above, self._eef()[2])  # never lower on the way: what was just left stays clear
             yield from self._move(np.array([*grasp[:2], transit]), yaw, _OPEN, "approach", j, tol=0.02)
-            grasp, yaw = self._grasp_pose(obj)
+            grasp, yaw = pose(obj)
             yield from self._move(grasp, yaw, _OPEN, "approach", j, tol=0.008, steps=60)
             yield from self._hold(_CLOSE, 12, "grasp", j + 1)
             if self.env._tracker._grasped(obj):
@@ -137,6 +142,53 @@ class ScriptedExpert:
         yield from self._hold(_OPEN, 10, "release", j + 1)
         up = max(self._eef()[2] + 0.08, clear + 0.06)  # fingertips clear of the container's walls
         yield from self._move(np.array([*self._eef()[:2], up]), None, _OPEN, "retreat", j + 1, tol=0.02, steps=30)
+
+    def _side_opening(self, target: str) -> np.ndarray | None:
+        """Unit horizontal direction (3,) out of a region closed above but open at a side (a microwave).
+
+        From rays cast from its centre; None for a region open above, or not a site.
+        """
+        if target not in self.env._scene.base.object_sites_dict:
+            return None
+        model, data = self.env._scene.sim.model._model, self.env._scene.sim.data._data
+        centre = self.env._scene.sim.data.get_site_xpos(target).copy()
+        if not 0 <= _ray(model, data, centre, np.array([0.0, 0.0, 1.0])) < 0.3:
+            return None
+        ways = [np.array([np.cos(a), np.sin(a), 0.0]) for a in np.linspace(0, 2 * np.pi, 16, endpoint=False)]
+        free = [w for w in ways if not 0 <= _ray(model, data, centre, w) < 0.5]
+        return _unit(np.mean(free, axis=0)) if free else None  # the middle of the open arc
+
+    def _slide_in(self, place: Stage, j: int, out: np.ndarray):
+        """Slide an object held by its handle into a box open along ``out`` (3,), the hand outside.
+
+        Carry it in front of the opening, turn it to face in, lower it to the floor, slide it in,
+        release and back out.
+        """
+        scene = self.env._scene
+        model, data = scene.sim.model._model, scene.sim.data._data
+        body = scene.base.obj_body_id[place.obj]
+        centre = scene.sim.data.get_site_xpos(place.target).copy()
+        floor = centre[2] - _ray(model, data, centre, np.array([0.0, 0.0, -1.0]))
+        owner = int(model.site_bodyid[model.site(place.target).id])
+        box = self._body_geometry(owner, near=centre)
+        front = float(np.max((np.array(_box_corners(box)) - centre) @ out))  # the opening's plane along ``out``
+        g = self._geometry(place.obj)
+        below = self._eef()[2] - (g.centre[2] - g.half[2])
+        lift = max(self._eef()[2] + _SAFE_Z, box.top + below + 0.04)
+        yield from self._move(np.array([*self._eef()[:2], lift]), None, _CLOSE, "lift", j, tol=0.02)
+        reach = data.xpos[body] - self._eef()
+        turn = np.arctan2(-out[1], -out[0]) - np.arctan2(reach[1], reach[0])  # the object ahead of the hand
+        yield from self._move(self._eef(), self._fingers_yaw() + turn, _CLOSE, "transport", j, tol=0.02, steps=30)
+        length = float(np.linalg.norm((data.xpos[body] - self._eef())[:2]))
+        grip = centre + out * max(length, front + 0.04)  # the hand stays 4 cm outside the opening
+        grip[2] = floor + below + 0.012
+        yaw = self._fingers_yaw()
+        yield from self._move(np.array([*(grip + out * 0.12)[:2], lift]), yaw, _CLOSE, "transport", j, steps=120)
+        yield from self._move(grip + out * 0.12, yaw, _CLOSE, "transport", j, tol=0.01)
+        yield from self._move(grip, yaw, _CLOSE, "release", j + 1, tol=0.01, steps=60)
+        yield from self._hold(_OPEN, 10, "release", j + 1)
+        yield from self._move(self._eef() + out * 0.12, None, _OPEN, "retreat", j + 1, tol=0.02, steps=40)
+        yield from self._move(self._eef() + [0, 0, 0.08], None, _OPEN, "retreat", j + 1, tol=0.02, steps=30)
 
     def _grasp_pose(self, obj: str) -> tuple[np.ndarray, float]:
         g = self._geometry(obj)
@@ -174,7 +226,9 @@ class ScriptedExpert:
     def _handle_pose(self, obj: str) -> tuple[np.ndarray, float]:
         """(grasp point (3,), finger yaw) at the tallest part standing out of the object's core.
 
-        The core is its largest collision geom; the fingers close across the part's thin side.
+        The core's footprint is the wider of its largest collision geom's (a moka pot's body) and
+        its top centimetre's (a mug's rim); the finger line is perpendicular to the way the part
+        stands out, so the hand stays beside the core.
         """
         scene = self.env._scene
         model, data = scene.sim.model._model, scene.sim.data._data
@@ -182,17 +236,20 @@ class ScriptedExpert:
         frame, origin = data.xmat[body].reshape(3, 3), data.xpos[body]
         parts = [(_geom_points(model, data, g) - origin) @ frame for g in range(model.ngeom)
                  if model.geom_bodyid[g] == body and _collides(model, g)]  # fmt: skip
-        core = max(parts, key=lambda p: np.prod(np.ptp(p, axis=0)))
-        centre, radius = core.mean(0)[:2], float(np.ptp(core[:, :2], axis=0).max() / 2)
+        points = np.concatenate(parts)
+        largest = max(parts, key=lambda p: np.prod(np.ptp(p, axis=0)))
+        rim = points[points[:, 2] > points[:, 2].max() - 0.01]
+        core = max(largest[:, :2], rim[:, :2], key=lambda p: np.ptp(p, axis=0).max())
+        centre, radius = (core.min(0) + core.max(0)) / 2, float(np.ptp(core, axis=0).max() / 2)
 
         def gap(p: np.ndarray) -> float:  # from the core's axis to the part's nearest side
             return float(np.linalg.norm(np.clip(centre, p[:, :2].min(0), p[:, :2].max(0)) - centre))
 
-        outside = [p for p in parts if gap(p) > radius + 0.01] or [core]
+        outside = [p for p in parts if gap(p) > radius + 0.01] or [largest]
         handle = max(outside, key=lambda p: np.ptp(p[:, 2]))
-        thin = frame[:, int(np.argmin(np.ptp(handle[:, :2], axis=0)))]
-        point = origin + frame @ ((handle.min(0) + handle.max(0)) / 2)
-        return point, float(np.arctan2(thin[1], thin[0]))
+        middle = (handle.min(0) + handle.max(0)) / 2
+        radial = frame @ [*(middle[:2] - centre), 0.0]
+        return origin + frame @ middle, _yaw_across(radial[:2])
 
     def _neighbours(self, obj: str, point: np.ndarray, radius: float = 0.2) -> list[_Geometry]:
         """Geometry of the other objects whose centres lie within ``radius`` (m) of ``point`` horizontally."""
@@ -312,7 +369,10 @@ class ScriptedExpert:
             yield from self._swing_door(s, j, body, joint)
 
     def _swing_door(self, s: Stage, j: int, body: int, joint: int):
-        """Push a hinged door at its far edge along the arc, re-aiming at the edge as it swings."""
+        """Push a hinged door at its far edge along the arc, re-aiming at the edge as it swings.
+
+        The hand is tilted, fingertips leading, so it clears the frame above the door as it shuts.
+        """
         scene = self.env._scene
         model, data = scene.sim.model._model, scene.sim.data._data
         bodies = {body} | {b for b in range(model.nbody) if descends(model, b, body)}
@@ -331,16 +391,17 @@ class ScriptedExpert:
             return np.array([*point[:2], points[:, 2].mean()]), tangent
 
         point, tangent = edge()
-        yaw = _yaw_across(tangent)
         start = point - tangent * 0.05
-        yield from self._move(start + [0, 0, 0.08], yaw, _CLOSE, "approach", j, tol=0.02)
-        yield from self._move(start, yaw, _CLOSE, "approach", j, tol=0.01, steps=40)
-        for _ in range(15):
+        top = max(float(_geom_points(model, data, g)[:, 2].max()) for g in geoms)
+        high = max(start[2] + 0.08, top + 0.04, self._eef()[2])  # over the door, not through it
+        yield from self._move(np.array([*start[:2], high]), _yaw_across(tangent), _CLOSE, "approach", j, tol=0.02)
+        yield from self._move(start, None, _CLOSE, "approach", j, tol=0.01, steps=40, rot=self._pressing_frame(tangent))
+        for _ in range(25):
             if self.env._tracker._goal(s):
                 break
             point, tangent = edge()
-            yaw = _yaw_across(tangent)
-            yield from self._move(point + tangent * 0.03, yaw, _CLOSE, "press", j + 1, steps=8)
+            rot = self._pressing_frame(tangent)
+            yield from self._move(point + tangent * 0.03, None, _CLOSE, "press", j + 1, steps=8, rot=rot)
         yield from self._move(self._eef() - tangent * 0.05 + [0, 0, 0.05], None, _OPEN, "retreat", j + 1, steps=30)
 
     def _turn_knob(self, s: Stage, j: int, body: int, joint: int):
@@ -387,9 +448,7 @@ class ScriptedExpert:
         yaw = _yaw_across(out)
         start = bar + out * 0.05
         yield from self._move(start + [0, 0, 0.08], yaw, _CLOSE, "approach", j, tol=0.02)
-        frame = self._eef_frame()
-        tilts = [_axis_rotation(frame[:, 0], a) @ frame for a in (_PRESS_TILT, -_PRESS_TILT)]
-        rot = min(tilts, key=lambda r: r[:, 2] @ out)  # pointing away from the drawer's opening side
+        rot = self._pressing_frame(-out)
         yield from self._move(start, None, _CLOSE, "approach", j, tol=0.01, steps=40, rot=rot)
         for _ in range(12):
             if self.env._tracker._goal(s):
@@ -444,6 +503,19 @@ class ScriptedExpert:
         self._gripper = gripper
         for _ in range(steps):
             yield np.array([0, 0, 0, 0, 0, 0, gripper], np.float32), primitive, j
+
+    def _pressing_frame(self, lead: np.ndarray) -> np.ndarray:
+        """(3, 3) site frame for pressing along horizontal ``lead``.
+
+        The hand points down, tilted by ``_PRESS_TILT`` so the fingertips lead (the wrist and
+        forearm trail, clear of what is above the part pressed); the finger line lies across
+        ``lead``, on the side of the current one.
+        """
+        lead = _unit([lead[0], lead[1], 0.0])
+        fingers = np.array([-lead[1], lead[0], 0.0])
+        fingers *= np.sign(fingers @ self._eef_frame()[:, 0]) or 1.0
+        pointing = np.array([0.0, 0.0, -np.cos(_PRESS_TILT)]) + lead * np.sin(_PRESS_TILT)
+        return np.column_stack([fingers, np.cross(pointing, fingers), pointing])
 
     def _eef(self) -> np.ndarray:
         scene = self.env._scene
@@ -512,6 +584,23 @@ def _geom_points(model, data, g: int) -> np.ndarray:
     return local @ rot.T + pos
 
 
+def _unit(v) -> np.ndarray:
+    v = np.asarray(v, float)
+    return v / np.linalg.norm(v)
+
+
+def _ray(model, data, start: np.ndarray, direction: np.ndarray) -> float:
+    """Distance (m) along ``direction`` to the first collision geom from ``start``; -1 if none."""
+    import mujoco
+
+    group = np.array([1, 1, 1, 1, 1, 1], np.uint8)
+    return float(mujoco.mj_ray(model, data, start, direction, group, 1, -1, np.zeros(1, np.int32)))
+
+
+def _box_corners(g: _Geometry) -> list[np.ndarray]:
+    return [g.centre + g.half * [x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]
+
+
 def _rotation_error(target: np.ndarray, current: np.ndarray) -> np.ndarray:
     """(3,) world axis-angle rotating frame ``current`` onto ``target`` (both (3, 3))."""
     r = target @ current.T
@@ -520,12 +609,6 @@ def _rotation_error(target: np.ndarray, current: np.ndarray) -> np.ndarray:
         return np.zeros(3)
     axis = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]]) / (2 * np.sin(angle))
     return axis * angle
-
-
-def _axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
-    """(3, 3) rotation by ``angle`` about unit ``axis`` (Rodrigues)."""
-    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
 
 
 def _yaw_across(direction: np.ndarray) -> float:
