@@ -36,7 +36,7 @@ _SAFE_Z = 0.12  # transport clearance above the table's objects (m)
 _GAIN = 15.0  # action per metre of error (OSC: action 1 = 5 cm per step)
 _MAX_SPEED = 0.8
 _STALL_STEPS = 8  # a move ends once the grip has moved < 2 mm (and turned < 2 mrad) in this many steps
-_PRESS_TILT = 0.35  # rad: the hand's tilt when pressing a drawer shut
+_PRESS_TILT = 0.5  # rad: the hand's tilt when pressing a drawer shut
 _GRIP_OPEN = 0.08  # distance between the open finger pads (m)
 # the open gripper seen from above, in the grip frame: (offset along the finger line, half extent
 # along it, half extent across it, bottom z), for the two fingers and the hand
