@@ -136,7 +136,7 @@ class ScriptedExpert:
         xy, top, clear = self._target_point(obj, target, place.kind == "place_in")
         lift = max(eef[2] + _SAFE_Z, clear + below + 0.04)
         yield from self._move(np.array([eef[0], eef[1], lift]), None, _CLOSE, "lift", j, tol=0.02)
-        offset = self._geometry(obj).centre[:2] - self._eef()[:2]  # keep the object, not the hand, over the target
+        offset = self._origin(obj)[:2] - self._eef()[:2]  # LIBERO's predicates read body origins, not the hand
         yield from self._move(np.array([*(xy - offset), lift]), None, _CLOSE, "transport", j, tol=0.01, steps=120)
         yield from self._move(np.array([*(xy - offset), top + below + 0.015]), None, _CLOSE, "release", j + 1, tol=0.01)
         yield from self._hold(_OPEN, 10, "release", j + 1)
@@ -166,7 +166,6 @@ class ScriptedExpert:
         """
         scene = self.env._scene
         model, data = scene.sim.model._model, scene.sim.data._data
-        body = scene.base.obj_body_id[place.obj]
         centre = scene.sim.data.get_site_xpos(place.target).copy()
         floor = centre[2] - _ray(model, data, centre, np.array([0.0, 0.0, -1.0]))
         owner = int(model.site_bodyid[model.site(place.target).id])
@@ -176,10 +175,10 @@ class ScriptedExpert:
         below = self._eef()[2] - (g.centre[2] - g.half[2])
         lift = max(self._eef()[2] + _SAFE_Z, box.top + below + 0.04)
         yield from self._move(np.array([*self._eef()[:2], lift]), None, _CLOSE, "lift", j, tol=0.02)
-        reach = data.xpos[body] - self._eef()
+        reach = self._origin(place.obj) - self._eef()
         turn = np.arctan2(-out[1], -out[0]) - np.arctan2(reach[1], reach[0])  # the object ahead of the hand
         yield from self._move(self._eef(), self._fingers_yaw() + turn, _CLOSE, "transport", j, tol=0.02, steps=30)
-        length = float(np.linalg.norm((data.xpos[body] - self._eef())[:2]))
+        length = float(np.linalg.norm((self._origin(place.obj) - self._eef())[:2]))
         grip = centre + out * max(length, front + 0.04)  # the hand stays 4 cm outside the opening
         grip[2] = floor + below + 0.012
         yaw = self._fingers_yaw()
@@ -308,7 +307,7 @@ class ScriptedExpert:
             return self._free_spot(obj, centre[:2], size[:2], surface, inside), surface, clear
         g = self._geometry(target)
         top = float(g.centre[2] + g.half[2])
-        return g.centre[:2].copy(), (top if not inside else float(g.centre[2] - g.half[2] + 0.02)), top
+        return self._origin(target)[:2], (top if not inside else float(g.centre[2] - g.half[2] + 0.02)), top
 
     def _free_spot(self, obj: str, centre: np.ndarray, half: np.ndarray, surface: float, inside: bool) -> np.ndarray:
         """(2,) the point of a region nearest its ``centre`` (2,) where ``obj`` clears what stands on it.
@@ -531,6 +530,11 @@ class ScriptedExpert:
         left, right = (data.get_geom_xpos(gripper.important_geoms[k][0]) for k in ("left_fingerpad", "right_fingerpad"))
         d = left - right
         return float(np.arctan2(d[1], d[0]))
+
+    def _origin(self, obj: str) -> np.ndarray:
+        """(3,) world position of the object's body: what LIBERO's on/in predicates compare."""
+        scene = self.env._scene
+        return scene.sim.data._data.xpos[scene.base.obj_body_id[obj]].copy()
 
     def _geometry(self, obj: str) -> _Geometry:
         return self._body_geometry(self.env._scene.base.obj_body_id[obj])
