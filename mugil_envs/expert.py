@@ -156,7 +156,11 @@ class ScriptedExpert:
             return None
         ways = [np.array([np.cos(a), np.sin(a), 0.0]) for a in np.linspace(0, 2 * np.pi, 16, endpoint=False)]
         free = [w for w in ways if not 0 <= _ray(model, data, centre, w) < 0.5]
-        return _unit(np.mean(free, axis=0)) if free else None  # the middle of the open arc
+        if not free:
+            return None
+        frame = data.xmat[model.site_bodyid[model.site(target).id]].reshape(3, 3)
+        faces = [sign * frame[:, k] for k in (0, 1) for sign in (1, -1)]  # the box's side normals
+        return max(faces, key=lambda f: f @ np.mean(free, axis=0))  # facing the middle of the open arc
 
     def _slide_in(self, place: Stage, j: int, out: np.ndarray):
         """Slide an object held by its handle into a box open along ``out`` (3,), the hand outside.
@@ -177,7 +181,11 @@ class ScriptedExpert:
         yield from self._move(np.array([*self._eef()[:2], lift]), None, _CLOSE, "lift", j, tol=0.02)
         reach = self._origin(place.obj) - self._eef()
         turn = np.arctan2(-out[1], -out[0]) - np.arctan2(reach[1], reach[0])  # the object ahead of the hand
-        yield from self._move(self._eef(), self._fingers_yaw() + turn, _CLOSE, "transport", j, tol=0.02, steps=30)
+        turn = (turn + np.pi) % (2 * np.pi) - np.pi
+        chunks = int(np.ceil(abs(turn) / 1.2))  # under a quarter turn each: the move folds yaw errors by half turns
+        for _ in range(chunks):
+            yaw = self._fingers_yaw() + turn / chunks
+            yield from self._move(self._eef(), yaw, _CLOSE, "transport", j, tol=0.02, steps=30)
         length = float(np.linalg.norm((self._origin(place.obj) - self._eef())[:2]))
         grip = centre + out * max(length, front + 0.04)  # the hand stays 4 cm outside the opening
         grip[2] = floor + below + 0.012
