@@ -107,8 +107,8 @@ class ScriptedExpert:
             grasp, yaw = self._grasp_pose(obj)
             yield from self._move(grasp + [0, 0, 0.1], yaw, _OPEN, "approach", j, tol=0.02)
             grasp, yaw = self._grasp_pose(obj)
-            yield from self._move(grasp, yaw, _OPEN, "approach", j, tol=0.008, steps=60)
-            yield from self._hold(_CLOSE, 12, "grasp", j + 1)
+            yield from self._move(grasp, yaw, _OPEN, "approach", j, tol=0.003, steps=60)
+            yield from self._move(grasp, yaw, _CLOSE, "grasp", j + 1, tol=0.0, steps=12)  # hold against the fingers
             if self.env._tracker._grasped(obj):
                 return
             yield from self._hold(_OPEN, 8, "grasp", j + 1)
@@ -135,10 +135,21 @@ class ScriptedExpert:
         narrow = min(g.half[:2]) * 2
         if narrow > 0.07:  # wider than the open gripper (bowls, plates): grasp the rim nearest the robot
             radius = float(np.max(g.half[:2]))
-            point = g.centre + [-(radius - 0.015), 0, 0]
-            return np.array([point[0], point[1], top - min(0.02, 0.5 * height)]), 0.0
+            return self._wall_point(obj, g.centre + [-(radius - 0.015), 0, g.half[2]], min(0.02, 0.5 * height)), 0.0
         depth = min(0.03, 0.5 * height)
         return np.array([g.centre[0], g.centre[1], top - depth]), g.narrow_yaw
+
+    def _wall_point(self, obj: str, guess: np.ndarray, depth: float) -> np.ndarray:
+        """The centre of the collision geom nearest ``guess``, ``depth`` below that geom's top.
+
+        The fingers close on a rim's wall only when centred on it: a bowl resting tilted or sunk
+        in a burner cannot slide into the grip, and its rim top varies around the circle.
+        """
+        scene = self.env._scene
+        model, data = scene.sim.model._model, scene.sim.data._data
+        geoms = self._collision_geoms(scene.base.obj_body_id[obj])
+        wall = min(geoms, key=lambda k: np.linalg.norm(data.geom_xpos[k] - guess))
+        return np.array([*data.geom_xpos[wall][:2], _geom_points(model, data, wall)[:, 2].max() - depth])
 
     def _target_point(self, target: str, inside: bool) -> tuple[np.ndarray, float, float]:
         """(xy, release surface z, clearance z) for an object released over ``target``."""
@@ -199,8 +210,7 @@ class ScriptedExpert:
         """Push a hinged door at its far edge along the arc, re-aiming at the edge as it swings."""
         scene = self.env._scene
         model, data = scene.sim.model._model, scene.sim.data._data
-        bodies = {body} | {b for b in range(model.nbody) if descends(model, b, body)}
-        geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] in bodies and _collides(model, g)]
+        geoms = self._collision_geoms(body)
         far = _open_end(model, joint)
         turn = np.sign(far) * (1.0 if s.kind == "open" else -1.0)  # about the joint axis
 
@@ -336,6 +346,12 @@ class ScriptedExpert:
     def _geometry(self, obj: str) -> _Geometry:
         return self._body_geometry(self.env._scene.base.obj_body_id[obj])
 
+    def _collision_geoms(self, body: int) -> list[int]:
+        """The colliding geoms of ``body`` and its descendants."""
+        model = self.env._scene.sim.model._model
+        bodies = {body} | {b for b in range(model.nbody) if descends(model, b, body)}
+        return [g for g in range(model.ngeom) if model.geom_bodyid[g] in bodies and _collides(model, g)]
+
     def _body_geometry(self, body: int, near: np.ndarray | None = None) -> _Geometry:
         """World AABB of the collision geoms of ``body`` and its descendants, and the narrow yaw.
 
@@ -344,13 +360,11 @@ class ScriptedExpert:
         """
         scene = self.env._scene
         model, data = scene.sim.model._model, scene.sim.data._data
-        bodies = {body} | {b for b in range(model.nbody) if descends(model, b, body)}
-        points = []
-        for g in range(model.ngeom):
-            if model.geom_bodyid[g] not in bodies or not _collides(model, g):
-                continue
-            if near is None or np.linalg.norm(data.geom_xpos[g][:2] - near[:2]) <= 0.15:
-                points.append(_geom_points(model, data, g))
+        points = [
+            _geom_points(model, data, g)
+            for g in self._collision_geoms(body)
+            if near is None or np.linalg.norm(data.geom_xpos[g][:2] - near[:2]) <= 0.15
+        ]
         if not points and near is not None:  # nothing close to ``near``: the whole body
             return self._body_geometry(body)
         pts = np.concatenate(points) if points else data.xpos[body][None]  # no collision geoms: its origin
