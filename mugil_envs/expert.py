@@ -35,6 +35,7 @@ _OPEN, _CLOSE = -1.0, 1.0
 _SAFE_Z = 0.12  # transport clearance above the table's objects (m)
 _GAIN = 15.0  # action per metre of error (OSC: action 1 = 5 cm per step)
 _MAX_SPEED = 0.8
+_STALL = 10  # steps without progress after which a move gives up
 _DOWN = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # the hand's start frame: pointing down
 
 
@@ -179,7 +180,7 @@ class ScriptedExpert:
         yaw = _yaw_across(direction)  # fingers across the push: a paddle
         yield from self._move(np.array([*start, z + 0.08]), yaw, _CLOSE, "approach", j, tol=0.02)
         yield from self._move(np.array([*start, z]), yaw, _CLOSE, "approach", j, tol=0.01, steps=40)
-        for _ in range(25):
+        for _ in range(40):
             if self.env._tracker._goal(s):
                 break
             centre = self._geometry(s.obj).centre[:2]
@@ -297,7 +298,7 @@ class ScriptedExpert:
         for _ in range(12):
             if self.env._tracker._goal(s):
                 break
-            yield from self._move(self._eef() + out * 0.03, None, _CLOSE, "pull", j + 1, steps=8, rot=rot)
+            yield from self._move(self._eef() + out * 0.05, None, _CLOSE, "pull", j + 1, steps=8, rot=rot)
         yield from self._hold(_OPEN, 8, "release", j + 1)
         back = self._eef() + out * 0.06 + [0, 0, 0.04]
         yield from self._move(back, None, _OPEN, "retreat", j + 1, tol=0.03, steps=40, rot=_DOWN)
@@ -305,9 +306,14 @@ class ScriptedExpert:
     # --- low level ------------------------------------------------------------------------
 
     def _move(self, target, yaw, gripper, primitive, j, tol=0.01, steps=80, rot=None):
-        """Way-point move; ``yaw``: finger yaw to hold, or ``rot``: a full (3, 3) target site frame."""
+        """Way-point move; ``yaw``: finger yaw to hold, or ``rot``: a full (3, 3) target site frame.
+
+        Ends early once neither error has improved for ``_STALL`` steps with the hand over 5 mm off
+        (blocked by a fixture).
+        """
         self._gripper = gripper
         target = np.asarray(target, float)
+        best, since = np.array([np.inf, np.inf]), 0
         for _ in range(steps):
             error = target - self._eef()
             turn = np.zeros(3)
@@ -316,6 +322,11 @@ class ScriptedExpert:
             elif yaw is not None:
                 turn[2] = _wrap(yaw - self._fingers_yaw())
             if np.linalg.norm(error) < tol and np.linalg.norm(turn) < 0.05:
+                return
+            errors = np.array([np.linalg.norm(error), np.linalg.norm(turn)])
+            since = 0 if np.any(errors < best - [0.001, 0.01]) else since + 1
+            best = np.minimum(best, errors) if since == 0 else best
+            if since >= _STALL and errors[0] > 0.005:  # not a fine convergence, nor a hold
                 return
             action = np.zeros(7, np.float32)
             action[:3] = np.clip(error * _GAIN, -_MAX_SPEED, _MAX_SPEED)
