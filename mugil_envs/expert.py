@@ -104,12 +104,16 @@ class ScriptedExpert:
     # --- pick and place --------------------------------------------------------------------
 
     def _pick(self, obj: str, j: int):
-        for _ in range(self.max_retries + 1):
-            grasp, yaw = self._grasp_pose(obj)
+        for attempt in range(self.max_retries + 1):
+            grasp, yaw = self._grasp_pose(obj, attempt)
             yield from self._move(grasp + [0, 0, 0.1], yaw, _OPEN, "approach", j, tol=0.02)
-            grasp, yaw = self._grasp_pose(obj)
-            yield from self._move(grasp, yaw, _OPEN, "approach", j, tol=0.003, steps=60)
-            yield from self._move(grasp, yaw, _CLOSE, "grasp", j + 1, tol=0.0, steps=12)  # hold against the fingers
+            grasp, yaw = self._grasp_pose(obj, attempt)
+            if attempt == 0:
+                yield from self._move(grasp, yaw, _OPEN, "approach", j, tol=0.008, steps=60)
+                yield from self._hold(_CLOSE, 12, "grasp", j + 1)
+            else:  # a retry centres the fingers closely and holds the point against them while closing
+                yield from self._move(grasp, yaw, _OPEN, "approach", j, tol=0.003, steps=60)
+                yield from self._move(grasp, yaw, _CLOSE, "grasp", j + 1, tol=0.0, steps=12)
             if self.env._tracker._grasped(obj):
                 return
             yield from self._hold(_OPEN, 8, "grasp", j + 1)
@@ -129,14 +133,18 @@ class ScriptedExpert:
         yield from self._hold(_OPEN, 10, "release", j + 1)
         yield from self._move(self._eef() + [0, 0, 0.08], None, _OPEN, "retreat", j + 1, tol=0.02, steps=30)
 
-    def _grasp_pose(self, obj: str) -> tuple[np.ndarray, float]:
+    def _grasp_pose(self, obj: str, attempt: int = 0) -> tuple[np.ndarray, float]:
+        """(grip site point, finger yaw); a wide object's retries centre the fingers on its rim's wall."""
         g = self._geometry(obj)
         top = g.centre[2] + g.half[2]
         height = 2 * g.half[2]
         narrow = min(g.half[:2]) * 2
         if narrow > 0.07:  # wider than the open gripper (bowls, plates): grasp the rim nearest the robot
             radius = float(np.max(g.half[:2]))
-            return self._wall_point(obj, g.centre + [-(radius - 0.015), 0, g.half[2]], min(0.02, 0.5 * height)), 0.0
+            point = g.centre + [-(radius - 0.015), 0, 0]
+            if attempt == 0:  # 15 mm inside: the outer finger clears nearby walls, the object slides into the grip
+                return np.array([point[0], point[1], top - min(0.02, 0.5 * height)]), 0.0
+            return self._wall_point(obj, point + [0, 0, g.half[2]], min(0.02, 0.5 * height)), 0.0
         depth = min(0.03, 0.5 * height)
         return np.array([g.centre[0], g.centre[1], top - depth]), g.narrow_yaw
 
