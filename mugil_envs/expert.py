@@ -7,7 +7,8 @@ way-point plus a finger-yaw correction, inside [-1, 1]. Primitives:
 * ``approach``: above the object's grasp point (from its collision geometry: boxes and cans at
   mid-height below the top, wide bowls and plates at the rim), then down to it, fingers across
   the object's narrow side;
-* ``grasp``: close; if no finger-pad grasp results, open, lift and approach again (2 retries);
+* ``grasp``: close; if no finger-pad grasp results, open, lift and approach again (2 retries; a
+  rim's retries centre the fingers on its wall, for a bowl that cannot slide into the grip);
 * ``lift`` / ``transport``: up to a safe height, above the target (site region or object top);
 * ``release``: down to a height from the target's geometry, open, back up;
 * ``push``: behind the object, fingers closed, sweep it to the target region;
