@@ -36,7 +36,7 @@ _OPEN, _CLOSE = -1.0, 1.0
 _SAFE_Z = 0.12  # transport clearance above the table's objects (m)
 _GAIN = 15.0  # action per metre of error (OSC: action 1 = 5 cm per step)
 _MAX_SPEED = 0.8
-_STALL = 10  # steps without progress after which a move gives up
+_STALL = 10  # steps without motion after which a move gives up
 _DOWN = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # the hand's start frame: pointing down
 
 
@@ -307,7 +307,7 @@ class ScriptedExpert:
         for _ in range(12):
             if self.env._tracker._goal(s):
                 break
-            yield from self._move(self._eef() + out * 0.05, None, _CLOSE, "pull", j + 1, steps=8, rot=rot)
+            yield from self._move(self._eef() + out * 0.03, None, _CLOSE, "pull", j + 1, steps=8, rot=rot)
         yield from self._hold(_OPEN, 8, "release", j + 1)
         back = self._eef() + out * 0.06 + [0, 0, 0.04]
         yield from self._move(back, None, _OPEN, "retreat", j + 1, tol=0.03, steps=40, rot=_DOWN)
@@ -317,12 +317,12 @@ class ScriptedExpert:
     def _move(self, target, yaw, gripper, primitive, j, tol=0.01, steps=80, rot=None):
         """Way-point move; ``yaw``: finger yaw to hold, or ``rot``: a full (3, 3) target site frame.
 
-        Ends early once neither error has improved for ``_STALL`` steps with the hand over 5 mm off
-        (blocked by a fixture).
+        Ends early once the hand, over 5 mm off, has neither moved 2 mm nor turned closer for
+        ``_STALL`` steps (blocked by a fixture).
         """
         self._gripper = gripper
         target = np.asarray(target, float)
-        best, since = np.array([np.inf, np.inf]), 0
+        still, best_turn, since = self._eef(), np.inf, 0
         for _ in range(steps):
             error = target - self._eef()
             turn = np.zeros(3)
@@ -332,10 +332,11 @@ class ScriptedExpert:
                 turn[2] = _wrap(yaw - self._fingers_yaw())
             if np.linalg.norm(error) < tol and np.linalg.norm(turn) < 0.05:
                 return
-            errors = np.array([np.linalg.norm(error), np.linalg.norm(turn)])
-            since = 0 if np.any(errors < best - [0.001, 0.01]) else since + 1
-            best = np.minimum(best, errors) if since == 0 else best
-            if since >= _STALL and errors[0] > 0.005:  # not a fine convergence, nor a hold
+            moved, turned = np.linalg.norm(self._eef() - still) > 0.002, np.linalg.norm(turn) < best_turn - 0.01
+            since = 0 if moved or turned else since + 1
+            if since == 0:
+                still, best_turn = self._eef(), min(best_turn, float(np.linalg.norm(turn)))
+            if since >= _STALL and np.linalg.norm(error) > 0.005:  # not a fine convergence, nor a hold
                 return
             action = np.zeros(7, np.float32)
             action[:3] = np.clip(error * _GAIN, -_MAX_SPEED, _MAX_SPEED)
