@@ -7,7 +7,8 @@ way-point plus a finger-yaw correction, inside [-1, 1]. Primitives:
 * ``approach``: above the object's grasp point (from its collision geometry: boxes and cans at
   mid-height below the top, wide bowls and plates at the rim), then down to it, fingers across
   the object's narrow side;
-* ``grasp``: close; if no finger-pad grasp results, open, lift and approach again (2 retries);
+* ``grasp``: close; if no finger-pad grasp results, open, lift and approach again (2 retries; a
+  rim's retries centre the fingers on its wall, for a bowl that cannot slide into the grip);
 * ``lift`` / ``transport``: up to a safe height, above the target (site region or object top);
 * ``release``: down to a height from the target's geometry, open, back up;
 * ``push``: behind the object, fingers closed, sweep it to the target region;
@@ -35,7 +36,7 @@ _OPEN, _CLOSE = -1.0, 1.0
 _SAFE_Z = 0.12  # transport clearance above the table's objects (m)
 _GAIN = 15.0  # action per metre of error (OSC: action 1 = 5 cm per step)
 _MAX_SPEED = 0.8
-_STALL_STEPS = 8  # a move ends once the grip has moved < 2 mm (and turned < 2 mrad) in this many steps
+_STALL_STEPS = 10  # steps without motion after which a move gives up (see ``_move``)
 _PRESS_TILT = 0.5  # rad: the hand's tilt when pressing a drawer shut
 _GRIP_OPEN = 0.08  # distance between the open finger pads (m)
 # the open gripper seen from above, in the grip frame: (offset along the finger line, half extent
@@ -115,15 +116,18 @@ class ScriptedExpert:
 
     def _pick(self, obj: str, j: int, by_handle: bool = False):
         """``by_handle``: hold it by its handle (to slide it into a box open at the side)."""
-        pose = self._handle_pose if by_handle else self._grasp_pose
-        for _ in range(self.max_retries + 1):
-            grasp, yaw = pose(obj)
+        for attempt in range(self.max_retries + 1):
+            grasp, yaw = self._handle_pose(obj) if by_handle else self._grasp_pose(obj, attempt)
             above = max(grasp[2] + 0.1, max((o.top for o in self._neighbours(obj, grasp)), default=0) + 0.04)
             transit = max(above, self._eef()[2])  # never lower on the way: what was just left stays clear
             yield from self._move(np.array([*grasp[:2], transit]), yaw, _OPEN, "approach", j, tol=0.02)
-            grasp, yaw = pose(obj)
-            yield from self._move(grasp, yaw, _OPEN, "approach", j, tol=0.008, steps=60)
-            yield from self._hold(_CLOSE, 12, "grasp", j + 1)
+            grasp, yaw = self._handle_pose(obj) if by_handle else self._grasp_pose(obj, attempt)
+            if attempt == 0:
+                yield from self._move(grasp, yaw, _OPEN, "approach", j, tol=0.008, steps=60)
+                yield from self._hold(_CLOSE, 12, "grasp", j + 1)
+            else:  # a retry centres the fingers closely and holds the point against them while closing
+                yield from self._move(grasp, yaw, _OPEN, "approach", j, tol=0.003, steps=60)
+                yield from self._move(grasp, yaw, _CLOSE, "grasp", j + 1, tol=0.0, steps=12)
             if self.env._tracker._grasped(obj):
                 return
             yield from self._hold(_OPEN, 8, "grasp", j + 1)
@@ -197,14 +201,19 @@ class ScriptedExpert:
         yield from self._move(self._eef() + out * 0.12, None, _OPEN, "retreat", j + 1, tol=0.02, steps=40)
         yield from self._move(self._eef() + [0, 0, 0.08], None, _OPEN, "retreat", j + 1, tol=0.02, steps=30)
 
-    def _grasp_pose(self, obj: str) -> tuple[np.ndarray, float]:
+    def _grasp_pose(self, obj: str, attempt: int = 0) -> tuple[np.ndarray, float]:
+        """(grip site point, finger yaw); a wide object's retries centre the fingers on its rim's wall."""
         g = self._geometry(obj)
         top = g.centre[2] + g.half[2]
         height = 2 * g.half[2]
         if g.width > 0.07 and height > g.width:  # tall and wider than the grip (a moka pot): its handle
             return self._handle_pose(obj)
         if g.width > 0.07:  # wider than the open gripper (bowls, plates, mugs): a rim point clear of neighbours
-            return self._clearest(obj, self._rim_poses(obj, top - min(0.02, 0.5 * height)))
+            depth = min(0.02, 0.5 * height)
+            point, yaw = self._clearest(obj, self._rim_poses(obj, top - depth))
+            if attempt == 0:  # 15 mm inside: the outer finger clears nearby walls, the object slides into the grip
+                return point, yaw
+            return self._wall_point(obj, point + [0, 0, depth], depth), yaw
         point = np.array([g.centre[0], g.centre[1], top - min(0.03, 0.5 * height)])
         return point + self._clearance_shift(obj, point, g), g.narrow_yaw
 
@@ -217,8 +226,7 @@ class ScriptedExpert:
         scene = self.env._scene
         model, data = scene.sim.model._model, scene.sim.data._data
         body = scene.base.obj_body_id[obj]
-        points = np.concatenate([_geom_points(model, data, g) for g in range(model.ngeom)
-                                 if model.geom_bodyid[g] == body and _collides(model, g)])  # fmt: skip
+        points = np.concatenate([_geom_points(model, data, g) for g in self._collision_geoms(body)])
         rim = points[points[:, 2] > points[:, 2].max() - 0.01, :2]  # the top centimetre
         centre = (rim.min(0) + rim.max(0)) / 2
         poses = []
@@ -241,8 +249,7 @@ class ScriptedExpert:
         model, data = scene.sim.model._model, scene.sim.data._data
         body = scene.base.obj_body_id[obj]
         frame, origin = data.xmat[body].reshape(3, 3), data.xpos[body]
-        parts = [(_geom_points(model, data, g) - origin) @ frame for g in range(model.ngeom)
-                 if model.geom_bodyid[g] == body and _collides(model, g)]  # fmt: skip
+        parts = [(_geom_points(model, data, g) - origin) @ frame for g in self._collision_geoms(body)]
         points = np.concatenate(parts)
         largest = max(parts, key=lambda p: np.prod(np.ptp(p, axis=0)))
         rim = points[points[:, 2] > points[:, 2].max() - 0.01]
@@ -301,6 +308,18 @@ class ScriptedExpert:
 
         return next((p for p in poses if clearance(*p) >= 0.015), max(poses, key=lambda p: clearance(*p)))
 
+    def _wall_point(self, obj: str, guess: np.ndarray, depth: float) -> np.ndarray:
+        """The centre of the collision geom nearest ``guess``, ``depth`` below that geom's top.
+
+        The fingers close on a rim's wall only when centred on it: a bowl resting tilted or sunk
+        in a burner cannot slide into the grip, and its rim top varies around the circle.
+        """
+        scene = self.env._scene
+        model, data = scene.sim.model._model, scene.sim.data._data
+        geoms = self._collision_geoms(scene.base.obj_body_id[obj])
+        wall = min(geoms, key=lambda k: np.linalg.norm(data.geom_xpos[k] - guess))
+        return np.array([*data.geom_xpos[wall][:2], _geom_points(model, data, wall)[:, 2].max() - depth])
+
     def _target_point(self, obj: str, target: str, inside: bool) -> tuple[np.ndarray, float, float]:
         """(xy, release surface z, clearance z) for ``obj`` released over ``target``."""
         base, data, model = self.env._scene.base, self.env._scene.sim.data, self.env._scene.sim.model
@@ -348,7 +367,7 @@ class ScriptedExpert:
         yaw = _yaw_across(direction)  # fingers across the push: a paddle
         yield from self._move(np.array([*start, z + 0.08]), yaw, _CLOSE, "approach", j, tol=0.02)
         yield from self._move(np.array([*start, z]), yaw, _CLOSE, "approach", j, tol=0.01, steps=40)
-        for _ in range(25):
+        for _ in range(40):
             if self.env._tracker._goal(s):
                 break
             centre = self._geometry(s.obj).centre[:2]
@@ -382,8 +401,7 @@ class ScriptedExpert:
         """
         scene = self.env._scene
         model, data = scene.sim.model._model, scene.sim.data._data
-        bodies = {body} | {b for b in range(model.nbody) if descends(model, b, body)}
-        geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] in bodies and _collides(model, g)]
+        geoms = self._collision_geoms(body)
         far = _open_end(model, joint)
         turn = np.sign(far) * (1.0 if s.kind == "open" else -1.0)  # about the joint axis
 
@@ -484,7 +502,11 @@ class ScriptedExpert:
     # --- low level ------------------------------------------------------------------------
 
     def _move(self, target, yaw, gripper, primitive, j, tol=0.01, steps=80, rot=None):
-        """Way-point move; ``yaw``: finger yaw to hold, or ``rot``: a full (3, 3) target site frame."""
+        """Way-point move; ``yaw``: finger yaw to hold, or ``rot``: a full (3, 3) target site frame.
+
+        Ends early once the hand, over 5 mm off, has neither moved 2 mm nor turned 2 mrad in
+        ``_STALL_STEPS`` steps (blocked by a fixture).
+        """
         self._gripper = gripper
         target = np.asarray(target, float)
         trail = []  # (grip position, rotation error), to stop a move that is blocked
@@ -496,7 +518,8 @@ class ScriptedExpert:
             elif yaw is not None:
                 turn[2] = _wrap(yaw - self._fingers_yaw())
             trail.append(np.concatenate([error, turn]))
-            if len(trail) > _STALL_STEPS and np.abs(trail[-1] - trail[-1 - _STALL_STEPS]).max() < 0.002:
+            stalled = len(trail) > _STALL_STEPS and np.abs(trail[-1] - trail[-1 - _STALL_STEPS]).max() < 0.002
+            if stalled and np.linalg.norm(error) > 0.005:  # blocked; not a fine convergence, nor a hold
                 return
             if np.linalg.norm(error) < tol and np.linalg.norm(turn) < 0.05:
                 return
@@ -547,6 +570,12 @@ class ScriptedExpert:
     def _geometry(self, obj: str) -> _Geometry:
         return self._body_geometry(self.env._scene.base.obj_body_id[obj])
 
+    def _collision_geoms(self, body: int) -> list[int]:
+        """The colliding geoms of ``body`` and its descendants."""
+        model = self.env._scene.sim.model._model
+        bodies = {body} | {b for b in range(model.nbody) if descends(model, b, body)}
+        return [g for g in range(model.ngeom) if model.geom_bodyid[g] in bodies and _collides(model, g)]
+
     def _body_geometry(self, body: int, near: np.ndarray | None = None) -> _Geometry:
         """World AABB of the collision geoms of ``body`` and its descendants, and the narrow yaw.
 
@@ -555,13 +584,11 @@ class ScriptedExpert:
         """
         scene = self.env._scene
         model, data = scene.sim.model._model, scene.sim.data._data
-        bodies = {body} | {b for b in range(model.nbody) if descends(model, b, body)}
-        points = []
-        for g in range(model.ngeom):
-            if model.geom_bodyid[g] not in bodies or not _collides(model, g):
-                continue
-            if near is None or np.linalg.norm(data.geom_xpos[g][:2] - near[:2]) <= 0.15:
-                points.append(_geom_points(model, data, g))
+        points = [
+            _geom_points(model, data, g)
+            for g in self._collision_geoms(body)
+            if near is None or np.linalg.norm(data.geom_xpos[g][:2] - near[:2]) <= 0.15
+        ]
         if not points and near is not None:  # nothing close to ``near``: the whole body
             return self._body_geometry(body)
         pts = np.concatenate(points) if points else data.xpos[body][None]  # no collision geoms: its origin
