@@ -36,7 +36,7 @@ _OPEN, _CLOSE = -1.0, 1.0
 _SAFE_Z = 0.12  # transport clearance above the table's objects (m)
 _GAIN = 15.0  # action per metre of error (OSC: action 1 = 5 cm per step)
 _MAX_SPEED = 0.8
-_STALL_STEPS = 10  # steps without motion after which a move gives up (see ``_move``)
+_STALL_STEPS = 8  # steps without motion after which a move gives up (see ``_move``)
 _PRESS_TILT = 0.5  # rad: the hand's tilt when pressing a drawer shut
 _GRIP_OPEN = 0.08  # distance between the open finger pads (m)
 # the open gripper seen from above, in the grip frame: (offset along the finger line, half extent
@@ -119,8 +119,9 @@ class ScriptedExpert:
         for attempt in range(self.max_retries + 1):
             grasp, yaw = self._handle_pose(obj) if by_handle else self._grasp_pose(obj, attempt)
             above = max(grasp[2] + 0.1, max((o.top for o in self._neighbours(obj, grasp)), default=0) + 0.04)
-            transit = max(above, self._eef()[2])  # never lower on the way: what was just left stays clear
-            yield from self._move(np.array([*grasp[:2], transit]), yaw, _OPEN, "approach", j, tol=0.02)
+            if j > 0:  # leaving a placed object: not lower on the way, so what was left stays clear
+                above = max(above, min(self._eef()[2], above + 0.06))
+            yield from self._move(np.array([*grasp[:2], above]), yaw, _OPEN, "approach", j, tol=0.02)
             grasp, yaw = self._handle_pose(obj) if by_handle else self._grasp_pose(obj, attempt)
             if attempt == 0:
                 yield from self._move(grasp, yaw, _OPEN, "approach", j, tol=0.008, steps=60)
@@ -226,7 +227,7 @@ class ScriptedExpert:
         scene = self.env._scene
         model, data = scene.sim.model._model, scene.sim.data._data
         body = scene.base.obj_body_id[obj]
-        points = np.concatenate([_geom_points(model, data, g) for g in self._collision_geoms(body)])
+        points = np.concatenate([_geom_points(model, data, g) for g in self._collision_geoms(body, descendants=False)])
         rim = points[points[:, 2] > points[:, 2].max() - 0.01, :2]  # the top centimetre
         centre = (rim.min(0) + rim.max(0)) / 2
         poses = []
@@ -249,7 +250,9 @@ class ScriptedExpert:
         model, data = scene.sim.model._model, scene.sim.data._data
         body = scene.base.obj_body_id[obj]
         frame, origin = data.xmat[body].reshape(3, 3), data.xpos[body]
-        parts = [(_geom_points(model, data, g) - origin) @ frame for g in self._collision_geoms(body)]
+        parts = [
+            (_geom_points(model, data, g) - origin) @ frame for g in self._collision_geoms(body, descendants=False)
+        ]
         points = np.concatenate(parts)
         largest = max(parts, key=lambda p: np.prod(np.ptp(p, axis=0)))
         rim = points[points[:, 2] > points[:, 2].max() - 0.01]
@@ -288,9 +291,11 @@ class ScriptedExpert:
     def _clearest(self, obj: str, poses: list[tuple[np.ndarray, float]]) -> tuple[np.ndarray, float]:
         """The first grasp pose ``(point (3,), finger yaw)`` that keeps the open gripper 1.5 cm clear.
 
-        Clear of the neighbours of ``obj``; if none does, the pose that clears them most.
+        Clear of the neighbours of ``obj`` except what it rests on or in (a stove under a bowl);
+        if none does, the pose that clears them most.
         """
-        others = self._neighbours(obj, poses[0][0])
+        centre = self._geometry(obj).centre[:2]
+        others = [o for o in self._neighbours(obj, poses[0][0]) if (np.abs(centre - o.centre[:2]) > o.half[:2]).any()]
 
         def clearance(point: np.ndarray, yaw: float) -> float:
             line = np.array([np.cos(yaw), np.sin(yaw)])
@@ -570,10 +575,10 @@ class ScriptedExpert:
     def _geometry(self, obj: str) -> _Geometry:
         return self._body_geometry(self.env._scene.base.obj_body_id[obj])
 
-    def _collision_geoms(self, body: int) -> list[int]:
-        """The colliding geoms of ``body`` and its descendants."""
+    def _collision_geoms(self, body: int, descendants: bool = True) -> list[int]:
+        """The colliding geoms of ``body`` (and of its descendants)."""
         model = self.env._scene.sim.model._model
-        bodies = {body} | {b for b in range(model.nbody) if descends(model, b, body)}
+        bodies = {body} | ({b for b in range(model.nbody) if descends(model, b, body)} if descendants else set())
         return [g for g in range(model.ngeom) if model.geom_bodyid[g] in bodies and _collides(model, g)]
 
     def _body_geometry(self, body: int, near: np.ndarray | None = None) -> _Geometry:
