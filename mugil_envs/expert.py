@@ -4,16 +4,29 @@ The expert reads poses from the simulator (never from observations) and drives L
 controller: each step's action is a clipped proportional move of the grip site towards a
 way-point plus a finger-yaw correction, inside [-1, 1]. Primitives:
 
-* ``approach``: above the object's grasp point (from its collision geometry: boxes and cans at
-  mid-height below the top, wide bowls and plates at the rim), then down to it, fingers across
-  the object's narrow side;
+* ``approach``: above the object's grasp point, then down to it. The grasp point comes from
+  the object's collision geometry: boxes, cans and bottles below their top with the fingers
+  across their narrow side (read in the object's own frame), shifted within the grip's slack
+  away from neighbours; wide bowls, plates and mugs at a rim point read from their top
+  centimetre, on the side nearest the robot that leaves the open gripper clear of neighbours;
+  tall objects wider than the grip (moka pots) by their handle. The approach height clears the
+  neighbours, and after a place the hand never travels lower than where it left;
 * ``grasp``: close; if no finger-pad grasp results, open, lift and approach again (2 retries; a
   rim's retries centre the fingers on its wall, for a bowl that cannot slide into the grip);
-* ``lift`` / ``transport``: up to a safe height, above the target (site region or object top);
-* ``release``: down to a height from the target's geometry, open, back up;
+* ``lift`` / ``transport``: up to a safe height, above the target: an object's body origin (what
+  LIBERO's predicates compare), or a free spot of a region (clear of what already stands there;
+  inside a container, the whole object within the region). A box open at a side (a microwave)
+  is entered sideways: the object, held by its handle, is turned to face in, lowered to the
+  floor and slid in with the hand outside;
+* ``release``: down to a height from the target's geometry, open, back up over the walls;
 * ``push``: behind the object, fingers closed, sweep it to the target region;
-* ``turn``: a knob is pushed around its hinge by a tangential sweep;
-* ``press`` (close a drawer or a door): push the moving part along its closing direction.
+* ``turn``: pinch a knob's handle bar, turn the wrist about the knob's axis;
+* ``pull`` (open a drawer): the hand pointing into the drawer, fingers around the handle bar;
+* ``press`` (close a drawer or a door): along the closing direction (doors at their far edge,
+  following the arc), the hand tilted so the fingertips lead and the forearm clears what is
+  above.
+
+Every move ends early when the hand is blocked. Rays (``mj_ray``) find side openings.
 
 ``python -m mugil_envs.expert eval --suite LIBERO-10`` prints per-task success over init states.
 """

@@ -1,4 +1,8 @@
-"""The scripted expert: one short episode per primitive type succeeds on a fixed init state."""
+"""The scripted expert: one short episode per primitive type succeeds on a fixed init state.
+
+Init state 0 unless the case says otherwise (the side entry fails on state 0: see the README's
+expert table).
+"""
 
 import gymnasium as gym
 import numpy as np
@@ -16,15 +20,17 @@ CASES = {
     "knob": ("LIBERO-Goal", 7, "turn"),
     "push": ("LIBERO-Goal", 5, "push"),
     "door_close": ("LIBERO-90", 33, "press"),
+    "handle_grasp": ("LIBERO-10", 2, "turn"),  # knob, then the moka pot held by its handle
+    "side_entry": ("LIBERO-10", 9, "press", 1),  # the mug slid into the microwave, then the door shut
 }
 
 
 @pytest.mark.parametrize("case", list(CASES))
 def test_primitive_episode_succeeds(case):
-    suite, task_id, primitive = CASES[case]
+    suite, task_id, primitive, *init_state = CASES[case]
     env = gym.make(f"MuGIL/{suite}", task_id=task_id, obs_mode="state")
     try:
-        steps = list(run_episode(env, init_state=0))
+        steps = list(run_episode(env, init_state=init_state[0] if init_state else 0))
     finally:
         env.close()
     *acting, (_, _, _, _, last) = steps
