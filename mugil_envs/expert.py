@@ -87,6 +87,7 @@ class ScriptedExpert:
     def reset(self) -> None:
         """Start the plan from its first stage (call after ``env.reset``)."""
         self._steps = self._run()
+        self._rest_shift: dict[str, np.ndarray] = {}  # per picked object: box centre - body origin (2,), at rest
 
     def act(self) -> tuple[np.ndarray, str]:
         """The next action and the primitive that produced it (zeros/"retreat" once done)."""
@@ -129,6 +130,7 @@ class ScriptedExpert:
 
     def _pick(self, obj: str, j: int, by_handle: bool = False):
         """``by_handle``: hold it by its handle (to slide it into a box open at the side)."""
+        self._rest_shift[obj] = self._geometry(obj).centre[:2] - self._origin(obj)[:2]  # upright, at rest
         for attempt in range(self.max_retries + 1):
             grasp, yaw = self._handle_pose(obj) if by_handle else self._grasp_pose(obj, attempt)
             above = max(grasp[2] + 0.1, max((o.top for o in self._neighbours(obj, grasp)), default=0) + 0.04)
@@ -154,8 +156,9 @@ class ScriptedExpert:
         xy, top, clear = self._target_point(obj, target, place.kind == "place_in")
         lift = max(eef[2] + _SAFE_Z, clear + below + 0.04)
         yield from self._move(np.array([eef[0], eef[1], lift]), None, _CLOSE, "lift", j, tol=0.02)
-        offset = self._origin(obj)[:2] - self._eef()[:2]  # LIBERO's predicates read body origins, not the hand
-        yield from self._move(np.array([*(xy - offset), lift]), None, _CLOSE, "transport", j, tol=0.01, steps=120)
+        for _ in range(2):  # the second pass corrects for the object's swing in the grip
+            offset = self._geometry(obj).centre[:2] - self._eef()[:2]  # the object's box centre, not the hand, over xy
+            yield from self._move(np.array([*(xy - offset), lift]), None, _CLOSE, "transport", j, tol=0.01, steps=120)
         yield from self._move(np.array([*(xy - offset), top + below + 0.015]), None, _CLOSE, "release", j + 1, tol=0.01)
         yield from self._hold(_OPEN, 10, "release", j + 1)
         up = max(self._eef()[2] + 0.08, clear + 0.06)  # fingertips clear of the container's walls
@@ -224,7 +227,9 @@ class ScriptedExpert:
             return self._handle_pose(obj)
         if g.width > 0.07:  # wider than the open gripper (bowls, plates, mugs): a rim point clear of neighbours
             depth = min(0.02, 0.5 * height)
-            point, yaw = self._clearest(obj, self._rim_poses(obj, top - depth))
+            point, yaw = self._clearest(
+                obj, self._rim_poses(obj, top - depth), margin=-0.005
+            )  # the near side unless blocked
             if attempt == 0:  # 15 mm inside: the outer finger clears nearby walls, the object slides into the grip
                 return point, yaw
             return self._wall_point(obj, point + [0, 0, depth], depth), yaw
@@ -301,8 +306,10 @@ class ScriptedExpert:
         best = self._clearest(obj, [(point + [*sh, 0.0], g.narrow_yaw) for sh in shifts])
         return best[0] - point
 
-    def _clearest(self, obj: str, poses: list[tuple[np.ndarray, float]]) -> tuple[np.ndarray, float]:
-        """The first grasp pose ``(point (3,), finger yaw)`` that keeps the open gripper 1.5 cm clear.
+    def _clearest(
+        self, obj: str, poses: list[tuple[np.ndarray, float]], margin: float = 0.015
+    ) -> tuple[np.ndarray, float]:
+        """The first grasp pose ``(point (3,), finger yaw)`` that keeps the open gripper ``margin`` (m) clear.
 
         Clear of the neighbours of ``obj`` except what it rests on or in (a stove under a bowl);
         if none does, the pose that clears them most.
@@ -324,7 +331,7 @@ class ScriptedExpert:
                 ]
             return float(min(gaps))
 
-        return next((p for p in poses if clearance(*p) >= 0.015), max(poses, key=lambda p: clearance(*p)))
+        return next((p for p in poses if clearance(*p) >= margin), max(poses, key=lambda p: clearance(*p)))
 
     def _wall_point(self, obj: str, guess: np.ndarray, depth: float) -> np.ndarray:
         """The centre of the collision geom nearest ``guess``, ``depth`` below that geom's top.
@@ -339,7 +346,7 @@ class ScriptedExpert:
         return np.array([*data.geom_xpos[wall][:2], _geom_points(model, data, wall)[:, 2].max() - depth])
 
     def _target_point(self, obj: str, target: str, inside: bool) -> tuple[np.ndarray, float, float]:
-        """(xy, release surface z, clearance z) for ``obj`` released over ``target``."""
+        """(xy of the object's box centre, release surface z, clearance z) for ``obj`` released over ``target``."""
         base, data, model = self.env._scene.base, self.env._scene.sim.data, self.env._scene.sim.model
         if target in base.object_sites_dict:  # a region: release at a free spot (inside: at its floor)
             centre = data.get_site_xpos(target)
@@ -352,7 +359,8 @@ class ScriptedExpert:
             return self._free_spot(obj, centre[:2], size[:2], surface, inside), surface, clear
         g = self._geometry(target)
         top = float(g.centre[2] + g.half[2])
-        return self._origin(target)[:2], (top if not inside else float(g.centre[2] - g.half[2] + 0.02)), top
+        xy = self._origin(target)[:2] + self._rest_shift.get(obj, 0.0)  # LIBERO's predicates compare body origins
+        return xy, (top if not inside else float(g.centre[2] - g.half[2] + 0.02)), top
 
     def _free_spot(self, obj: str, centre: np.ndarray, half: np.ndarray, surface: float, inside: bool) -> np.ndarray:
         """(2,) the point of a region nearest its ``centre`` (2,) where ``obj`` clears what stands on it.
