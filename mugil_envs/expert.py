@@ -151,8 +151,8 @@ class ScriptedExpert:
 
     def _place(self, place: Stage, j: int):
         obj, target = place.obj, place.target
-        eef = self._eef()
-        below = eef[2] - self._geometry(obj).centre[2] + self._geometry(obj).half[2]  # grip to object bottom
+        eef, g = self._eef(), self._geometry(obj)
+        below = eef[2] - (g.centre[2] - g.half[2])  # grip to object bottom
         xy, top, clear = self._target_point(obj, target, place.kind == "place_in")
         lift = max(eef[2] + _SAFE_Z, clear + below + 0.04)
         yield from self._move(np.array([eef[0], eef[1], lift]), None, _CLOSE, "lift", j, tol=0.02)
@@ -195,7 +195,7 @@ class ScriptedExpert:
         floor = centre[2] - _ray(model, data, centre, np.array([0.0, 0.0, -1.0]))
         owner = int(model.site_bodyid[model.site(place.target).id])
         box = self._body_geometry(owner, near=centre)
-        front = float(np.max((np.array(_box_corners(box)) - centre) @ out))  # the opening's plane along ``out``
+        front = float((box.centre - centre) @ out + np.abs(out) @ box.half)  # the opening's plane along ``out``
         g = self._geometry(place.obj)
         below = self._eef()[2] - (g.centre[2] - g.half[2])
         lift = max(self._eef()[2] + _SAFE_Z, box.top + below + 0.04)
@@ -227,9 +227,8 @@ class ScriptedExpert:
             return self._handle_pose(obj)
         if g.width > 0.07:  # wider than the open gripper (bowls, plates, mugs): a rim point clear of neighbours
             depth = min(0.02, 0.5 * height)
-            point, yaw = self._clearest(
-                obj, self._rim_poses(obj, top - depth), margin=-0.005
-            )  # the near side unless blocked
+            rims = self._rim_poses(obj, top - depth)
+            point, yaw = self._clearest(obj, rims, margin=-0.005)  # the near side unless blocked
             if attempt == 0:  # 15 mm inside: the outer finger clears nearby walls, the object slides into the grip
                 return point, yaw
             return self._wall_point(obj, point + [0, 0, depth], depth), yaw
@@ -246,7 +245,7 @@ class ScriptedExpert:
         model, data = scene.sim.model._model, scene.sim.data._data
         body = scene.base.obj_body_id[obj]
         points = np.concatenate([_geom_points(model, data, g) for g in self._collision_geoms(body, descendants=False)])
-        rim = points[points[:, 2] > points[:, 2].max() - 0.01, :2]  # the top centimetre
+        rim = _top_centimetre(points)[:, :2]
         centre = (rim.min(0) + rim.max(0)) / 2
         poses = []
         for a in np.pi + np.radians([0, 30, -30, 60, -60, 90, -90, 120, -120, 180]):
@@ -273,8 +272,7 @@ class ScriptedExpert:
         ]
         points = np.concatenate(parts)
         largest = max(parts, key=lambda p: np.prod(np.ptp(p, axis=0)))
-        rim = points[points[:, 2] > points[:, 2].max() - 0.01]
-        core = max(largest[:, :2], rim[:, :2], key=lambda p: np.ptp(p, axis=0).max())
+        core = max(largest[:, :2], _top_centimetre(points)[:, :2], key=lambda p: np.ptp(p, axis=0).max())
         centre, radius = (core.min(0) + core.max(0)) / 2, float(np.ptp(core, axis=0).max() / 2)
 
         def gap(p: np.ndarray) -> float:  # from the core's axis to the part's nearest side
@@ -314,8 +312,8 @@ class ScriptedExpert:
         Clear of the neighbours of ``obj`` except what it rests on or in (a stove under a bowl);
         if none does, the pose that clears them most.
         """
-        centre = self._geometry(obj).centre[:2]
-        others = [o for o in self._neighbours(obj, poses[0][0]) if (np.abs(centre - o.centre[:2]) > o.half[:2]).any()]
+        own = self._geometry(obj).centre[:2]
+        others = [o for o in self._neighbours(obj, poses[0][0]) if (np.abs(own - o.centre[:2]) > o.half[:2]).any()]
 
         def clearance(point: np.ndarray, yaw: float) -> float:
             line = np.array([np.cos(yaw), np.sin(yaw)])
@@ -459,8 +457,7 @@ class ScriptedExpert:
         """Pinch the knob's handle bar across its width, then turn the wrist about the knob's axis."""
         scene = self.env._scene
         model, data = scene.sim.model._model, scene.sim.data._data
-        parts = [_geom_points(model, data, g) for g in range(model.ngeom)
-                 if model.geom_bodyid[g] == body and _collides(model, g)]  # fmt: skip
+        parts = [_geom_points(model, data, g) for g in self._collision_geoms(body, descendants=False)]
         top = max(float(p[:, 2].max()) for p in parts)
         bar = np.concatenate([p for p in parts if p[:, 2].max() > top - 0.02])  # the handle above the base
         flat = bar[:, :2] - bar[:, :2].mean(0)
@@ -485,8 +482,9 @@ class ScriptedExpert:
         model, data = scene.sim.model._model, scene.sim.data._data
         far = _open_end(model, joint)
         out = np.sign(far) * data.xaxis[joint]  # the opening end of the range is the far one
-        geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == body and _collides(model, g)]
-        handle = max(geoms, key=lambda g: data.geom_xpos[g] @ out)  # the part that sticks out furthest
+        handle = max(
+            self._collision_geoms(body, descendants=False), key=lambda g: data.geom_xpos[g] @ out
+        )  # the part that sticks out furthest
         return out, _geom_points(model, data, handle).mean(0)
 
     def _push_drawer(self, s: Stage, j: int, body: int, joint: int):
@@ -649,6 +647,11 @@ def _geom_points(model, data, g: int) -> np.ndarray:
     return local @ rot.T + pos
 
 
+def _top_centimetre(points: np.ndarray) -> np.ndarray:
+    """The rows of ``points`` (N, 3) within 1 cm of their highest z: an object's rim."""
+    return points[points[:, 2] > points[:, 2].max() - 0.01]
+
+
 def _unit(v) -> np.ndarray:
     v = np.asarray(v, float)
     return v / np.linalg.norm(v)
@@ -660,10 +663,6 @@ def _ray(model, data, start: np.ndarray, direction: np.ndarray) -> float:
 
     group = np.array([1, 1, 1, 1, 1, 1], np.uint8)
     return float(mujoco.mj_ray(model, data, start, direction, group, 1, -1, np.zeros(1, np.int32)))
-
-
-def _box_corners(g: _Geometry) -> list[np.ndarray]:
-    return [g.centre + g.half * [x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]
 
 
 def _rotation_error(target: np.ndarray, current: np.ndarray) -> np.ndarray:

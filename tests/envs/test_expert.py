@@ -1,7 +1,6 @@
 """The scripted expert: one short episode per primitive type succeeds on a fixed init state.
 
-Init state 0 unless the case says otherwise (the side entry fails on state 0: see the README's
-expert table).
+(The side entry uses init state 1: it fails on state 0, see the README's expert table.)
 """
 
 import gymnasium as gym
@@ -14,23 +13,23 @@ from mugil_envs.expert import PRIMITIVES, run_episode
 pytestmark = pytest.mark.sim
 
 CASES = {
-    "pick_place": ("LIBERO-Object", 0, "transport"),
-    "drawer_open": ("LIBERO-Goal", 0, "pull"),
-    "drawer_close": ("LIBERO-90", 0, "press"),
-    "knob": ("LIBERO-Goal", 7, "turn"),
-    "push": ("LIBERO-Goal", 5, "push"),
-    "door_close": ("LIBERO-90", 33, "press"),
-    "handle_grasp": ("LIBERO-10", 2, "turn"),  # knob, then the moka pot held by its handle
+    "pick_place": ("LIBERO-Object", 0, "transport", 0),
+    "drawer_open": ("LIBERO-Goal", 0, "pull", 0),
+    "drawer_close": ("LIBERO-90", 0, "press", 0),
+    "knob": ("LIBERO-Goal", 7, "turn", 0),
+    "push": ("LIBERO-Goal", 5, "push", 0),
+    "door_close": ("LIBERO-90", 33, "press", 0),
+    "handle_grasp": ("LIBERO-10", 2, "turn", 0),  # knob, then the moka pot held by its handle
     "side_entry": ("LIBERO-10", 9, "press", 1),  # the mug slid into the microwave, then the door shut
 }
 
 
 @pytest.mark.parametrize("case", list(CASES))
 def test_primitive_episode_succeeds(case):
-    suite, task_id, primitive, *init_state = CASES[case]
+    suite, task_id, primitive, init_state = CASES[case]
     env = gym.make(f"MuGIL/{suite}", task_id=task_id, obs_mode="state")
     try:
-        steps = list(run_episode(env, init_state=init_state[0] if init_state else 0))
+        steps = list(run_episode(env, init_state=init_state))
     finally:
         env.close()
     *acting, (_, _, _, _, last) = steps
