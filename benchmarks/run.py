@@ -178,6 +178,8 @@ def run(args: argparse.Namespace) -> Path:
     bar = tqdm(total=episodes, desc="evaluate", unit="episode", dynamic_ncols=True)
 
     def progress(record, done: int, total: int) -> None:
+        if bar.n == 0:  # resumed from a journal: the rate counts only the episodes run now
+            bar.initial = done - 1
         bar.total = total
         bar.n = done
         bar.set_postfix(success=f"{record.success}")

@@ -705,8 +705,11 @@ def run_episode(env, init_state: int, seed: int = 0, expert: ScriptedExpert | No
             return
 
 
-def evaluate(suite: str, task_ids: list[int], init_states: list[int]) -> dict[int, list[bool]]:
-    """Per task, expert success on each init state (state observations, no rendering)."""
+def evaluate(suite: str, task_ids: list[int], init_states: list[int]) -> dict[int, list[tuple[bool, int, int]]]:
+    """Per task, one expert episode per init state: ``(success, stages done in order, stages)``.
+
+    State observations, no rendering.
+    """
     import gymnasium as gym
     from tqdm import tqdm
 
@@ -716,15 +719,18 @@ def evaluate(suite: str, task_ids: list[int], init_states: list[int]) -> dict[in
         try:
             results[task_id] = []
             for i in init_states:
-                *_, last = run_episode(env, i)
-                results[task_id].append(bool(last[-1]["is_success"]))
+                *_, (*_, info) = run_episode(env, i)
+                results[task_id].append((bool(info["is_success"]), int(info["stage"]), len(info["stages_reached"])))
         finally:
             env.close()
     return results
 
 
 def main(argv: list[str] | None = None) -> None:
-    """``eval --suite S [--init-states N]``: print the expert's per-task success table."""
+    """``eval --suite S [--tasks ...] [--init-states N | --states ...]``: the expert's per-task table.
+
+    Each row lists the init states that failed, with the stages they completed in order.
+    """
     from mugil_envs.suites import EVAL_SUITES, check_suite, suite_tasks
 
     parser = argparse.ArgumentParser(prog="python -m mugil_envs.expert")
@@ -733,16 +739,20 @@ def main(argv: list[str] | None = None) -> None:
     ev.add_argument("--suite", default="LIBERO-Object", help="a suite, or 'all' for the four evaluation suites")
     ev.add_argument("--tasks", type=int, nargs="*", help="task ids (default: all)")
     ev.add_argument("--init-states", type=int, default=50, help="evaluate init states 0..N-1")
+    ev.add_argument("--states", type=int, nargs="+", help="evaluate these init states instead (e.g. failed ones)")
     args = parser.parse_args(argv)
     suites = EVAL_SUITES if args.suite == "all" else (args.suite,)
-    print("| suite | task | success | instruction |\n|---|---|---|---|")
+    states = args.states if args.states else list(range(args.init_states))
+    print("| suite | task | success | failed: init state (stages done/stages) | instruction |\n|---|---|---|---|---|")
     total = []
     for suite in suites:
         tasks = suite_tasks(check_suite(suite))
         ids = args.tasks if args.tasks is not None else list(range(len(tasks)))
-        for task_id, flags in evaluate(suite, ids, list(range(args.init_states))).items():
-            total += flags
-            print(f"| {suite} | {task_id} | {sum(flags)}/{len(flags)} | {tasks[task_id].language} |", flush=True)
+        for task_id, episodes in evaluate(suite, ids, states).items():
+            total += [ok for ok, _, _ in episodes]
+            failed = " ".join(f"{i} ({d}/{n})" for i, (ok, d, n) in zip(states, episodes, strict=True) if not ok)
+            wins = f"{sum(ok for ok, _, _ in episodes)}/{len(episodes)}"
+            print(f"| {suite} | {task_id} | {wins} | {failed} | {tasks[task_id].language} |", flush=True)
     print(f"\nmean success {np.mean(total):.1%} over {len(total)} episodes")
 
 

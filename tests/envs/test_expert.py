@@ -41,3 +41,22 @@ def test_primitive_episode_succeeds(case):
     assert primitive in used and used <= set(PRIMITIVES)
     plan_stages = np.array([s for *_, s, _ in acting])
     assert plan_stages[0] == 0 and np.all(np.diff(plan_stages) >= 0), "plan stages run in order"
+
+
+def test_eval_table_lists_each_failed_init_state(capsys):
+    """``python -m mugil_envs.expert eval`` prints k/n and exactly the n - k failed states, with their stages."""
+    from mugil_envs.expert import main
+
+    main(["eval", "--suite", "LIBERO-Spatial", "--tasks", "0", "--states", "1", "3"])
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| LIBERO-Spatial | 0 |")]
+    assert len(rows) == 1, rows
+    _, _, _, success, failed, instruction, _ = rows[0].split("|")
+    wins, total = map(int, success.split("/"))
+    entries = failed.split(") ")
+    failures = [e.strip().rstrip(")") for e in entries if e.strip()]
+    assert total == 2 and len(failures) == total - wins, rows[0]
+    for entry in failures:
+        state, stages = entry.split(" (")
+        done, n = map(int, stages.split("/"))
+        assert int(state) in (1, 3) and 0 <= done < n == 4, entry
+    assert "black bowl" in instruction
