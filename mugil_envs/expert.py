@@ -11,8 +11,9 @@ way-point plus a finger-yaw correction, inside [-1, 1]. Primitives:
   centimetre, on the side nearest the robot that leaves the open gripper clear of neighbours;
   tall objects wider than the grip (moka pots) by their handle. The approach height clears the
   neighbours, and after a place the hand never travels lower than where it left;
-* ``grasp``: close; if no finger-pad grasp results, open, lift and approach again (2 retries; a
-  rim's retries centre the fingers on its wall, for a bowl that cannot slide into the grip);
+* ``grasp``: close; if no finger-pad grasp results, open, rise 4 cm and approach again from
+  there (2 retries; a rim's retries centre the fingers on its wall, for a bowl that cannot slide
+  into the grip);
 * ``lift`` / ``transport``: up to a safe height, above the target: an object's body origin (what
   LIBERO's predicates compare), or a free spot of a region (clear of what already stands there;
   inside a container, the whole object within the region). A box open at a side (a microwave)
@@ -136,6 +137,8 @@ class ScriptedExpert:
             above = max(grasp[2] + 0.1, max((o.top for o in self._neighbours(obj, grasp)), default=0) + 0.04)
             if j > 0:  # leaving a placed object: not lower on the way, so what was left stays clear
                 above = max(above, min(self._eef()[2], above + 0.06))
+            if attempt > 0:  # a retry: from just over the failed grasp, the fingers above the rim
+                above = max(self._eef()[2], grasp[2] + 0.03)
             yield from self._move(np.array([*grasp[:2], above]), yaw, _OPEN, "approach", j, tol=0.02)
             grasp, yaw = self._handle_pose(obj) if by_handle else self._grasp_pose(obj, attempt)
             if attempt == 0:
@@ -147,7 +150,7 @@ class ScriptedExpert:
             if self.env._tracker._grasped(obj):
                 return
             yield from self._hold(_OPEN, 8, "grasp", j + 1)
-            yield from self._move(self._eef() + [0, 0, 0.1], None, _OPEN, "lift", j + 1, tol=0.02)
+            yield from self._move(self._eef() + [0, 0, 0.04], None, _OPEN, "lift", j + 1, tol=0.01)
 
     def _place(self, place: Stage, j: int):
         obj, target = place.obj, place.target
