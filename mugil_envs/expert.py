@@ -134,11 +134,12 @@ class ScriptedExpert:
         self._rest_shift[obj] = self._geometry(obj).centre[:2] - self._origin(obj)[:2]  # upright, at rest
         for attempt in range(self.max_retries + 1):
             grasp, yaw = self._handle_pose(obj) if by_handle else self._grasp_pose(obj, attempt)
-            above = max(grasp[2] + 0.1, max((o.top for o in self._neighbours(obj, grasp)), default=0) + 0.04)
-            if j > 0:  # leaving a placed object: not lower on the way, so what was left stays clear
-                above = max(above, min(self._eef()[2], above + 0.06))
             if attempt > 0:  # a retry: from just over the failed grasp, the fingers above the rim
                 above = max(self._eef()[2], grasp[2] + 0.03)
+            else:
+                above = max(grasp[2] + 0.1, max((o.top for o in self._neighbours(obj, grasp)), default=0) + 0.04)
+                if j > 0:  # leaving a placed object: not lower on the way, so what was left stays clear
+                    above = max(above, min(self._eef()[2], above + 0.06))
             yield from self._move(np.array([*grasp[:2], above]), yaw, _OPEN, "approach", j, tol=0.02)
             grasp, yaw = self._handle_pose(obj) if by_handle else self._grasp_pose(obj, attempt)
             if attempt == 0:
@@ -723,7 +724,7 @@ def evaluate(suite: str, task_ids: list[int], init_states: list[int]) -> dict[in
             results[task_id] = []
             for i in init_states:
                 *_, (*_, info) = run_episode(env, i)
-                results[task_id].append((bool(info["is_success"]), int(info["stage"]), len(info["stages_reached"])))
+                results[task_id].append((bool(info["is_success"]), int(info["stage"]), int(info["num_stages"])))
         finally:
             env.close()
     return results
