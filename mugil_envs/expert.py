@@ -50,13 +50,13 @@ _OPEN, _CLOSE = -1.0, 1.0
 _SAFE_Z = 0.12  # transport clearance above the table's objects (m)
 _GAIN = 15.0  # action per metre of error (OSC: action 1 = 5 cm per step)
 _MAX_SPEED = 0.8
+_MAX_TURN = 0.5  # rotation action limit
 _STALL_STEPS = 8  # steps without motion after which a move gives up (see ``_move``)
 _PRESS_TILT = 0.5  # rad: the hand's tilt when pressing a drawer shut
 _GRIP_OPEN = 0.08  # distance between the open finger pads (m)
 # the open gripper seen from above, in the grip frame: (offset along the finger line, half extent
 # along it, half extent across it, bottom z), for the two fingers and the hand
 _GRIPPER_PARTS = ((-0.052, 0.013, 0.011, -0.01), (0.052, 0.013, 0.011, -0.01), (0.0, 0.1, 0.032, 0.03))
-_DOWN = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # the hand's start frame: pointing down
 
 
 @dataclass
@@ -106,7 +106,7 @@ class ScriptedExpert:
         self._gripper = _OPEN
         plan = self.env._tracker.plan
         stages = list(plan.stages)
-        j = 0
+        j, repicks = 0, []
         while j < len(stages):
             s = stages[j]
             if s.kind == "reach" and j + 1 < len(stages) and stages[j + 1].kind == "push":
@@ -118,8 +118,13 @@ class ScriptedExpert:
                 yield from self._pick(s.obj, j, by_handle=side is not None)
                 j += 2  # reach + grasp
             elif s.kind == "carry":
-                side = self._side_opening(stages[j + 1].target) if stages[j + 1].kind == "place_in" else None
-                yield from (self._place(stages[j + 1], j) if side is None else self._slide_in(stages[j + 1], j, side))
+                place = stages[j + 1]
+                side = self._side_opening(place.target) if place.kind == "place_in" else None
+                held = yield from (self._place(place, j) if side is None else self._slide_in(place, j, side))
+                if held is False and repicks.count(s.obj) < self.max_retries:  # it slipped out as it rose
+                    repicks.append(s.obj)
+                    j -= 2  # reach + grasp again
+                    continue
                 j += 2  # carry + place
             elif s.kind in ("reach_knob", "reach_handle", "reach_door"):
                 yield from self._articulate(stages[j + 1], j)
@@ -140,7 +145,16 @@ class ScriptedExpert:
                 above = max(grasp[2] + 0.1, max((o.top for o in self._neighbours(obj, grasp)), default=0) + 0.04)
                 if j > 0:  # leaving a placed object: not lower on the way, so what was left stays clear
                     above = max(above, min(self._eef()[2], above + 0.06))
-            yield from self._move(np.array([*grasp[:2], above]), yaw, _OPEN, "approach", j, tol=0.02)
+            rot = None
+            if self._eef_frame()[2, 2] > -np.cos(0.2):  # tilted (after pulling a drawer): turned down on the way
+                rot = min((_down_frame(yaw + k * np.pi) for k in (0, 1)), key=self._turn_to)
+            low = self._geometry(obj).top + 0.015  # the fingertips just over the object
+            parts = [(c, h) for c, h, _ in _gripper_boxes(grasp, yaw)]
+            side = self._overhang_escape(obj, parts, low - 0.01, low + 0.03, above - low) if attempt == 0 else 0
+            yield from self._move(np.array([*(grasp[:2] + side), above]), yaw, _OPEN, "approach", j, tol=0.02, rot=rot)
+            if np.any(side):  # under an overhang (an open drawer): down beside it, then in below it
+                yield from self._move(np.array([*(grasp[:2] + side), low]), yaw, _OPEN, "approach", j, tol=0.01)
+                yield from self._move(np.array([*grasp[:2], low]), yaw, _OPEN, "approach", j, tol=0.01)
             grasp, yaw = self._handle_pose(obj) if by_handle else self._grasp_pose(obj, attempt)
             if attempt == 0:
                 yield from self._move(grasp, yaw, _OPEN, "approach", j, tol=0.008, steps=60)
@@ -154,12 +168,22 @@ class ScriptedExpert:
             yield from self._move(self._eef() + [0, 0, 0.04], None, _OPEN, "lift", j + 1, tol=0.01)
 
     def _place(self, place: Stage, j: int):
+        """Lift, carry and release ``place.obj`` over its target; returns False (before carrying) if it slipped out."""
         obj, target = place.obj, place.target
         eef, g = self._eef(), self._geometry(obj)
         below = eef[2] - (g.centre[2] - g.half[2])  # grip to object bottom
         xy, top, clear = self._target_point(obj, target, place.kind == "place_in")
         lift = max(eef[2] + _SAFE_Z, clear + below + 0.04)
-        yield from self._move(np.array([eef[0], eef[1], lift]), None, _CLOSE, "lift", j, tol=0.02)
+        parts = [(g.centre[:2], g.half[:2])] + [(c, h) for c, h, _ in _gripper_boxes(eef, self._fingers_yaw())]
+        shift = self._overhang_escape(obj, parts, g.centre[2] - g.half[2], g.top, lift - eef[2])
+        if shift.any():  # out from under an overhang (an open drawer over the bowl) before rising
+            yield from self._move(eef + [*shift, 0.01], None, _CLOSE, "lift", j, tol=0.01, steps=30)
+        rest, start = self._origin(obj)[2], self._eef()[2]
+        up = np.array([*self._eef()[:2], lift])
+        yield from self._move(up, None, _CLOSE, "lift", j, tol=0.02, until=lambda: self._eef()[2] > start + 0.03)
+        if self._origin(obj)[2] < rest + 0.015:
+            return False
+        yield from self._move(up, None, _CLOSE, "lift", j, tol=0.02)
         for _ in range(2):  # the second pass corrects for the object's swing in the grip
             offset = self._geometry(obj).centre[:2] - self._eef()[:2]  # the object's box centre, not the hand, over xy
             yield from self._move(np.array([*(xy - offset), lift]), None, _CLOSE, "transport", j, tol=0.01, steps=120)
@@ -167,6 +191,50 @@ class ScriptedExpert:
         yield from self._hold(_OPEN, 10, "release", j + 1)
         up = max(self._eef()[2] + 0.08, clear + 0.06)  # fingertips clear of the container's walls
         yield from self._move(np.array([*self._eef()[:2], up]), None, _OPEN, "retreat", j + 1, tol=0.02, steps=30)
+
+    def _overhang_escape(
+        self, obj: str, parts: list[tuple[np.ndarray, np.ndarray]], bottom: float, top: float, rise: float
+    ) -> np.ndarray:
+        """(2,) the shortest horizontal shift that takes ``parts`` from under an overhang.
+
+        ``parts``: world AABBs (centre (2,), half (2,)) spanning z ``bottom``..``top``; the overhang:
+        what lies above them within ``rise`` (m). Zero when nothing overhangs them, or when no shift
+        of up to 15 cm clears it; the shift's path must not run into what stands beside them at
+        their height (a drawer's walls). ``obj`` and the robot do not count. From per-geom world
+        AABBs, 5 mm margins.
+        """
+        scene = self.env._scene
+        model, data = scene.sim.model._model, scene.sim.data._data
+        parts = [(c, h + 0.005) for c, h in parts]
+        robot = model.body(scene.base.robots[0].robot_model.root_body).id
+        held = scene.base.obj_body_id[obj]
+        above, beside = [], []
+        for k in range(model.ngeom):
+            b = int(model.geom_bodyid[k])
+            if not _collides(model, k) or descends(model, b, held) or descends(model, b, robot):
+                continue
+            p = _geom_points(model, data, k)
+            lo, hi = p.min(0), p.max(0)
+            if hi[2] < bottom + 0.015 or lo[2] > top + rise:  # what it stands on, or out of reach above
+                continue
+            (above if lo[2] > top else beside).append(((lo[:2] + hi[:2]) / 2, (hi[:2] - lo[:2]) / 2))
+
+        def hits(shift: np.ndarray, boxes: list) -> bool:
+            return any(_overlap(c + shift, h, box) for c, h in parts for box in boxes)
+
+        if not hits(np.zeros(2), above):
+            return np.zeros(2)
+        beside = [box for box in beside if not hits(np.zeros(2), [box])]  # already touching: not in the way
+        best = np.zeros(2)
+        for a in np.linspace(0, 2 * np.pi, 16, endpoint=False):
+            u = np.array([np.cos(a), np.sin(a)])
+            for d in np.arange(0.005, 0.15, 0.005):
+                if hits(u * d, beside) or (best.any() and d >= np.linalg.norm(best)):
+                    break
+                if not hits(u * d, above):
+                    best = u * (d + 0.01)
+                    break
+        return best
 
     def _side_opening(self, target: str) -> np.ndarray | None:
         """Unit horizontal direction (3,) out of a region closed above but open at a side (a microwave).
@@ -320,16 +388,12 @@ class ScriptedExpert:
         others = [o for o in self._neighbours(obj, poses[0][0]) if (np.abs(own - o.centre[:2]) > o.half[:2]).any()]
 
         def clearance(point: np.ndarray, yaw: float) -> float:
-            line = np.array([np.cos(yaw), np.sin(yaw)])
-            perp = np.array([-line[1], line[0]])
             gaps = [np.inf]
-            for offset, half_line, half_perp, bottom in _GRIPPER_PARTS:
-                centre = point[:2] + line * offset
-                half = np.abs(line) * half_line + np.abs(perp) * half_perp  # world AABB of the part
+            for centre, half, bottom in _gripper_boxes(point, yaw):
                 gaps += [
                     np.linalg.norm(np.maximum(np.abs(centre - o.centre[:2]) - half - o.half[:2], 0))
                     for o in others
-                    if o.top > point[2] + bottom
+                    if o.top > bottom
                 ]
             return float(min(gaps))
 
@@ -507,9 +571,8 @@ class ScriptedExpert:
             if self.env._tracker._goal(s):
                 break
             yield from self._move(self._eef() - out * 0.04, None, _CLOSE, "press", j + 1, steps=8, rot=rot)
-        yield from self._move(
-            self._eef() + out * 0.05 + [0, 0, 0.05], None, _OPEN, "retreat", j + 1, tol=0.02, steps=30, rot=_DOWN
-        )
+        back = self._eef() + out * 0.05 + [0, 0, 0.05]
+        yield from self._move(back, None, _OPEN, "retreat", j + 1, tol=0.02, steps=30, rot=_down_frame(np.pi / 2))
 
     def _pull_drawer(self, s: Stage, j: int, body: int, joint: int):
         """Grip the handle bar with the hand pointing into the drawer, fingers spread vertically; pull."""
@@ -523,22 +586,23 @@ class ScriptedExpert:
             if self.env._tracker._goal(s):
                 break
             yield from self._move(self._eef() + out * 0.03, None, _CLOSE, "pull", j + 1, steps=8, rot=rot)
-        yield from self._hold(_OPEN, 8, "release", j + 1)
-        back = self._eef() + out * 0.06 + [0, 0, 0.04]
-        yield from self._move(back, None, _OPEN, "retreat", j + 1, tol=0.03, steps=40, rot=_DOWN)
+        yield from self._hold(_OPEN, 8, "release", j + 1)  # out of the handle; the next approach turns the hand down
+        yield from self._move(self._eef() + out * 0.04 + [0, 0, 0.06], None, _OPEN, "retreat", j + 1, steps=20, rot=rot)
 
     # --- low level ------------------------------------------------------------------------
 
-    def _move(self, target, yaw, gripper, primitive, j, tol=0.01, steps=80, rot=None):
+    def _move(self, target, yaw, gripper, primitive, j, tol=0.01, steps=80, rot=None, until=None):
         """Way-point move; ``yaw``: finger yaw to hold, or ``rot``: a full (3, 3) target site frame.
 
         Ends early once the hand, over 5 mm off, has neither moved 2 mm nor turned 2 mrad in
-        ``_STALL_STEPS`` steps (blocked by a fixture).
+        ``_STALL_STEPS`` steps (blocked by a fixture), or once ``until()`` holds.
         """
         self._gripper = gripper
         target = np.asarray(target, float)
         trail = []  # (grip position, rotation error), to stop a move that is blocked
         for _ in range(steps):
+            if until is not None and until():
+                return
             error = target - self._eef()
             turn = np.zeros(3)
             if rot is not None:
@@ -553,7 +617,7 @@ class ScriptedExpert:
                 return
             action = np.zeros(7, np.float32)
             action[:3] = np.clip(error * _GAIN, -_MAX_SPEED, _MAX_SPEED)
-            action[3:6] = np.clip(2.0 * turn, -0.5, 0.5)
+            action[3:6] = np.clip(2.0 * turn, -_MAX_TURN, _MAX_TURN)
             action[6] = gripper
             yield action, primitive, j
 
@@ -574,6 +638,10 @@ class ScriptedExpert:
         fingers *= np.sign(fingers @ self._eef_frame()[:, 0]) or 1.0
         pointing = np.array([0.0, 0.0, -np.cos(_PRESS_TILT)]) + lead * np.sin(_PRESS_TILT)
         return np.column_stack([fingers, np.cross(pointing, fingers), pointing])
+
+    def _turn_to(self, frame: np.ndarray) -> float:
+        """The angle (rad) from the hand's site frame to ``frame`` (3, 3)."""
+        return float(np.linalg.norm(_rotation_error(frame, self._eef_frame())))
 
     def _eef(self) -> np.ndarray:
         scene = self.env._scene
@@ -629,6 +697,24 @@ class ScriptedExpert:
         return _Geometry((lo + hi) / 2, (hi - lo) / 2, yaw, float(extent.min()), float(extent.max()))
 
 
+def _gripper_boxes(point: np.ndarray, yaw: float) -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """The open gripper's parts seen from above with the grip site at ``point`` (3,), fingers at ``yaw``.
+
+    Per part (fingers, hand): (world AABB centre (2,), half extents (2,), bottom z).
+    """
+    line = np.array([np.cos(yaw), np.sin(yaw)])
+    perp = np.array([-line[1], line[0]])
+    return [
+        (point[:2] + line * offset, np.abs(line) * half_line + np.abs(perp) * half_perp, float(point[2] + bottom))
+        for offset, half_line, half_perp, bottom in _GRIPPER_PARTS
+    ]
+
+
+def _overlap(centre: np.ndarray, half: np.ndarray, box: tuple[np.ndarray, np.ndarray]) -> bool:
+    """Whether the (2,) AABB ``centre`` ± ``half`` overlaps ``box`` (centre, half) horizontally."""
+    return bool((np.abs(centre - box[0]) < half + box[1]).all())
+
+
 def _collides(model, g: int) -> bool:
     """Whether geom ``g`` takes part in collisions (LIBERO sets contype or only conaffinity)."""
     return bool(model.geom_contype[g] or model.geom_conaffinity[g])
@@ -677,6 +763,12 @@ def _rotation_error(target: np.ndarray, current: np.ndarray) -> np.ndarray:
         return np.zeros(3)
     axis = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]]) / (2 * np.sin(angle))
     return axis * angle
+
+
+def _down_frame(yaw: float) -> np.ndarray:
+    """(3, 3) site frame of the hand pointing down with the finger line at ``yaw`` (pi/2: the start frame)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, s, 0.0], [s, -c, 0.0], [0.0, 0.0, -1.0]])
 
 
 def _yaw_across(direction: np.ndarray) -> float:
