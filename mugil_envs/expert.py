@@ -181,9 +181,11 @@ class ScriptedExpert:
         rest, start = self._origin(obj)[2], self._eef()[2]
         up = np.array([*self._eef()[:2], lift])
         yield from self._move(up, None, _CLOSE, "lift", j, tol=0.02, until=lambda: self._eef()[2] > start + 0.03)
-        if self._origin(obj)[2] < rest + 0.015:
+        if self._slipped(obj, rest, start):  # checked early too: a flat box often stays where it lay
             return False
         yield from self._move(up, None, _CLOSE, "lift", j, tol=0.02)
+        if self._slipped(obj, rest, start):
+            return False
         for _ in range(2):  # the second pass corrects for the object's swing in the grip
             offset = self._geometry(obj).centre[:2] - self._eef()[:2]  # the object's box centre, not the hand, over xy
             yield from self._move(np.array([*(xy - offset), lift]), None, _CLOSE, "transport", j, tol=0.01, steps=120)
@@ -191,6 +193,14 @@ class ScriptedExpert:
         yield from self._hold(_OPEN, 10, "release", j + 1)
         up = max(self._eef()[2] + 0.08, clear + 0.06)  # fingertips clear of the container's walls
         yield from self._move(np.array([*self._eef()[:2], up]), None, _OPEN, "retreat", j + 1, tol=0.02, steps=30)
+
+    def _slipped(self, obj: str, rest: float, start: float) -> bool:
+        """Whether ``obj``, at height ``rest`` when the hand left ``start`` (z, m), stayed behind as it rose.
+
+        Held, it rises with the hand (a bowl held at its rim tilts, hanging a few cm lower).
+        """
+        rise = self._eef()[2] - start
+        return bool(self._origin(obj)[2] - rest < max(0.005, rise / 2 - 0.015))
 
     def _overhang_escape(
         self, obj: str, parts: list[tuple[np.ndarray, np.ndarray]], bottom: float, top: float, rise: float

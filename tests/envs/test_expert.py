@@ -21,6 +21,7 @@ CASES = {
     "door_close": ("LIBERO-90", 33, "press", 0),
     "handle_grasp": ("LIBERO-10", 2, "turn", 0),  # knob, then the moka pot held by its handle
     "side_entry": ("LIBERO-10", 9, "press", 1),  # the mug slid into the microwave, then the door shut
+    "under_drawer": ("LIBERO-Goal", 3, "pull", 0),  # the drawer opened over the bowl, then the bowl put inside
 }
 
 
@@ -41,6 +42,79 @@ def test_primitive_episode_succeeds(case):
     assert primitive in used and used <= set(PRIMITIVES)
     plan_stages = np.array([s for *_, s, _ in acting])
     assert plan_stages[0] == 0 and np.all(np.diff(plan_stages) >= 0), "plan stages run in order"
+
+
+def _drawer_over_bowl(opening: float):
+    """LIBERO-Goal task 3 at init state 0 with the top drawer's joint at ``opening`` (m), and its expert."""
+    import mujoco
+
+    from mugil_envs.expert import ScriptedExpert
+
+    env = gym.make("MuGIL/LIBERO-Goal", task_id=3, obs_mode="state")
+    env.reset(seed=0, options={"init_state": 0})
+    scene = env.unwrapped._scene
+    model, data = scene.sim.model._model, scene.sim.data._data
+    data.qpos[model.jnt_qposadr[model.joint("wooden_cabinet_1_top_level").id]] = opening
+    mujoco.mj_forward(model, data)
+    expert = ScriptedExpert(env.unwrapped)
+    expert.reset()
+    return env, expert
+
+
+@pytest.mark.parametrize("opening", [0.0, -0.148])
+def test_overhang_escape_only_under_an_open_drawer(opening):
+    """The bowl in front of the cabinet: a shift out from under the drawer only when it is open over it."""
+    from mugil_envs.expert import _gripper_boxes, _overlap
+
+    env, expert = _drawer_over_bowl(opening)
+    try:
+        g = expert._geometry("akita_black_bowl_1")
+        grasp, yaw = expert._grasp_pose("akita_black_bowl_1")
+        parts = [(g.centre[:2], g.half[:2])] + [(c, h) for c, h, _ in _gripper_boxes(grasp, yaw)]
+        shift = expert._overhang_escape("akita_black_bowl_1", parts, g.centre[2] - g.half[2], g.top, 0.25)
+        scene = env.unwrapped._scene
+        model, data = scene.sim.model._model, scene.sim.data._data
+        drawer = model.body("wooden_cabinet_1_cabinet_top").id
+        boxes = []
+        for k in range(model.ngeom):
+            if model.geom_bodyid[k] == drawer and (model.geom_contype[k] or model.geom_conaffinity[k]):
+                half = np.abs(data.geom_xmat[k].reshape(3, 3)) @ model.geom_size[k]  # a box geom's world AABB
+                boxes.append((data.geom_xpos[k][:2], half[:2]))
+        under = any(_overlap(c, h, box) for c, h in parts for box in boxes)
+    finally:
+        env.close()
+    if opening == 0.0:
+        assert not under and not shift.any(), shift
+    else:
+        assert under, "the open drawer lies over the bowl or the hand"
+        assert 0.0 < np.linalg.norm(shift) <= 0.16
+        assert not any(_overlap(c + shift, h, box) for c, h in parts for box in boxes), "shifted clear of the drawer"
+
+
+def test_a_slipped_object_is_picked_again():
+    """An object that stays on the table as the hand rises (here: the fingers forced open) is picked again."""
+    from mugil_envs.expert import ScriptedExpert
+
+    env = gym.make("MuGIL/LIBERO-Object", task_id=0, obs_mode="state")
+    try:
+        env.reset(seed=0, options={"init_state": 0})
+        expert = ScriptedExpert(env.unwrapped)
+        expert.reset()
+        trail, done, slipped = [], False, False
+        while not done:
+            action, primitive = expert.act()
+            slipped |= bool(trail) and expert.stage_index < trail[-1][1]  # the expert went back: stop forcing
+            if primitive == "lift" and expert.stage_index == 2 and not slipped:  # carrying's lift: it slips out
+                action[6] = -1.0
+            trail.append((primitive, expert.stage_index))
+            _, _, terminated, truncated, info = env.step(action)
+            done = terminated or truncated
+    finally:
+        env.close()
+    assert info["is_success"], f"furthest stage {info['stage']}/{info['num_stages']}"
+    plan = np.array([stage for _, stage in trail])
+    back = int(np.flatnonzero(np.diff(plan) < 0)[0]) + 1
+    assert trail[back] == ("approach", 0), "back to reaching the same object"
 
 
 def test_eval_table_lists_each_failed_init_state(capsys):
