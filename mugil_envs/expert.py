@@ -10,11 +10,13 @@ way-point plus a finger-yaw correction, inside [-1, 1]. Primitives:
   away from neighbours; wide bowls, plates and mugs at a rim point read from their top
   centimetre, on the side nearest the robot that leaves the open gripper clear of neighbours;
   tall objects wider than the grip (moka pots) by their handle. The approach height clears the
-  neighbours, and after a place the hand never travels lower than where it left;
+  neighbours, and after a place the hand never travels lower than where it left. Under an
+  overhang (an open drawer over a bowl) the hand comes down beside it and moves in below it;
 * ``grasp``: close; if no finger-pad grasp results, open, rise 4 cm and approach again from
   there (2 retries; a rim's retries centre the fingers on its wall, for a bowl that cannot slide
   into the grip);
-* ``lift`` / ``transport``: up to a safe height, above the target: an object's body origin (what
+* ``lift`` / ``transport``: out from under an overhang, then up to a safe height (an object that
+  stays behind is reached and grasped again), above the target: an object's body origin (what
   LIBERO's predicates compare), or a free spot of a region (clear of what already stands there;
   inside a container, the whole object within the region). A box open at a side (a microwave)
   is entered sideways: the object, held by its handle, is turned to face in, lowered to the
@@ -76,7 +78,8 @@ class ScriptedExpert:
     """Acts in an unwrapped :class:`mugil_envs.env.LiberoEnv` after its ``reset``.
 
     ``act()`` returns ``(action float32 (7,), primitive name)``; ``stage_index`` is the plan stage
-    whose primitive produced it (ground truth for annotation).
+    whose primitive produced it (ground truth for annotation); it steps back to the reach when
+    an object slipped out of the grip and is picked again.
     """
 
     def __init__(self, env, max_retries: int = 2):
@@ -150,7 +153,9 @@ class ScriptedExpert:
                 rot = min((_down_frame(yaw + k * np.pi) for k in (0, 1)), key=self._turn_to)
             low = self._geometry(obj).top + 0.015  # the fingertips just over the object
             parts = [(c, h) for c, h, _ in _gripper_boxes(grasp, yaw)]
-            side = self._overhang_escape(obj, parts, low - 0.01, low + 0.03, above - low) if attempt == 0 else 0
+            side = np.zeros(2)
+            if attempt == 0:
+                side = self._overhang_escape(obj, parts, low - 0.01, low + 0.03, above - low)
             yield from self._move(np.array([*(grasp[:2] + side), above]), yaw, _OPEN, "approach", j, tol=0.02, rot=rot)
             if np.any(side):  # under an overhang (an open drawer): down beside it, then in below it
                 yield from self._move(np.array([*(grasp[:2] + side), low]), yaw, _OPEN, "approach", j, tol=0.01)
