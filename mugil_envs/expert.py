@@ -151,10 +151,9 @@ class ScriptedExpert:
             rot = None
             if self._eef_frame()[2, 2] > -np.cos(0.2):  # tilted (after pulling a drawer): turned down on the way
                 rot = min((_down_frame(yaw + k * np.pi) for k in (0, 1)), key=self._turn_to)
-            low = self._geometry(obj).top + 0.015  # the fingertips just over the object
-            parts = [(c, h) for c, h, _ in _gripper_boxes(grasp, yaw)]
-            side = np.zeros(2)
+            side, low = np.zeros(2), self._geometry(obj).top + 0.015  # low: the fingertips just over the object
             if attempt == 0:
+                parts = [(c, h) for c, h, _ in _gripper_boxes(grasp, yaw)]
                 side = self._overhang_escape(obj, parts, low - 0.01, low + 0.03, above - low)
             yield from self._move(np.array([*(grasp[:2] + side), above]), yaw, _OPEN, "approach", j, tol=0.02, rot=rot)
             if np.any(side):  # under an overhang (an open drawer): down beside it, then in below it
@@ -240,14 +239,15 @@ class ScriptedExpert:
         if not hits(np.zeros(2), above):
             return np.zeros(2)
         beside = [box for box in beside if not hits(np.zeros(2), [box])]  # already touching: not in the way
-        best = np.zeros(2)
+        best, length = np.zeros(2), np.inf  # the shortest shift so far (1 cm margin included) and its length
         for a in np.linspace(0, 2 * np.pi, 16, endpoint=False):
             u = np.array([np.cos(a), np.sin(a)])
             for d in np.arange(0.005, 0.15, 0.005):
-                if hits(u * d, beside) or (best.any() and d >= np.linalg.norm(best)):
+                if hits(u * d, beside) or d >= length:
                     break
                 if not hits(u * d, above):
                     best = u * (d + 0.01)
+                    length = float(np.linalg.norm(best))
                     break
         return best
 
