@@ -53,6 +53,9 @@ _SAFE_Z = 0.12  # transport clearance above the table's objects (m)
 _GAIN = 15.0  # action per metre of error (OSC: action 1 = 5 cm per step)
 _MAX_SPEED = 0.8
 _MAX_TURN = 0.5  # rotation action limit
+# rad: a hand approaching a grasp that tilts more is turned back to pointing down; on the way
+# over the object, and on a first attempt's way down to it
+_TILT_OVER, _TILT_DOWN = 0.2, 0.1
 _STALL_STEPS = 8  # steps without motion after which a move gives up (see ``_move``)
 _PRESS_TILT = 0.5  # rad: the hand's tilt when pressing a drawer shut
 _GRIP_OPEN = 0.08  # distance between the open finger pads (m)
@@ -148,20 +151,20 @@ class ScriptedExpert:
                 above = max(grasp[2] + 0.1, max((o.top for o in self._neighbours(obj, grasp)), default=0) + 0.04)
                 if j > 0:  # leaving a placed object: not lower on the way, so what was left stays clear
                     above = max(above, min(self._eef()[2], above + 0.06))
-            rot = None
-            if self._eef_frame()[2, 2] > -np.cos(0.2):  # tilted (after pulling a drawer): turned down on the way
-                rot = min((_down_frame(yaw + k * np.pi) for k in (0, 1)), key=self._turn_to)
             side, low = np.zeros(2), self._geometry(obj).top + 0.015  # low: the fingertips just over the object
             if attempt == 0:
                 parts = [(c, h) for c, h, _ in _gripper_boxes(grasp, yaw)]
                 side = self._overhang_escape(obj, parts, low - 0.01, low + 0.03, above - low)
-            yield from self._move(np.array([*(grasp[:2] + side), above]), yaw, _OPEN, "approach", j, tol=0.02, rot=rot)
+            beside = grasp[:2] + side
+            yield from self._move(np.array([*beside, above]), yaw, _OPEN, "approach", j, tol=0.02, max_tilt=_TILT_OVER)
             if np.any(side):  # under an overhang (an open drawer): down beside it, then in below it
-                yield from self._move(np.array([*(grasp[:2] + side), low]), yaw, _OPEN, "approach", j, tol=0.01)
-                yield from self._move(np.array([*grasp[:2], low]), yaw, _OPEN, "approach", j, tol=0.01)
+                for xy in (beside, grasp[:2]):
+                    yield from self._move(
+                        np.array([*xy, low]), yaw, _OPEN, "approach", j, tol=0.01, max_tilt=_TILT_DOWN
+                    )
             grasp, yaw = self._handle_pose(obj) if by_handle else self._grasp_pose(obj, attempt)
             if attempt == 0:
-                yield from self._move(grasp, yaw, _OPEN, "approach", j, tol=0.008, steps=60)
+                yield from self._move(grasp, yaw, _OPEN, "approach", j, tol=0.008, steps=60, max_tilt=_TILT_DOWN)
                 yield from self._hold(_CLOSE, 12, "grasp", j + 1)
             else:  # a retry centres the fingers closely and holds the point against them while closing
                 yield from self._move(grasp, yaw, _OPEN, "approach", j, tol=0.003, steps=60)
@@ -606,8 +609,11 @@ class ScriptedExpert:
 
     # --- low level ------------------------------------------------------------------------
 
-    def _move(self, target, yaw, gripper, primitive, j, tol=0.01, steps=80, rot=None, until=None):
+    def _move(self, target, yaw, gripper, primitive, j, tol=0.01, steps=80, rot=None, until=None, max_tilt=None):
         """Way-point move; ``yaw``: finger yaw to hold, or ``rot``: a full (3, 3) target site frame.
+
+        ``max_tilt`` (rad, with ``yaw``): once the hand tilts more (after a drawer pull, or drifting
+        on a long reach), it is turned back to pointing down for the rest of the move.
 
         Ends early once the hand, over 5 mm off, has neither moved 2 mm nor turned 2 mrad in
         ``_STALL_STEPS`` steps (blocked by a fixture), or once ``until()`` holds.
@@ -619,6 +625,8 @@ class ScriptedExpert:
             if until is not None and until():
                 return
             error = target - self._eef()
+            if max_tilt is not None and rot is None and self._eef_frame()[2, 2] > -np.cos(max_tilt):
+                rot = min((_down_frame(yaw + k * np.pi) for k in (0, 1)), key=self._turn_to)
             turn = np.zeros(3)
             if rot is not None:
                 turn = _rotation_error(rot, self._eef_frame())

@@ -117,6 +117,32 @@ def test_a_slipped_object_is_picked_again():
     assert trail[back] == ("approach", 0), "back to reaching the same object"
 
 
+def test_a_tilted_hand_grasps_pointing_down():
+    """A hand tilted 0.15 rad before a pick (under the old 0.2 rad check) is turned down before it closes."""
+    from mugil_envs.expert import _TILT_DOWN, ScriptedExpert
+
+    def tilt() -> float:
+        return float(np.arccos(-expert._eef_frame()[2, 2]))
+
+    env = gym.make("MuGIL/LIBERO-Object", task_id=0, obs_mode="state")
+    try:
+        env.reset(seed=0, options={"init_state": 0})
+        expert = ScriptedExpert(env.unwrapped)
+        expert.reset()
+        for _ in range(30):
+            if tilt() >= 0.15:
+                break
+            env.step(np.array([0, 0, 0, 0, 0.1, 0, -1.0], np.float32))
+        assert 0.15 <= tilt() < 0.2, f"set-up: tilt {tilt():.3f} rad"
+        primitive = "approach"
+        while primitive != "grasp":
+            action, primitive = expert.act()
+            env.step(action)
+        assert tilt() < _TILT_DOWN, f"closing with the hand tilted {tilt():.3f} rad"
+    finally:
+        env.close()
+
+
 def test_eval_table_lists_each_failed_init_state(capsys):
     """``python -m mugil_envs.expert eval`` prints k/n and exactly the n - k failed states, with their stages."""
     from mugil_envs.expert import main
