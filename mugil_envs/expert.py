@@ -12,6 +12,7 @@ way-point plus a finger-yaw correction, inside [-1, 1]. Primitives:
   tall objects wider than the grip (moka pots) by their handle. The approach height clears the
   neighbours, and after a place the hand never travels lower than where it left. Under an
   overhang (an open drawer over a bowl) the hand comes down beside it and moves in below it;
+  a hand that tilts on the way (after a drawer pull, or on a long reach) is turned back down;
 * ``grasp``: close; if no finger-pad grasp results, open, rise 4 cm and approach again from
   there (2 retries; a rim's retries centre the fingers on its wall, for a bowl that cannot slide
   into the grip);

@@ -118,7 +118,7 @@ def test_a_slipped_object_is_picked_again():
 
 
 def test_a_tilted_hand_grasps_pointing_down():
-    """A hand tilted 0.15 rad before a pick (under the old 0.2 rad check) is turned down before it closes."""
+    """A hand tilted 0.15 rad before a pick (under the 0.2 rad limit over the object) is turned down to close."""
     from mugil_envs.expert import _TILT_DOWN, ScriptedExpert
 
     def tilt() -> float:
