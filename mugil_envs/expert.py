@@ -60,6 +60,7 @@ _TILT_OVER, _TILT_DOWN = 0.2, 0.1
 _STALL_STEPS = 8  # steps without motion after which a move gives up (see ``_move``)
 _PRESS_TILT = 0.5  # rad: the hand's tilt when pressing a drawer shut
 _GRIP_OPEN = 0.08  # distance between the open finger pads (m)
+_GRIPPER_REACH = 0.065  # m: how far the open fingers reach from the grip site, at any yaw
 # the open gripper seen from above, in the grip frame: (offset along the finger line, half extent
 # along it, half extent across it, bottom z), for the two fingers and the hand
 _GRIPPER_PARTS = ((-0.052, 0.013, 0.011, -0.01), (0.052, 0.013, 0.011, -0.01), (0.0, 0.1, 0.032, 0.03))
@@ -150,8 +151,10 @@ class ScriptedExpert:
                 above = max(self._eef()[2], grasp[2] + 0.03)
             else:
                 above = max(grasp[2] + 0.1, max((o.top for o in self._neighbours(obj, grasp)), default=0) + 0.04)
-                if j > 0:  # leaving a placed object: not lower on the way, so what was left stays clear
+                if j > 0:  # leaving a placed object: not lower on the way, and over what stands on it
                     above = max(above, min(self._eef()[2], above + 0.06))
+                    on_path = self._top_on_path(self._eef()[:2], grasp[:2], np.full(2, _GRIPPER_REACH), obj)
+                    above = max(above, on_path + 0.03)  # the fingertips 2 cm over it
             side, low = np.zeros(2), self._geometry(obj).top + 0.015  # low: the fingertips just over the object
             if attempt == 0:
                 parts = [(c, h) for c, h, _ in _gripper_boxes(grasp, yaw)]
@@ -180,8 +183,10 @@ class ScriptedExpert:
         obj, target = place.obj, place.target
         eef, g = self._eef(), self._geometry(obj)
         below = eef[2] - (g.centre[2] - g.half[2])  # grip to object bottom
-        xy, top, clear = self._target_point(obj, target, place.kind == "place_in")
-        lift = max(eef[2] + _SAFE_Z, clear + below + 0.04)
+        mates = [m.obj for m in self.env._tracker.plan.stages if m.kind == place.kind and m.target == target]
+        xy, top, clear = self._target_point(obj, target, place.kind == "place_in", mates)
+        on_path = self._top_on_path(g.centre[:2], xy, g.half[:2], obj)
+        lift = max(eef[2] + _SAFE_Z, clear + below + 0.04, on_path + below + 0.02)
         parts = [(g.centre[:2], g.half[:2])] + [(c, h) for c, h, _ in _gripper_boxes(eef, self._fingers_yaw())]
         shift = self._overhang_escape(obj, parts, g.centre[2] - g.half[2], g.top, lift - eef[2])
         if shift.any():  # out from under an overhang (an open drawer over the bowl) before rising
@@ -194,13 +199,27 @@ class ScriptedExpert:
         yield from self._move(up, None, _CLOSE, "lift", j, tol=0.02)
         if self._slipped(obj, rest, start):
             return False
-        for _ in range(2):  # the second pass corrects for the object's swing in the grip
+        for k in range(3):  # later passes correct for the object's swing, or turn, in the grip
             offset = self._geometry(obj).centre[:2] - self._eef()[:2]  # the object's box centre, not the hand, over xy
+            if k == 2 and np.linalg.norm(self._eef()[:2] + offset - xy) < 0.01:
+                break
             yield from self._move(np.array([*(xy - offset), lift]), None, _CLOSE, "transport", j, tol=0.01, steps=120)
         yield from self._move(np.array([*(xy - offset), top + below + 0.015]), None, _CLOSE, "release", j + 1, tol=0.01)
         yield from self._hold(_OPEN, 10, "release", j + 1)
         up = max(self._eef()[2] + 0.08, clear + 0.06)  # fingertips clear of the container's walls
         yield from self._move(np.array([*self._eef()[:2], up]), None, _OPEN, "retreat", j + 1, tol=0.02, steps=30)
+
+    def _top_on_path(self, start: np.ndarray, end: np.ndarray, half: np.ndarray, skip: str) -> float:
+        """The highest top (z) of the movable objects but ``skip`` that a box moved straight would meet.
+
+        The box (half extents ``half`` (2,)) goes from ``start`` to ``end`` (2,), sampled every
+        centimetre, against the objects' world AABBs. Fixtures do not count (a lift clears the
+        target's; a wine rack's box is far larger than its bars). -inf when none is in the way.
+        """
+        path = np.linspace(start, end, int(np.linalg.norm(end - start) / 0.01) + 2)  # (steps, 2)
+        others = (self._geometry(o) for o in self.env._scene.base.objects_dict if o != skip)
+        tops = [o.top for o in others if (np.abs(path - o.centre[:2]) < o.half[:2] + half).all(1).any()]
+        return max(tops, default=-np.inf)
 
     def _slipped(self, obj: str, rest: float, start: float) -> bool:
         """Whether ``obj``, at height ``rest`` when the hand left ``start`` (z, m), stayed behind as it rose.
@@ -430,8 +449,11 @@ class ScriptedExpert:
         wall = min(geoms, key=lambda k: np.linalg.norm(data.geom_xpos[k] - guess))
         return np.array([*data.geom_xpos[wall][:2], _geom_points(model, data, wall)[:, 2].max() - depth])
 
-    def _target_point(self, obj: str, target: str, inside: bool) -> tuple[np.ndarray, float, float]:
-        """(xy of the object's box centre, release surface z, clearance z) for ``obj`` released over ``target``."""
+    def _target_point(self, obj: str, target: str, inside: bool, mates: list[str]) -> tuple[np.ndarray, float, float]:
+        """(xy of the object's box centre, release surface z, clearance z) for ``obj`` released over ``target``.
+
+        ``mates``: every object the plan places there, in plan order (``obj`` among them).
+        """
         base, data, model = self.env._scene.base, self.env._scene.sim.data, self.env._scene.sim.model
         if target in base.object_sites_dict:  # a region: release at a free spot (inside: at its floor)
             centre = data.get_site_xpos(target)
@@ -441,18 +463,43 @@ class ScriptedExpert:
             clear = surface
             if owner and inside:  # a container: clear its walls
                 clear = max(surface, float(self._body_geometry(owner, near=centre).top))
-            return self._free_spot(obj, centre[:2], size[:2], surface, inside), surface, clear
+            slot = centre[:2] if inside else self._slot(obj, mates, centre[:2], size[:2])
+            return self._free_spot(obj, centre[:2], size[:2], surface, inside, slot), surface, clear
         g = self._geometry(target)
         top = float(g.centre[2] + g.half[2])
         xy = self._origin(target)[:2] + self._rest_shift.get(obj, 0.0)  # LIBERO's predicates compare body origins
         return xy, (top if not inside else float(g.centre[2] - g.half[2] + 0.02)), top
 
-    def _free_spot(self, obj: str, centre: np.ndarray, half: np.ndarray, surface: float, inside: bool) -> np.ndarray:
-        """(2,) the point of a region nearest its ``centre`` (2,) where ``obj`` clears what stands on it.
+    def _slot(self, obj: str, mates: list[str], centre: np.ndarray, half: np.ndarray) -> np.ndarray:
+        """(2,) where ``obj``'s box centre goes on a surface region (``centre``, ``half`` (2,)) shared with ``mates``.
 
-        ``half`` (2,): the region's half size; ``inside``: keep all of ``obj`` within it (a basket),
-        else only its centre. Objects whose bottom lies above ``surface`` stand on it (the first moka
-        pot, when the second is placed), unless they are larger than the region (the basket).
+        The mates stand side by side, 2 cm apart, centred on the region, along its axis where their
+        summed extents fit best; the first placed is the nearest to the robot. Alone: the region's
+        centre. (Not for containers: there the free spot alone decides; slots by a basket's far wall
+        ended with the basket pushed off its place, LIBERO-10 task 1.)
+        """
+        if len(mates) < 2:
+            return centre
+        sizes = np.array([2 * self._geometry(m).half[:2] + 0.02 for m in mates])  # (n, 2) with the gap
+        axis = int(np.argmin(sizes.sum(0) / half))
+        scene = self.env._scene
+        base = scene.sim.data._data.xpos[scene.sim.model._model.body(scene.base.robots[0].robot_model.root_body).id]
+        away = 1.0 if centre[axis] >= base[axis] else -1.0
+        k = mates.index(obj)
+        offset = sizes[:k, axis].sum() + sizes[k, axis] / 2 - sizes[:, axis].sum() / 2  # the first: the near end
+        slot = centre.copy()
+        slot[axis] += away * offset
+        return slot
+
+    def _free_spot(
+        self, obj: str, centre: np.ndarray, half: np.ndarray, surface: float, inside: bool, slot: np.ndarray
+    ) -> np.ndarray:
+        """(2,) the point of a region nearest ``slot`` (2,) where ``obj`` clears what stands on it.
+
+        ``centre``, ``half`` (2,): the region's centre and half size; ``inside``: keep all of ``obj``
+        within it (a basket), else only its centre. Objects whose bottom lies above ``surface`` stand
+        on it (the first moka pot, when the second is placed), unless they are larger than the region
+        (the basket).
         """
         size = self._geometry(obj).half[:2]
         others = self._neighbours(obj, np.array([*centre, 0.0]), radius=0.3)
@@ -461,9 +508,15 @@ class ScriptedExpert:
         def clearance(xy: np.ndarray) -> float:  # box separation; negative: overlap depth
             return min((float(np.max(np.abs(xy - o.centre[:2]) - o.half[:2] - size)) for o in others), default=np.inf)
 
-        reach = np.maximum(half - size, 0.005) if inside else 0.9 * half
-        grid = np.linspace(-1.0, 1.0, 7)
-        spots = sorted((centre + reach * [a, b] for a in grid for b in grid), key=lambda p: np.linalg.norm(p - centre))
+        if inside:
+            reach = np.maximum(half - size, 0.005)
+        else:  # the body origin within the region (what LIBERO's predicates compare), the box centre shifted
+            reach, centre = 0.9 * half, centre + self._rest_shift.get(obj, 0.0)
+        ticks = np.linspace(-1.0, 1.0, 7)
+        slot = np.clip(slot, centre - reach, centre + reach)
+        spots = sorted(
+            [slot] + [centre + reach * [a, b] for a in ticks for b in ticks], key=lambda p: np.linalg.norm(p - slot)
+        )
         return next((p for p in spots if clearance(p) >= 0.01), max(spots, key=clearance))
 
     # --- push, knobs, drawers and doors ------------------------------------------------------

@@ -143,6 +143,29 @@ def test_a_tilted_hand_grasps_pointing_down():
         env.close()
 
 
+def test_two_objects_bound_for_one_region_both_land_in_it():
+    """Both moka pots end with their body origins on the stove's cook region (what LIBERO's goal checks).
+
+    The leaderboard's episode 9 of LIBERO-10 task 8: before the pots were given a slot each, the
+    second went to the region's edge and slid off it.
+    """
+    from mugil_envs.suites import SUITES
+
+    seed = int(np.random.SeedSequence([0, SUITES.index("LIBERO-10"), 8, 9]).generate_state(1)[0])
+    env = gym.make("MuGIL/LIBERO-10", task_id=8, obs_mode="state")
+    try:
+        *_, (_, _, _, _, last) = run_episode(env, init_state=9, seed=seed)
+        scene = env.unwrapped._scene
+        centre = scene.sim.data.get_site_xpos("flat_stove_1_cook_region")[:2]
+        half = np.abs(np.asarray(scene.base.object_sites_dict["flat_stove_1_cook_region"].size[:2], float))
+        origins = {o: scene.sim.data._data.xpos[scene.base.obj_body_id[o]][:2] for o in ("moka_pot_1", "moka_pot_2")}
+    finally:
+        env.close()
+    for name, xy in origins.items():
+        assert (np.abs(xy - centre) < half).all(), f"{name} at {xy}, the region {centre} +- {half}"
+    assert last["is_success"], f"furthest stage {last['stage']}/{last['num_stages']}"
+
+
 def test_eval_table_lists_each_failed_init_state(capsys):
     """``python -m mugil_envs.expert eval`` prints k/n and exactly the n - k failed states, with their stages."""
     from mugil_envs.expert import main
