@@ -317,8 +317,11 @@ class ScriptedExpert:
         for _ in range(chunks):
             yaw = self._fingers_yaw() + turn / chunks
             yield from self._move(self._eef(), yaw, _CLOSE, "transport", j, tol=0.02, steps=30)
-        length = float(np.linalg.norm((self._origin(place.obj) - self._eef())[:2]))
+        ahead = self._origin(place.obj) - self._eef()
+        length = float(np.linalg.norm(ahead[:2]))
         grip = centre + out * max(length, front + 0.04)  # the hand stays 4 cm outside the opening
+        side = np.array([-out[1], out[0], 0.0])
+        grip -= side * (ahead @ side)  # the object, not the hand, on the region's centre line
         grip[2] = floor + below + 0.012
         yaw = self._fingers_yaw()
         yield from self._move(np.array([*(grip + out * 0.12)[:2], lift]), yaw, _CLOSE, "transport", j, steps=120)
