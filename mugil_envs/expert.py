@@ -16,12 +16,13 @@ way-point plus a finger-yaw correction, inside [-1, 1]. Primitives:
 * ``grasp``: close; if no finger-pad grasp results, open, rise 4 cm and approach again from
   there (2 retries; a rim's retries centre the fingers on its wall, for a bowl that cannot slide
   into the grip);
-* ``lift`` / ``transport``: out from under an overhang, then up to a safe height (an object that
-  stays behind is reached and grasped again), above the target: an object's body origin (what
-  LIBERO's predicates compare), or a free spot of a region (clear of what already stands there;
-  inside a container, the whole object within the region). A box open at a side (a microwave)
-  is entered sideways: the object, held by its handle, is turned to face in, lowered to the
-  floor and slid in with the hand outside;
+* ``lift`` / ``transport``: out from under an overhang, then up over the target's walls and the
+  movable objects on the way (an object that stays behind is reached and grasped again), above
+  the target: an object's body origin (what LIBERO's predicates compare), or a free spot of a
+  region (clear of what already stands there; inside a container, the whole object within the
+  region); objects bound for one surface region get side-by-side slots. A box open at a side (a
+  microwave) is entered sideways: the object, held by its handle, is turned to face in, put on
+  the region's centre line, lowered to the floor and slid in with the hand outside;
 * ``release``: down to a height from the target's geometry, open, back up over the walls;
 * ``push``: behind the object, fingers closed, sweep it to the target region;
 * ``turn``: pinch a knob's handle bar, turn the wrist about the knob's axis;
