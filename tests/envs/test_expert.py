@@ -143,22 +143,32 @@ def test_a_tilted_hand_grasps_pointing_down():
         env.close()
 
 
-def test_two_objects_bound_for_one_region_both_land_in_it():
-    """Both moka pots end with their body origins on the stove's cook region (what LIBERO's goal checks).
+LANDINGS = {  # (suite, task, leaderboard episode, objects, region): episodes that failed before a fix
+    # the second moka pot went to the region's edge and slid off it (before the pots had a slot each)
+    "two_on_one_region": ("LIBERO-10", 8, 9, ("moka_pot_1", "moka_pot_2"), "flat_stove_1_cook_region"),
+    # the hand, not the mug, was on the microwave's centre line, and the mug met its wall
+    "side_entry_centred": ("LIBERO-10", 9, 36, ("white_yellow_mug_1",), "microwave_1_heating_region"),
+}
 
-    The leaderboard's episode 9 of LIBERO-10 task 8: before the pots were given a slot each, the
-    second went to the region's edge and slid off it.
+
+@pytest.mark.parametrize("case", list(LANDINGS))
+def test_placed_objects_land_in_their_region(case):
+    """The objects end with their body origins over the region (what LIBERO's goal checks), and the task succeeds.
+
+    With the leaderboard's seed for that episode (``SeedSequence([0, suite index, task, episode])``).
     """
     from mugil_envs.suites import SUITES
 
-    seed = int(np.random.SeedSequence([0, SUITES.index("LIBERO-10"), 8, 9]).generate_state(1)[0])
-    env = gym.make("MuGIL/LIBERO-10", task_id=8, obs_mode="state")
+    suite, task_id, episode, objects, region = LANDINGS[case]
+    seed = int(np.random.SeedSequence([0, SUITES.index(suite), task_id, episode]).generate_state(1)[0])
+    env = gym.make(f"MuGIL/{suite}", task_id=task_id, obs_mode="state")
     try:
-        *_, (_, _, _, _, last) = run_episode(env, init_state=9, seed=seed)
+        *_, (_, _, _, _, last) = run_episode(env, init_state=episode, seed=seed)
         scene = env.unwrapped._scene
-        centre = scene.sim.data.get_site_xpos("flat_stove_1_cook_region")[:2]
-        half = np.abs(np.asarray(scene.base.object_sites_dict["flat_stove_1_cook_region"].size[:2], float))
-        origins = {o: scene.sim.data._data.xpos[scene.base.obj_body_id[o]][:2] for o in ("moka_pot_1", "moka_pot_2")}
+        centre = scene.sim.data.get_site_xpos(region)[:2]
+        frame = scene.sim.data.site_xmat[scene.sim.model.site_name2id(region)].reshape(3, 3)
+        half = (np.abs(frame) @ np.abs(np.asarray(scene.base.object_sites_dict[region].size, float)))[:2]
+        origins = {o: scene.sim.data._data.xpos[scene.base.obj_body_id[o]][:2] for o in objects}
     finally:
         env.close()
     for name, xy in origins.items():
