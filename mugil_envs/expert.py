@@ -479,8 +479,8 @@ class ScriptedExpert:
 
         The mates stand side by side, 2 cm apart, centred on the region, along its axis where their
         summed extents fit best; the first placed is the nearest to the robot. Alone: the region's
-        centre. (Not for containers: there the free spot alone decides; slots by a basket's far wall
-        ended with the basket pushed off its place, LIBERO-10 task 1.)
+        centre. (Not for containers, where the free spot alone decides: slots in the basket of
+        LIBERO-10 task 7 solved 1 of its 8 failed episodes, not worth the change untested elsewhere.)
         """
         if len(mates) < 2:
             return centre
