@@ -225,8 +225,7 @@ class EvalSpec:
             for task_id in self.tasks(suite):
                 n_init = suite_tasks(suite)[task_id].num_init_states
                 for episode in range(self.rollouts):
-                    words = [self.seed, SUITES.index(suite), task_id, episode]
-                    seed = int(np.random.SeedSequence(words).generate_state(1)[0])
+                    seed = episode_seed(self.seed, suite, task_id, episode)
                     out.append(EpisodeSpec(suite, task_id, episode, episode % n_init, seed))
         return out
 
@@ -251,6 +250,11 @@ class EvalSpec:
             "language": self.language,
             "terminate_on_success": True,
         }
+
+
+def episode_seed(run_seed: int, suite: str, task_id: int, episode: int) -> int:
+    """The ``reset`` seed of one episode of a run: ``SeedSequence([run_seed, suite index, task_id, episode])``."""
+    return int(np.random.SeedSequence([run_seed, SUITES.index(suite), task_id, episode]).generate_state(1)[0])
 
 
 def _check_positive(name: str, value: Any, allow_none: bool = False) -> None:

@@ -201,8 +201,9 @@ class ScriptedExpert:
         if self._slipped(obj, rest, start):
             return False
         for k in range(3):  # later passes correct for the object's swing, or turn, in the grip
-            offset = self._geometry(obj).centre[:2] - self._eef()[:2]  # the object's box centre, not the hand, over xy
-            if k == 2 and np.linalg.norm(self._eef()[:2] + offset - xy) < 0.01:
+            box = self._geometry(obj).centre[:2]
+            offset = box - self._eef()[:2]  # the object's box centre, not the hand, over xy
+            if k == 2 and np.linalg.norm(box - xy) < 0.01:
                 break
             yield from self._move(np.array([*(xy - offset), lift]), None, _CLOSE, "transport", j, tol=0.01, steps=120)
         yield from self._move(np.array([*(xy - offset), top + below + 0.015]), None, _CLOSE, "release", j + 1, tol=0.01)
@@ -244,7 +245,7 @@ class ScriptedExpert:
         scene = self.env._scene
         model, data = scene.sim.model._model, scene.sim.data._data
         parts = [(c, h + 0.005) for c, h in parts]
-        robot = model.body(scene.base.robots[0].robot_model.root_body).id
+        robot = self._robot_body()
         held = scene.base.obj_body_id[obj]
         above, beside = [], []
         for k in range(model.ngeom):
@@ -486,8 +487,7 @@ class ScriptedExpert:
             return centre
         sizes = np.array([2 * self._geometry(m).half[:2] + 0.02 for m in mates])  # (n, 2) with the gap
         axis = int(np.argmin(sizes.sum(0) / half))
-        scene = self.env._scene
-        base = scene.sim.data._data.xpos[scene.sim.model._model.body(scene.base.robots[0].robot_model.root_body).id]
+        base = self.env._scene.sim.data._data.xpos[self._robot_body()]
         away = 1.0 if centre[axis] >= base[axis] else -1.0
         k = mates.index(obj)
         offset = sizes[:k, axis].sum() + sizes[k, axis] / 2 - sizes[:, axis].sum() / 2  # the first: the near end
@@ -723,6 +723,11 @@ class ScriptedExpert:
     def _turn_to(self, frame: np.ndarray) -> float:
         """The angle (rad) from the hand's site frame to ``frame`` (3, 3)."""
         return float(np.linalg.norm(_rotation_error(frame, self._eef_frame())))
+
+    def _robot_body(self) -> int:
+        """The body id of the robot's root (its base)."""
+        scene = self.env._scene
+        return scene.sim.model._model.body(scene.base.robots[0].robot_model.root_body).id
 
     def _eef(self) -> np.ndarray:
         scene = self.env._scene

@@ -155,12 +155,12 @@ LANDINGS = {  # (suite, task, leaderboard episode, objects, region): episodes th
 def test_placed_objects_land_in_their_region(case):
     """The objects end with their body origins over the region (what LIBERO's goal checks), and the task succeeds.
 
-    With the leaderboard's seed for that episode (``SeedSequence([0, suite index, task, episode])``).
+    With the leaderboard's seed for that episode (run seed 0).
     """
-    from mugil_envs.suites import SUITES
+    from benchmarks.evaluate import episode_seed
 
     suite, task_id, episode, objects, region = LANDINGS[case]
-    seed = int(np.random.SeedSequence([0, SUITES.index(suite), task_id, episode]).generate_state(1)[0])
+    seed = episode_seed(0, suite, task_id, episode)
     env = gym.make(f"MuGIL/{suite}", task_id=task_id, obs_mode="state")
     try:
         *_, (_, _, _, _, last) = run_episode(env, init_state=episode, seed=seed)
