@@ -14,9 +14,11 @@ from mugil_envs.premises import failing_premises
 from mugil_envs.stages import plan_for
 from mugil_envs.suites import TaskSpec, check_index, get_task, suite_tasks
 
-__all__ = ["LiberoEnv"]
+__all__ = ["SAMPLED", "LiberoEnv"]
 
 _RESET_OPTIONS = frozenset({"task_id", "init_state"})
+SAMPLED = "sampled"
+"""``init_state`` reset option: a fresh scene from LIBERO's placement samplers instead of a fixed init state."""
 
 
 class LiberoEnv(gym.Env):
@@ -46,7 +48,10 @@ class LiberoEnv(gym.Env):
 
     ## Starting State
     ``reset(seed, options={"task_id": k, "init_state": j})`` loads LIBERO's fixed init state
-    ``j`` of task ``k``; missing options are drawn from the seed. LIBERO places fixtures with
+    ``j`` of task ``k``; missing options are drawn from the seed. ``init_state="sampled"``
+    instead keeps the scene LIBERO's placement samplers draw from the task's BDDL regions with
+    the seed (how LIBERO's own demonstrations start; training data comes from these, the fixed
+    init states are held out for evaluation). LIBERO places fixtures with
     the process-global NumPy RNG at every reset, so it is seeded from the env's own RNG right
     before (and restored after): same seed and options give the same episode. Objects spawn
     in the air, so ``settle_steps`` open-gripper no-ops follow; they are not counted.
@@ -139,13 +144,19 @@ class LiberoEnv(gym.Env):
         self._scene = None  # the LIBERO simulation, built lazily in the process that steps it
         self._tracker = None
         self._task_id: int | None = None
-        self._init_state: int | None = None
+        self._init_state: int | str | None = None
+        self._placement_state: np.ndarray | None = None
         self._success = False
 
     @property
     def task(self) -> TaskSpec:
         """The current task (the fixed or first task before any reset)."""
         return get_task(self.suite, self._task_id if self._task_id is not None else self._fixed_task or 0)
+
+    @property
+    def placement_state(self) -> np.ndarray | None:
+        """The flat ``[time, qpos, qvel]`` state of the last reset *before* settling: the scene as placed."""
+        return self._placement_state
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         """Load an init state of a task; see the class docstring."""
@@ -161,11 +172,15 @@ class LiberoEnv(gym.Env):
         init_state = options.get("init_state")
         if init_state is None:
             init_state = int(self.np_random.integers(task.num_init_states))
-        init_state = check_index("init_state", init_state, task.num_init_states, f"{self.suite} task {task.index}")
+        if init_state != SAMPLED:
+            init_state = check_index(
+                "init_state", init_state, task.num_init_states, f"{self.suite} task {task.index} (or 'sampled')"
+            )
         placement_seed = int(self.np_random.integers(2**31))
 
         scene = self._scene_for(task)
-        scene.reset(init_state, placement_seed)
+        scene.reset(None if init_state == SAMPLED else init_state, placement_seed)
+        self._placement_state = scene.flat_state()
         for _ in range(self.settle_steps):
             scene.step(np.asarray(C.OPEN_GRIPPER_NOOP))
         self._task_id, self._init_state = task.index, init_state

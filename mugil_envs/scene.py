@@ -76,21 +76,26 @@ class LiberoScene:
         """Robosuite's ``MjSim`` (``.model._model`` / ``.data._data`` are raw MuJoCo)."""
         return self._env.env.sim
 
-    def reset(self, init_state: int, placement_seed: int) -> None:
+    def reset(self, init_state: int | None, placement_seed: int) -> None:
         """LIBERO reset with fixtures placed from ``placement_seed``, then load ``init_state``.
 
-        The process-global NumPy RNG that LIBERO draws fixture placements from is seeded here
-        and restored afterwards, so callers' global RNG streams are untouched.
+        ``init_state=None`` keeps the scene LIBERO's placement samplers drew from the task's BDDL
+        regions (objects, fixtures, articulated joints and the robot's joint noise), as LIBERO's
+        own demonstrations were collected, instead of loading one of the fixed init states.
+
+        The process-global NumPy RNG that LIBERO draws placements from is seeded here and
+        restored afterwards, so callers' global RNG streams are untouched.
         """
         saved = np.random.get_state()
         np.random.seed(placement_seed)
         try:
-            self._env.reset()
+            self._obs = self._env.reset()
         finally:
             np.random.set_state(saved)
         for robot in self.base.robots:  # gripper command ramps survive a soft reset; a hard one zeroes them
             robot.gripper.current_action = np.zeros(robot.gripper.dof)
-        self._obs = self._env.set_init_state(self.init_states[init_state])
+        if init_state is not None:
+            self._obs = self._env.set_init_state(self.init_states[init_state])
         self._success = bool(self._env.check_success())
 
     def step(self, action: np.ndarray) -> None:
@@ -144,6 +149,15 @@ class LiberoScene:
         self.base.sim.forward()
         self._obs = self.base._get_observations(force_update=True)
         self._success = bool(self._env.check_success())
+
+    def object_positions(self, state: np.ndarray) -> np.ndarray:
+        """(n_objects, 3) positions of the movable objects in a flat ``[time, qpos, qvel]`` state of this task."""
+        model = self.sim.model._model
+        rows = []
+        for obj in self.base.objects_dict.values():
+            address = int(model.jnt_qposadr[self.sim.model.joint_name2id(obj.joints[-1])])
+            rows.append(np.asarray(state)[1 + address : 4 + address])
+        return np.asarray(rows, np.float64)
 
     def privileged_state(self) -> np.ndarray:
         """float32 (STATE_DIM,): per movable object pos + quat xyzw, then fixture joints."""

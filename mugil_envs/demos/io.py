@@ -64,6 +64,8 @@ def _write_demo(group: h5py.Group, demo: dict) -> None:
     group.attrs["model_file"] = demo["model_file"]
     group.attrs["init_state"] = demo["init_state"]
     group.attrs["num_samples"] = len(demo["actions"])
+    for key, value in demo.get("attrs", {}).items():
+        group.attrs[key] = value
     if "labels" in demo:
         labels = group.create_group(LABEL_GROUP)
         for key, value in demo["labels"].items():
@@ -148,15 +150,16 @@ def load(path: str | os.PathLike, expect_task: TaskSpec | None = None) -> DemoFi
             raise DemoFileError(f"{path}: 'data' holds no demo_i groups")
         if len(keys) != int(data.attrs["num_demos"]):
             raise DemoFileError(f"{path}: num_demos says {int(data.attrs['num_demos'])}, found {len(keys)} demo groups")
+        images = _maybe_json(data.attrs.get("cameras", "null")) != []  # ours may be state-only; official never
         for key in keys:
-            _check_demo(path, key, data[key])
+            _check_demo(path, key, data[key], images)
         return DemoFile(path, task, f, {k: _maybe_json(v) for k, v in data.attrs.items()})
     except BaseException:
         f.close()
         raise
 
 
-def _check_demo(path: Path, key: str, group: h5py.Group) -> None:
+def _check_demo(path: Path, key: str, group: h5py.Group, images: bool = True) -> None:
     where = f"{path}: data/{key}"
     for attr in DEMO_ATTRS:
         if attr not in group.attrs:
@@ -165,7 +168,7 @@ def _check_demo(path: Path, key: str, group: h5py.Group) -> None:
     expected = [(name, shape, group) for name, shape in DEMO_DATASETS.items()]
     if "obs" not in group:
         raise DemoFileError(f"{where} lacks the 'obs' group")
-    expected += [(f"obs/{name}", shape, group) for name, shape in OBS_DATASETS.items()]
+    expected += [(f"obs/{name}", shape, group) for name, shape in OBS_DATASETS.items() if images or shape is not None]
     for name, shape, parent in expected:
         if name not in parent:
             raise DemoFileError(f"{where} lacks the dataset '{name}'")

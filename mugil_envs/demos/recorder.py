@@ -6,6 +6,7 @@ import numpy as np
 
 from mugil_envs import constants as C
 from mugil_envs.demos.schema import OBJECT_STATE
+from mugil_envs.env import SAMPLED
 from mugil_envs.expert import PRIMITIVES, ScriptedExpert
 
 __all__ = ["record_episode"]
@@ -21,19 +22,23 @@ def _axis_angle(quat_xyzw: np.ndarray) -> np.ndarray:
     return q[:3] * 2.0 * np.arccos(w) / den
 
 
-def record_episode(env, init_state: int, seed: int = 0) -> dict | None:
-    """Run the expert from ``init_state`` in ``env`` (a MuGIL env, ``obs_mode="rgb+state"``, both cameras).
+def record_episode(env, seed: int, init_state: int | str = SAMPLED) -> dict | None:
+    """Run the expert in ``env`` (a MuGIL env with ``state`` in its ``obs_mode``) from one reset.
 
-    Returns the demo's arrays and attributes (observations recorded *before* each action), or
-    ``None`` when the expert fails within the time limit.
+    ``init_state`` is ``"sampled"`` (default: a fresh scene from LIBERO's placement samplers,
+    drawn from ``seed``) or a fixed init state's index. Camera frames are recorded for the env's
+    cameras (none in ``obs_mode="state"``). Returns the demo's arrays and attributes
+    (observations recorded *before* each action), or ``None`` when the expert fails within the
+    time limit.
     """
     obs, info = env.reset(seed=seed, options={"init_state": init_state})
     scene, tracker = env.unwrapped._scene, env.unwrapped._tracker
     expert = ScriptedExpert(env.unwrapped)
     expert.reset()
+    cameras = {key: name for key, name in ((C.OBS_AGENTVIEW, "agentview"), (C.OBS_WRIST, "wrist")) if key in obs}
     rows: dict[str, list] = {
         k: []
-        for k in ("actions", "states", "robot", "agentview", "wrist", "object", "stage", "tracker_stage", "primitive")
+        for k in ("actions", "states", "robot", "object", "stage", "tracker_stage", "primitive", *cameras.values())
     }
     model_file = scene.model_xml()
     success = False
@@ -43,8 +48,8 @@ def record_episode(env, init_state: int, seed: int = 0) -> dict | None:
         rows["actions"].append(action)
         rows["states"].append(scene.flat_state())
         rows["robot"].append(robot)
-        rows["agentview"].append(obs[C.OBS_AGENTVIEW])
-        rows["wrist"].append(obs[C.OBS_WRIST])
+        for key, name in cameras.items():
+            rows[name].append(obs[key])
         rows["object"].append(obs[C.OBS_STATE])
         rows["stage"].append(expert.stage_index)  # the plan stage whose primitive acts: true boundaries
         rows["tracker_stage"].append(info["stage"])  # the env's ordered stage predicate before acting
@@ -71,8 +76,7 @@ def record_episode(env, init_state: int, seed: int = 0) -> dict | None:
         "rewards": last,
         "dones": last.copy(),
         "obs": {
-            "agentview_rgb": np.asarray(rows["agentview"], np.uint8),
-            "eye_in_hand_rgb": np.asarray(rows["wrist"], np.uint8),
+            **{key: np.asarray(rows[name], np.uint8) for key, name in cameras.items()},
             "joint_states": joint,
             "gripper_states": gripper,
             "ee_states": np.hstack([eef_pos, ee_ori]),
@@ -88,5 +92,9 @@ def record_episode(env, init_state: int, seed: int = 0) -> dict | None:
         "label_attrs": {"stage_names": stage_names, "primitive_names": list(PRIMITIVES)},
         "model_file": model_file,
         "init_state": np.asarray(rows["states"][0]),
-        "init_state_index": init_state,
+        "attrs": {
+            "reset_seed": int(seed),
+            "init_source": str(init_state),  # "sampled", or the fixed init state's index
+            "placement_state": np.asarray(env.unwrapped.placement_state),  # the scene before settling
+        },
     }
