@@ -82,6 +82,10 @@ class MDTConfig:
     """Dropout after MLP outputs (Table I: 0.05)."""
     embed_pdrop: float = 0.0
     """Dropout on the encoder's input tokens (Table I: input dropout 0)."""
+    causal_cross_attention: bool = True
+    """MDT's top-left causal mask on the decoder's cross-attention: action i attends to context tokens
+    0..i, so with ``[goal, obs]`` the chunk's first action never sees the observation. ``True`` is MDT's
+    code (parity); ``False`` lets every action attend to the whole context."""
     # -- actions and diffusion --
     chunk: int = 10
     """Action chunk length, executed whole before re-planning (Table I: 10)."""

@@ -6,7 +6,8 @@ LayerNorms and bias-free MLP / output projections; a sigma-free encoder over
 ``[goal, obs_1 .. obs_N]`` with one learned position for the goal and one shared by all
 observation tokens; decoder blocks with AdaLN ``shift + LN(x) * scale`` and gates from the
 sigma embedding (no zero init), causal self-attention, and cross-attention that also uses
-PyTorch's top-left causal mask (action i sees context tokens 0..i); no action positions.
+PyTorch's top-left causal mask (action i sees context tokens 0..i; ``causal_cross_attention``);
+no action positions.
 """
 
 from __future__ import annotations
@@ -117,7 +118,7 @@ class _DecoderBlock(nn.Module):
         self.ln1, self.ln2 = nn.LayerNorm(d, bias=False), nn.LayerNorm(d, bias=False)
         self.ln3 = nn.LayerNorm(d)
         self.self_attn = _Attention(d, c.n_heads, c.attn_pdrop, c.resid_pdrop, causal=True)
-        self.cross_attn = _Attention(d, c.n_heads, c.attn_pdrop, c.resid_pdrop, causal=True)
+        self.cross_attn = _Attention(d, c.n_heads, c.attn_pdrop, c.resid_pdrop, causal=c.causal_cross_attention)
         self.mlp = _MLP(d, c.mlp_pdrop)
         self.adaln = nn.Sequential(nn.SiLU(), nn.Linear(d, 6 * d))
 
