@@ -133,6 +133,9 @@ class DemoDataset(Dataset):
         self._text_index: dict[str, int] = {}
         self.tasks: list[TaskSpec] = []
         self.render_quality: str | None = None
+        self.initial_states: set[str] = set()
+        """How the files' demos started: ``sampled`` (ours), ``fixed`` (ours, made before the held-out split) or
+        ``official`` (LIBERO's own files, collected from sampled placements)."""
         self.num_stage_classes: int | None = None
         columns: dict[str, list[np.ndarray]] = {}
         lengths: list[int] = []
@@ -169,6 +172,9 @@ class DemoDataset(Dataset):
             if self.render_quality not in (None, quality):
                 raise ValueError(f"{path}: render_quality {quality!r}, other files {self.render_quality!r}")
             self.render_quality = quality
+            ours = demos.attrs.get("source") == "mugil_envs.expert"
+            drawn = demos.attrs.get("initial_states")
+            self.initial_states.add(drawn["source"] if isinstance(drawn, dict) else "fixed" if ours else "official")
             unflip = _UNFLIP[demos.attrs.get("image_flip", "vertical")]  # official files: robosuite's OpenGL order
             coarse = self._text(task.language)
             for i in range(demos.num_demos):

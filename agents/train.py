@@ -37,7 +37,7 @@ from tqdm import tqdm
 from agents.checkpoint import agent_payload, load_checkpoint, policy_class, save_checkpoint
 from agents.data import DemoDataset, EpochBatchSampler, collate_batch
 from agents.language import build_vocabulary
-from agents.mdt.config import MDTConfig
+from agents.mdt.config import PRESETS, MDTConfig
 from agents.optim import EMA, tri_stage_factor
 
 __all__ = ["CHECKPOINT", "PAPER_PARAMETERS", "env_kwargs", "main", "parse_overrides", "train"]
@@ -196,8 +196,8 @@ def _run(agent: str, cls: type, config: MDTConfig, preset: str, data: Path, out:
     if config.obs_mode == "state":
         policy.normalizer.fit(dataset.low_dim)
     policy.to(device)
-    say(f"{agent} ({preset}): {policy.num_parameters() / 1e6:.2f} M trainable parameters"
-        + (f" (the paper reports {PAPER_PARAMETERS / 1e6:.1f} M)" if preset == "paper" else ""))  # fmt: skip
+    table = f" (Table I reports {PAPER_PARAMETERS / 1e6:.1f} M with two cameras)" if preset.startswith("paper") else ""
+    say(f"{agent} ({preset}): {policy.num_parameters() / 1e6:.2f} M trainable parameters{table}")
     ema = EMA(policy, config.ema_max_decay)
     optimizer = torch.optim.AdamW(policy.parameters(), lr=config.lr, betas=config.betas,
                                   weight_decay=config.weight_decay)  # fmt: skip
@@ -268,7 +268,8 @@ def _run(agent: str, cls: type, config: MDTConfig, preset: str, data: Path, out:
                     "model": policy.state_dict(), "optimizer": optimizer.state_dict(),
                     "scheduler": schedule.state_dict(), "step": step, "history": history,
                     "rng": {"torch": torch.get_rng_state(), "data": dataset.generator.get_state()},
-                    "data": {"path": str(data), "files": [str(f) for f in dataset.files], "samples": len(dataset)},
+                    "data": {"path": str(data), "files": [str(f) for f in dataset.files], "samples": len(dataset),
+                             "initial_states": sorted(dataset.initial_states)},
                 })  # fmt: skip
             if world > 1:
                 dist.barrier()
@@ -290,7 +291,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m agents.train", description=__doc__.splitlines()[0])
     parser.add_argument("--agent", required=True, choices=("mdt", "mugil"))
     parser.add_argument("--data", required=True, help="folder of *_demo.hdf5 files (LIBERO layout)")
-    parser.add_argument("--preset", choices=("smoke", "quick", "paper"), default=None, help="default: quick")
+    parser.add_argument("--preset", choices=sorted(PRESETS), default=None, help="default: quick")
     parser.add_argument("--out", required=True, help="run folder (checkpoint, config, loss curves)")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config field")

@@ -16,7 +16,11 @@
 * **Language.** What the agent is conditioned on at each step: ``coarse`` (default) the task
   instruction; ``oracle-fine`` the env's fine instruction of the current stage
   (``info["instruction"]["fine"]``, privileged); ``predicted`` the fine instruction of the stage
-  the agent's own stage head predicts (``agent.predict_stage(obs, coarse) -> int``).
+  the agent's own stage head predicts. The head names one of S classes
+  (``agent.predict_stage(obs, coarse) -> int`` in ``[0, agent.num_stage_classes)``); a task with
+  K > S stages shares a class among several stages (the annotator's ``floor(j S / K)``), and the
+  class is fed as the first stage of its range (``first_segment_of_class``), which needs only
+  the task's K, no simulator state.
 * **Randomness.** Python's, NumPy's and (when imported) torch's global generators are seeded
   with the episode seed before each episode, so sampling agents that use them repeat per
   episode whatever the worker schedule. Agents with their own generator (``RandomAgent``)
@@ -72,6 +76,7 @@ from benchmarks.results import (
     write_result,
 )
 from mugil_envs import env_id
+from mugil_envs.annotate.assign import first_segment_of_class
 from mugil_envs.suites import EVAL_SUITES, SUITE_MAX_STEPS, SUITES, check_index, check_suite, suite_tasks
 
 __all__ = [
@@ -384,11 +389,15 @@ class EpisodeRunner:
             return info["instruction"]["coarse"]
         if mode == "oracle-fine":
             return info["instruction"]["fine"]
-        stage = self.agent.predict_stage(obs, info["instruction"]["coarse"])
-        n = int(info["num_stages"])
-        if isinstance(stage, bool) or not isinstance(stage, int | np.integer) or not 0 <= stage <= n:
-            raise ValueError(f"{self.agent.name}.predict_stage must return an int in [0, {n}], got {stage!r}")
-        return env.unwrapped._tracker.plan.instruction(int(stage))["fine"]
+        classes = int(self.agent.num_stage_classes)
+        stage_class = self.agent.predict_stage(obs, info["instruction"]["coarse"])
+        if isinstance(stage_class, bool) or not isinstance(stage_class, int | np.integer) \
+                or not 0 <= stage_class < classes:  # fmt: skip
+            raise ValueError(
+                f"{self.agent.name}.predict_stage must return an int in [0, {classes}), got {stage_class!r}"
+            )
+        stage = first_segment_of_class(int(stage_class), int(info["num_stages"]), classes)
+        return env.unwrapped.plan.instruction(stage)["fine"]
 
     def close(self) -> None:
         """Close the env (frees the simulation and its GL context)."""
@@ -531,8 +540,8 @@ def evaluate(
     probe = spec.agent()  # fail here, before any worker starts, on a bad factory or checkpoint
     if spec.language == "predicted" and not callable(getattr(probe, "predict_stage", None)):
         raise ValueError(
-            f"language='predicted' needs an agent with predict_stage(obs, language) -> int (a stage "
-            f"head); {probe.name!r} has none: use 'coarse' or 'oracle-fine'"
+            f"language='predicted' needs an agent with predict_stage(obs, language) -> int and "
+            f"num_stage_classes (a stage head); {probe.name!r} has none: use 'coarse' or 'oracle-fine'"
         )
     agent_env = dict(getattr(probe, "env_kwargs", None) or {})
     _check_env_kwargs(f"agent {probe.name!r} env_kwargs", agent_env)

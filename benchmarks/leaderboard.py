@@ -1,227 +1,37 @@
 """Leaderboard: ``leaderboard/results/*.json`` -> ``leaderboard/README.md``, per-suite pages, stage-wise plots.
 
 ``python -m benchmarks.leaderboard [--results DIR] [--out DIR]`` regenerates everything from
-the result files alone (no simulator). Runs with the same agent (label, factory arguments),
-preset, env settings, language, step limits and config form one *measured row*, their episodes
-pooled; each success rate carries its episode count n and a 95% Wilson interval. The paper's
-numbers (:mod:`benchmarks.reported`) are separate rows marked *reported* and never pooled.
+the result files alone (no simulator). Runs with the same settings form one *measured row*
+(:mod:`benchmarks.rows`), their episodes pooled over training seeds; each success rate carries
+its episode count n and a 95% Wilson interval. The paper's numbers (:mod:`benchmarks.reported`)
+are separate rows marked *reported* and never pooled.
 
-Outputs (``--out``, default ``leaderboard``): ``README.md`` (the paper's Table II layout,
-ablation tables when runs echo the config keys ``fine_language``, ``language_ratios`` or
-``sal_weight``, and the list of runs), ``<suite>.md`` (per-task success and stage-wise counts)
-and ``stagewise-<suite>.png`` (one curve per row: x = stage k, y = % of episodes that completed
-stages 1..k in order, among episodes of tasks that have a stage k).
+Outputs (``--out``, default ``leaderboard``): ``README.md`` (the paper's Table II layout, the
+MDT vs MuGIL study (:mod:`benchmarks.study_report`), ablation tables for the config keys MuGIL
+adds to MDT (``benchmarks.reported.ABLATIONS``), and the list of runs), ``<suite>.md``
+(per-task success and stage-wise counts), ``stagewise-<suite>.png`` (one curve per row: x =
+stage k, y = % of episodes that completed stages 1..k in order, among episodes of tasks that
+have a stage k) and ``study-stagewise-<suite>.png``.
 """
 
 from __future__ import annotations
 
 import argparse
 import io
-import json
-import math
 import os
 from collections import defaultdict
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from benchmarks.reported import ABLATIONS, PAPER, ReportedRow, rows_for
-from benchmarks.results import EpisodeRecord, RunResult, load_results, write_bytes_atomic
-from mugil_envs.stages import count_stage_reaches
-from mugil_envs.suites import EVAL_SUITES, SUITE_MAX_STEPS, SUITES
+from benchmarks.results import RunResult, load_results, write_bytes_atomic
+from benchmarks.rows import Rate, Row, ablation_value, ratios, rows_from, stagewise, wilson_interval
+from benchmarks.study_report import study_files, study_section
+from mugil_envs.suites import EVAL_SUITES, SUITES
 
 __all__ = ["Rate", "Row", "build", "main", "rows_from", "stagewise", "wilson_interval", "write"]
-
-Z95 = 1.959963984540054
-"""Two-sided 95% normal quantile."""
-_GENERATED_PATTERNS = ("LIBERO-*.md", "stagewise-*.png")
-
-
-def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion, as fractions in [0, 1].
-
-    Args:
-        successes: number of successes, ``0 <= successes <= n``.
-        n: number of trials, ``> 0``.
-        z: normal quantile (default: 95% two-sided).
-    """
-    if n <= 0 or not 0 <= successes <= n:
-        raise ValueError(f"need 0 <= successes <= n and n > 0, got successes={successes}, n={n}")
-    p = successes / n
-    denom = 1.0 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return max(0.0, centre - half), min(1.0, centre + half)
-
-
-@dataclass(frozen=True)
-class Rate:
-    """A success count out of ``n`` episodes."""
-
-    successes: int
-    n: int
-
-    @property
-    def pct(self) -> float:
-        """Success rate in percent."""
-        return 100.0 * self.successes / self.n
-
-    @property
-    def interval_pct(self) -> tuple[float, float]:
-        """95% Wilson interval in percent."""
-        lo, hi = wilson_interval(self.successes, self.n)
-        return 100.0 * lo, 100.0 * hi
-
-    def cell(self) -> str:
-        """``"70.0 [39.7, 89.2] n=10"``."""
-        lo, hi = self.interval_pct
-        return f"{self.pct:.1f} [{lo:.1f}, {hi:.1f}] n={self.n}"
-
-
-@dataclass
-class Row:
-    """One measured leaderboard row: the pooled episodes of runs with the same settings."""
-
-    label: str
-    preset: str
-    env: str
-    language: str
-    protocol: str
-    config: dict[str, Any]
-    run_ids: list[str] = field(default_factory=list)
-    episodes: list[EpisodeRecord] = field(default_factory=list)
-    variant: str = ""
-    """What sets the row apart from others with the same label and preset (empty if none)."""
-
-    @property
-    def name(self) -> str:
-        """Label, preset and variant, e.g. ``"mugil (quick)"``, ``"mugil (quick, fine_language=non_semantic)"``."""
-        return f"{self.label} ({self.preset}{', ' + self.variant if self.variant else ''})"
-
-    def describe(self) -> str:
-        """What was measured: preset, observation mode and image size, language, protocol."""
-        return f"measured · {self.preset} · {self.env} · {self.language} language · {self.protocol}"
-
-    def suite_episodes(self, suite: str) -> list[EpisodeRecord]:
-        """This row's episodes of ``suite``."""
-        return [e for e in self.episodes if e.suite == suite]
-
-    def rate(self, suite: str) -> Rate | None:
-        """Pooled success over the suite's episodes (``None`` if none)."""
-        eps = self.suite_episodes(suite)
-        return Rate(sum(e.success for e in eps), len(eps)) if eps else None
-
-    def average(self) -> tuple[float | None, Rate | None]:
-        """Mean of the four evaluation suites' rates, and the pooled rate when their n are equal.
-
-        With equal n the mean equals the pooled rate, so its Wilson interval applies; otherwise
-        only the mean is given. ``(None, None)`` unless all four suites were evaluated.
-        """
-        rates = [self.rate(s) for s in EVAL_SUITES]
-        if any(r is None for r in rates):
-            return None, None
-        mean = sum(r.pct for r in rates) / len(rates)
-        pooled = Rate(sum(r.successes for r in rates), sum(r.n for r in rates))
-        return mean, pooled if len({r.n for r in rates}) == 1 else None
-
-
-def _env_label(env: dict[str, Any]) -> str:
-    base = f"env v{env['env_version']}"
-    if env.get("cameras"):
-        return f"{env['obs_mode']} {'+'.join(env['cameras'])} {env['camera_size']}px {env['render_quality']} · {base}"
-    return f"{env['obs_mode']} · {base}"
-
-
-def _protocol_label(protocol: dict[str, Any]) -> str:
-    limits = protocol["step_limits"]
-    if all(SUITE_MAX_STEPS.get(s) == n for s, n in limits.items()):
-        steps = "suite step limits"
-    elif len(set(limits.values())) == 1:
-        steps = f"{next(iter(limits.values()))} steps"
-    else:
-        steps = "step limits " + ", ".join(f"{s} {n}" for s, n in sorted(limits.items()))
-    return f"{steps}, settle {protocol['settle_steps']}"
-
-
-def rows_from(results: Iterable[RunResult]) -> list[Row]:
-    """Group runs into measured rows (pooling their episodes), sorted by label and preset."""
-    rows: dict[str, Row] = {}
-    for run in results:
-        row = Row(
-            label=run.agent["label"],
-            preset=run.preset,
-            env=_env_label(run.env),
-            language=run.protocol["language"],
-            protocol=_protocol_label(run.protocol),
-            config=run.config,
-        )
-        key = json.dumps(
-            [
-                row.label,
-                run.agent.get("target"),
-                run.agent.get("kwargs"),
-                row.preset,
-                row.env,
-                row.language,
-                row.protocol,
-                row.config,
-            ],
-            sort_keys=True,
-        )
-        row = rows.setdefault(key, row)
-        row.run_ids.append(run.run_id)
-        row.episodes.extend(run.episodes)
-    ordered = sorted(rows.values(), key=lambda r: (r.label, r.preset, r.env, r.language, r.protocol, r.run_ids))
-    _name_variants(ordered)
-    return ordered
-
-
-def _name_variants(rows: Sequence[Row]) -> None:
-    """Set :attr:`Row.variant` where rows share a label and preset: the settings that differ."""
-    groups: dict[tuple[str, str], list[Row]] = defaultdict(list)
-    for row in rows:
-        groups[row.label, row.preset].append(row)
-    for group in groups.values():
-        if len(group) < 2:
-            continue
-        keys = sorted({k for row in group for k in row.config})
-        differing = [k for k in keys if len({json.dumps(row.config.get(k), sort_keys=True) for row in group}) > 1]
-        for row in group:
-            parts = [
-                f"{a}={getattr(row, a)}"
-                for a in ("env", "language", "protocol")
-                if len({getattr(r, a) for r in group}) > 1
-            ]
-            parts += [f"{k}={_ablation_value(k, row.config) if k in row.config else '—'}" for k in differing]
-            row.variant = ", ".join(parts) or f"run {row.run_ids[0]}"
-
-
-def stagewise(episodes: Sequence[EpisodeRecord]) -> list[tuple[int, int]]:
-    """Stage-wise success counts over tasks with different numbers of stages.
-
-    Args:
-        episodes: records of one suite (any tasks).
-
-    Returns:
-        Per stage k (index k-1), ``(reached, eligible)``: episodes that completed stages 1..k in
-        order, out of the episodes whose task has at least k stages.
-    """
-    by_task: dict[tuple[str, int], list[EpisodeRecord]] = defaultdict(list)
-    for e in episodes:
-        by_task[e.suite, e.task_id].append(e)
-    depth = max((e.num_stages for e in episodes), default=0)
-    reached, eligible = [0] * depth, [0] * depth
-    for records in by_task.values():
-        n = records[0].num_stages
-        if any(r.num_stages != n for r in records):
-            raise ValueError(f"task {records[0].suite} {records[0].task_id} has records with different num_stages")
-        counts = count_stage_reaches([r.to_dict() for r in records], n)["ordered"]
-        for k, c in enumerate(counts):
-            reached[k] += c
-            eligible[k] += len(records)
-    return list(zip(reached, eligible, strict=True))
-
+_GENERATED_PATTERNS = ("LIBERO-*.md", "stagewise-*.png", "study-*.png")
 
 # --- rendering ------------------------------------------------------------------------------
 
@@ -232,27 +42,10 @@ def _table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> str:
     return "\n".join(lines)
 
 
-def _ratios(value: Any) -> tuple[float, float, float] | None:
-    if isinstance(value, dict) and set(value) == {"coarse", "fine", "both"}:
-        value = [value["coarse"], value["fine"], value["both"]]
-    if isinstance(value, list | tuple) and len(value) == 3 and all(isinstance(v, int | float) for v in value):
-        return float(value[0]), float(value[1]), float(value[2])
-    return None
-
-
-def _ablation_value(key: str, config: dict[str, Any]) -> str:
-    value = config.get(key)
-    if key == "language_ratios" and _ratios(value) is not None:
-        return " : ".join(f"{v:g}" for v in _ratios(value))
-    if key == "sal_weight" and isinstance(value, int | float):
-        return f"on (λ={value:g})" if value > 0 else "off"
-    return str(value)
-
-
 def _flags(config: dict[str, Any]) -> tuple[str, str]:
     """The Table II columns ``Mixed Language`` and ``SAL`` (``–`` when the config does not say)."""
-    ratios = _ratios(config.get("language_ratios"))
-    mixed = "–" if ratios is None else ("✓" if ratios[1] + ratios[2] > 0 else "")
+    mix = ratios(config.get("language_ratios"))
+    mixed = "–" if mix is None else ("✓" if mix[1] + mix[2] > 0 else "")
     sal = config.get("sal_weight")
     sal_flag = "–" if not isinstance(sal, int | float) else ("✓" if sal > 0 else "")
     return mixed, sal_flag
@@ -297,12 +90,12 @@ def _ablation_table(key: str, rows: Sequence[Row]) -> str:
     suites = list(EVAL_SUITES)
     header = ["Method", key, *suites, "Avg.", "Source"]
     body = [
-        [row.name, _ablation_value(key, row.config), *_measured_cells(row, suites), row.describe()]
+        [row.name, ablation_value(key, row.config), *_measured_cells(row, suites), row.describe()]
         for row in rows
         if key in row.config
     ]
     for r in rows_for(ablation=key):
-        body.append([r.method, _ablation_value(key, r.config), *_reported_cells(r, suites), _reported_source(r)])
+        body.append([r.method, ablation_value(key, r.config), *_reported_cells(r, suites), _reported_source(r)])
     return _table(header, body)
 
 
@@ -433,6 +226,7 @@ def build(results: Sequence[RunResult], results_link: str = "results") -> dict[s
     ]
     if not rows:
         parts += ["No measured runs yet: `python -m benchmarks.run --agent ...` adds one.", ""]
+    parts += study_section(rows)
     if suites:
         parts += ["## Per suite", "", *(f"- [{s}]({s}.md): per-task success and stage-wise counts" for s in suites), ""]
         parts += ["## Stage-wise success", ""]
@@ -453,6 +247,7 @@ def build(results: Sequence[RunResult], results_link: str = "results") -> dict[s
     for suite in suites:
         files[f"{suite}.md"] = _suite_page(suite, rows)
         files[f"stagewise-{suite}.png"] = _stage_plot(suite, [row for row in rows if row.rate(suite)])
+    files.update(study_files(rows))
     return files
 
 

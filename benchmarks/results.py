@@ -152,7 +152,7 @@ class RunResult:
         agent: ``{"label", "name", "target", "kwargs"}``: row label, the agent's ``name``, and the
             factory that built it in every worker.
         preset: ``smoke | quick | paper`` (or a caller's label).
-        config: the training/agent config echo (ablation keys such as ``fine_language``,
+        config: the training/agent config echo (ablation keys such as ``fine_kind``,
             ``language_ratios``, ``sal_weight`` are read from here by the leaderboard).
         protocol: ``rollouts_per_task, tasks, init_states, step_limits{suite: n}, settle_steps,
             language, terminate_on_success``.

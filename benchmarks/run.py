@@ -41,6 +41,7 @@ class RunPreset:
         task_ids: tasks per suite (``None``: all).
         demos_per_task: expert demonstrations generated per task.
         image_size: demo frame side (pixels).
+        cameras: cameras the demos record (``()``: none, for privileged-state training).
         render_quality: ``fast`` or ``full`` for demos and evaluation.
         train_preset: the ``agents.train`` preset.
         rollouts: evaluation episodes per task.
@@ -57,18 +58,21 @@ class RunPreset:
     rollouts: int
     max_steps: int | None = None
     settle_steps: int = 10
+    cameras: tuple[str, ...] = ("agentview", "eye_in_hand")
 
 
 PRESETS = {
     "smoke": RunPreset("LIBERO-Object", (0,), demos_per_task=2, image_size=32, render_quality="fast",
                        train_preset="smoke", rollouts=2),
-    # The quick policy reads privileged state (agents.mdt.config): small frames keep generation cheap.
-    "quick": RunPreset("LIBERO-Object", None, demos_per_task=10, image_size=32, render_quality="fast",
-                       train_preset="quick", rollouts=5),
+    # The quick policy reads privileged state (agents.mdt.config): its demos record no frames.
+    # The study's data and evaluation sizes on one suite (benchmarks.study): 20 demos, 20 rollouts per task.
+    "quick": RunPreset("LIBERO-Object", None, demos_per_task=20, image_size=32, render_quality="fast",
+                       train_preset="quick", rollouts=20, cameras=()),
     # The paper's protocol: 20 demos and 20 rollouts per task, MDT/MoDE's 520 steps and 5 settle steps.
     "paper": RunPreset("all", None, demos_per_task=20, image_size=128, render_quality="full",
                        train_preset="paper", rollouts=20, max_steps=520, settle_steps=5),
 }  # fmt: skip
+"""Every preset trains on demos from freshly sampled scenes; LIBERO's fixed init states are the evaluation's."""
 
 
 def _say(message: str) -> None:
@@ -79,10 +83,13 @@ def make_demos(preset: RunPreset, suites: tuple[str, ...], out: Path, workers: i
     """Generate (or finish generating) the preset's expert demos; returns their folder."""
     from mugil_envs.demos.generate import generate_tasks
 
-    folder = out / "demos" / f"{preset.demos_per_task}x{preset.image_size}-{preset.render_quality}"
+    frames = f"{preset.image_size}-{preset.render_quality}" if preset.cameras else "state"
+    folder = out / "demos" / f"sampled-{preset.demos_per_task}x{frames}"
     tasks = select_tasks(suites, preset.task_ids)
-    _say(f"demos: {len(tasks)} tasks x {preset.demos_per_task} expert demos at {preset.image_size}px -> {folder}")
-    results = generate_tasks(tasks, folder, preset.demos_per_task, preset.image_size, preset.render_quality, workers)
+    _say(f"demos: {len(tasks)} tasks x {preset.demos_per_task} expert demos from sampled scenes "
+         f"({f'{preset.image_size}px' if preset.cameras else 'no frames'}) -> {folder}")  # fmt: skip
+    results = generate_tasks(tasks, folder, preset.demos_per_task, preset.image_size, preset.render_quality, workers,
+                             preset.cameras)  # fmt: skip
     failed = [f"{s} task {i}: {r['error']}" for s, i, r in results if "error" in r]
     if failed:
         raise RuntimeError("demo generation failed for " + "; ".join(failed))
@@ -153,7 +160,8 @@ def run(args: argparse.Namespace) -> Path:
 
         payload = load_checkpoint(checkpoint)
         agent_kwargs["checkpoint"] = str(checkpoint)
-        config = {**payload["config"], "train_preset": payload["preset"], "checkpoint_sha256": _sha256(checkpoint)}
+        config = {**payload["config"], "train_preset": payload["preset"], "checkpoint_sha256": _sha256(checkpoint),
+                  "train_initial_states": payload.get("data", {}).get("initial_states", ["unrecorded"])}  # fmt: skip
     elif args.agent == "random":
         agent_kwargs["seed"] = args.seed
     if args.agent in ("scripted", "random"):

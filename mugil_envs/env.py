@@ -154,6 +154,16 @@ class LiberoEnv(gym.Env):
         return get_task(self.suite, self._task_id if self._task_id is not None else self._fixed_task or 0)
 
     @property
+    def scene(self):
+        """The current task's :class:`~mugil_envs.scene.LiberoScene` (``None`` before the first reset)."""
+        return self._scene
+
+    @property
+    def plan(self):
+        """The current task's :class:`~mugil_envs.stages.StagePlan` (its stages and their instructions)."""
+        return plan_for(self.task)
+
+    @property
     def placement_state(self) -> np.ndarray | None:
         """The flat ``[time, qpos, qvel]`` state of the last reset *before* settling: the scene as placed."""
         return self._placement_state

@@ -31,6 +31,9 @@ except ImportError as _error:  # pragma: no cover - exercised only without the d
 __all__ = ["ARTICULATED_JOINT_TYPES", "LiberoScene"]
 
 ARTICULATED_JOINT_TYPES = (2, 3)  # mjJNT_SLIDE, mjJNT_HINGE
+ROBOT_INIT_NOISE = 0.02
+"""robosuite's ``initialization_noise="default"``: s.d. (rad) of the Gaussian noise on the arm's initial joint
+positions. LIBERO's fixed init states have it; sampled scenes add it (LIBERO's ``ControlEnv`` passes none)."""
 
 
 class LiberoScene:
@@ -80,8 +83,9 @@ class LiberoScene:
         """LIBERO reset with fixtures placed from ``placement_seed``, then load ``init_state``.
 
         ``init_state=None`` keeps the scene LIBERO's placement samplers drew from the task's BDDL
-        regions (objects, fixtures, articulated joints and the robot's joint noise), as LIBERO's
-        own demonstrations were collected, instead of loading one of the fixed init states.
+        regions (objects, fixtures and articulated joints), with robosuite's default initialisation
+        noise on the arm's joints (:data:`ROBOT_INIT_NOISE`, as in LIBERO's fixed init states),
+        instead of loading one of the fixed init states.
 
         The process-global NumPy RNG that LIBERO draws placements from is seeded here and
         restored afterwards, so callers' global RNG streams are untouched.
@@ -96,7 +100,18 @@ class LiberoScene:
             robot.gripper.current_action = np.zeros(robot.gripper.dof)
         if init_state is not None:
             self._obs = self._env.set_init_state(self.init_states[init_state])
+        else:  # LIBERO's ControlEnv builds the robot without robosuite's initialisation noise; its init states have it
+            self._obs = self._env.set_init_state(self._robot_noise(self.flat_state(), placement_seed))
         self._success = bool(self._env.check_success())
+
+    def _robot_noise(self, state: np.ndarray, seed: int) -> np.ndarray:
+        """``state`` with robosuite's default initialisation noise on the arm's joints (Gaussian, s.d. 0.02 rad)."""
+        state = np.array(state)
+        rng = np.random.default_rng([seed, 1])
+        for robot in self.base.robots:
+            address = 1 + np.asarray(robot._ref_joint_pos_indexes)
+            state[address] = np.asarray(robot.init_qpos) + rng.normal(0.0, ROBOT_INIT_NOISE, len(address))
+        return state
 
     def step(self, action: np.ndarray) -> None:
         """One 20 Hz control step (25 physics steps of 2 ms)."""

@@ -2,12 +2,15 @@
 
 Defaults are the ``paper`` preset, i.e. the paper's Table I (which is MDT's released CALVIN
 configuration; see ``/work/shared/design/mdt_spec.md``). ``MDTConfig.preset(name)`` gives the
-three presets:
+presets:
 
-* ``paper``: Table I exactly. Both cameras, because the 78.3 M trainable parameters of
-  Table I are MDT's count with a static *and* a gripper ResNet-18 (the paper's text says
-  "static camera" only; that would be 66.9 M). CLIP ViT-B/32 language goals, 224 / 112 px
-  images, 50 epochs of 1000 steps (MDT's ``limit_train_batches``) at batch 64.
+* ``paper``: Table I with the paper's observations: the experiments train every method "with
+  the observation images from the static camera", so one agentview ResNet-18 (66.1 M trainable
+  parameters with MuGIL's stage head). CLIP ViT-B/32 language goals, 224 px images, 50 epochs
+  of 1000 steps (MDT's ``limit_train_batches``) at batch 64.
+* ``paper-2cam``: the same with MDT's static *and* gripper cameras (112 px wrist). Table I's
+  78.3 M trainable parameters are this count (ours: 77.8 M; MDT's unused 0.5 M ``proprio_emb``
+  is not built), so the table describes MDT's two-camera network while the text uses one.
 * ``quick``: a whole LIBERO suite (10 tasks x 20 demos, ~25k samples) in about 20-25 CPU
   minutes. Chosen by measurement (``python -m benchmarks.perf.train_speed --preset quick``, one
   thread on a shared 2-core Xeon): privileged ``state`` observations (proprio + object poses)
@@ -204,7 +207,7 @@ class MDTConfig:
 
     @classmethod
     def preset(cls, name: str, **overrides: Any) -> MDTConfig:
-        """The ``smoke | quick | paper`` preset, with field ``overrides`` on top."""
+        """A preset of :data:`PRESETS` by name, with field ``overrides`` on top."""
         if name not in PRESETS:
             raise ValueError(f"preset must be one of {list(PRESETS)}, got {name!r}")
         return cls.from_dict({**PRESETS[name], **overrides})
@@ -224,7 +227,8 @@ class MDTConfig:
 
 
 PRESETS: dict[str, dict[str, Any]] = {
-    "paper": {},
+    "paper": {"cameras": ("agentview",)},
+    "paper-2cam": {"cameras": ("agentview", "eye_in_hand")},
     "quick": {
         "obs_mode": "state",
         "language_encoder": "minilm",
@@ -273,4 +277,4 @@ PRESETS: dict[str, dict[str, Any]] = {
         "steps_per_epoch": 40,
     },
 }
-"""Preset -> field overrides of the defaults (``paper`` = the defaults)."""
+"""Preset -> field overrides of the defaults (``paper-2cam`` = the defaults)."""

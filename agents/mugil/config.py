@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 from agents.data import FINE_KINDS, check_language_ratios
 from agents.mdt.config import MDTConfig
 
-__all__ = ["MuGILConfig"]
+__all__ = ["MUGIL_FIELDS", "SAL_INPUTS", "MuGILConfig"]
+
+SAL_INPUTS = ("pooled", "observation")
 
 
 @dataclass
@@ -20,11 +22,22 @@ class MuGILConfig(MDTConfig):
     """``semantic`` fine instructions, or the paper's ``non_semantic`` ablation "Task k. Step j"."""
     sal_weight: float = 0.2
     """lambda of the subtask-aware loss (paper: 0.2); 0 gives the paper's "mixed language only" row."""
+    sal_input: str = "pooled"
+    """What the stage head reads: ``pooled`` = the mean of all encoder output tokens (the paper), or
+    ``observation`` = the mean of the observation tokens only, without the language goal's token."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self.language_ratios = check_language_ratios(self.language_ratios)
         if self.fine_kind not in FINE_KINDS:
             raise ValueError(f"fine_kind must be one of {list(FINE_KINDS)}, got {self.fine_kind!r}")
+        if self.sal_input not in SAL_INPUTS:
+            raise ValueError(f"sal_input must be one of {list(SAL_INPUTS)}, got {self.sal_input!r}")
         if self.sal_weight < 0:
             raise ValueError(f"sal_weight must be >= 0, got {self.sal_weight}")
+
+
+MUGIL_FIELDS: tuple[str, ...] = tuple(
+    f.name for f in fields(MuGILConfig) if f.name not in {g.name for g in fields(MDTConfig)}
+)
+"""The config fields MuGIL adds to MDT's: the paper's ablation axes, as result files echo them."""

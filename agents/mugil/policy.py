@@ -2,9 +2,10 @@
 
 The mixed strategy lives in the data (:class:`~agents.data.DemoDataset` draws the language mode
 of every sample from ``language_ratios``); SAL pools the encoder's latent tokens (mean over the
-goal and observation tokens), classifies the stage with a linear head over S classes, and adds
-``sal_weight * CE`` to MDT's loss (paper: lambda = 0.2, S = 4). Acting is MDT's
-(:class:`MuGILAgent` adds ``predict_stage``, for ``benchmarks.evaluate``'s ``predicted`` language).
+goal and observation tokens; ``sal_input="observation"`` leaves the goal token out), classifies
+the stage with a linear head over S classes, and adds ``sal_weight * CE`` to MDT's loss
+(paper: lambda = 0.2, S = 4). Acting is MDT's (:class:`MuGILAgent` adds ``predict_stage``, for
+``benchmarks.evaluate``'s ``predicted`` language).
 """
 
 from __future__ import annotations
@@ -58,7 +59,8 @@ class MuGILPolicy(MDTPolicy):
         """Encoder context ``(B, 1 + N, D)`` -> stage logits ``(B, S)``."""
         if self.stage_head is None:
             raise RuntimeError("this MuGIL policy was trained without the subtask-aware loss (sal_weight = 0)")
-        return self.stage_head(context.mean(dim=1))
+        tokens = context if self.config.sal_input == "pooled" else context[:, 1:]  # token 0: the language goal
+        return self.stage_head(tokens.mean(dim=1))
 
     def loss_terms(
         self, batch: dict[str, torch.Tensor], obs_features: torch.Tensor, context: torch.Tensor
@@ -75,12 +77,18 @@ class MuGILAgent(MDTAgent):
 
     name = "mugil"
 
+    @property
+    def num_stage_classes(self) -> int:
+        """S, the classes of :meth:`predict_stage` (the annotated data's)."""
+        return int(self.policy.init_kwargs["num_stage_classes"])
+
     @torch.no_grad()
     def predict_stage(self, obs: dict[str, np.ndarray], language: str) -> int:
         """The stage head's class for one observation and instruction, in ``[0, S)``.
 
         With the annotator's labels this is the fine-instruction segment index ``j`` when a task has
-        at most S segments (every LIBERO-Object task), else ``floor(j * S / K)``.
+        at most S segments (every LIBERO-Object task), else ``floor(j * S / K)``; the evaluator feeds
+        the first stage of the class's range (:func:`mugil_envs.annotate.first_segment_of_class`).
         """
         policy = self.policy
         features = policy.obs_encoder(policy.observation_inputs(self._batch(obs)))

@@ -24,6 +24,7 @@ import torch
 from agents.checkpoint import policy_class
 from agents.data import DemoDataset
 from agents.language import build_vocabulary
+from agents.mdt.config import PRESETS
 from agents.mdt.policy import MDTAgent
 from agents.optim import EMA
 from agents.train import parse_overrides
@@ -89,7 +90,7 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", required=True, help="folder of *_demo.hdf5 files")
     parser.add_argument("--agent", default="mugil", choices=("mdt", "mugil"))
-    parser.add_argument("--preset", default="quick", choices=("smoke", "quick", "paper"))
+    parser.add_argument("--preset", default="quick", choices=sorted(PRESETS))
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     parser.add_argument("--steps", type=int, default=30)
     parser.add_argument("--warmup", type=int, default=5)

@@ -31,7 +31,7 @@ thresholds, S, source, version}`` (plus ``model`` for ``openai`` and ``reviewed`
 ``both_instruction(coarse, fine)``; consumers compute those.
 """
 
-from mugil_envs.annotate.assign import merge_segments, segment_index, stage_labels
+from mugil_envs.annotate.assign import first_segment_of_class, merge_segments, segment_index, stage_labels
 from mugil_envs.annotate.generator import InstructionGenerator, SegmentRequest, make_generator
 from mugil_envs.annotate.keyframes import KeyframeParams, Kinematics, detect_keyframes, keypoint_discovery
 from mugil_envs.annotate.pipeline import Annotation, accept_review, annotate_demo, annotate_dir, annotate_file
@@ -54,4 +54,5 @@ __all__ = [
     "score_dir",
     "segment_index",
     "stage_labels",
+    "first_segment_of_class",
 ]

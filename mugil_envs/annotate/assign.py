@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["check_keyframes", "keyframes_of", "merge_segments", "segment_index", "stage_labels"]
+__all__ = ["check_keyframes", "first_segment_of_class", "keyframes_of", "merge_segments", "segment_index",
+           "stage_labels"]
 
 
 def check_keyframes(keyframes, num_steps: int) -> np.ndarray:
@@ -72,3 +73,20 @@ def stage_labels(segment: np.ndarray, num_segments: int, num_classes: int = 4) -
     if num_segments <= num_classes:
         return s.astype(np.int16)
     return (s * num_classes // num_segments).astype(np.int16)
+
+
+def first_segment_of_class(stage_class: int, num_segments: int, num_classes: int = 4) -> int:
+    """The first of the segments that :func:`stage_labels` gives class ``stage_class``.
+
+    The inverse rule for acting on a stage head's class: with ``K > S`` segments, class ``s``
+    covers segments ``ceil(s K / S) .. ceil((s + 1) K / S) - 1`` and this returns the first of
+    them (``ceil(s K / S)``); with ``K <= S`` it is ``s`` itself, clipped to the last segment.
+    It needs only K (the task's number of stages) and S, no simulator state.
+    """
+    if num_classes < 1 or num_segments < 1:
+        raise ValueError(f"num_classes and num_segments must be >= 1, got {num_classes} and {num_segments}")
+    if not 0 <= stage_class < num_classes:
+        raise ValueError(f"stage_class must lie in [0, {num_classes}), got {stage_class}")
+    if num_segments <= num_classes:
+        return min(stage_class, num_segments - 1)
+    return -(-stage_class * num_segments // num_classes)

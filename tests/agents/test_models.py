@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from agents.checkpoint import agent_payload, load_agent, save_checkpoint
+from agents.checkpoint import agent_payload, load_agent, load_checkpoint, save_checkpoint
 from agents.data import DemoDataset
 from agents.language import ENCODER_DIMS, build_vocabulary
 from agents.mdt.config import MDTConfig
@@ -47,9 +47,18 @@ def test_paper_preset_has_the_papers_parameter_count():
         64,
         50,
     )  # noqa: E501
-    count = MuGILPolicy(MuGILConfig.preset("paper"), ENCODER_DIMS["clip"], num_stage_classes=4).num_parameters()
-    print(f"paper preset: {count:,} trainable parameters (paper: 78.3 M)")
-    assert abs(count - PAPER_PARAMETERS) / PAPER_PARAMETERS < 0.05
+    assert config.cameras == ("agentview",)  # the paper's experiments: the static camera only
+    static = MuGILPolicy(MuGILConfig.preset("paper"), ENCODER_DIMS["clip"], num_stage_classes=4).num_parameters()
+    two = MuGILPolicy(MuGILConfig.preset("paper-2cam"), ENCODER_DIMS["clip"], num_stage_classes=4).num_parameters()
+    print(f"paper preset: {static:,} trainable parameters; paper-2cam: {two:,} (Table I: 78.3 M)")
+    assert abs(two - PAPER_PARAMETERS) / PAPER_PARAMETERS < 0.01
+    # Table I's count is MDT's two-camera network, 78,301,320 by the verified shapes (mdt_spec.md). Ours lacks
+    # only what MDT builds and never uses: proprio_emb (534,016) and 9 of its 11 pos_emb rows (9 x 512)
+    mdt = MDTPolicy(MDTConfig.preset("paper-2cam"), ENCODER_DIMS["clip"]).num_parameters()
+    assert mdt + 534_016 + 9 * 512 == 78_301_320 and two - mdt == 512 * 4 + 4  # MuGIL adds its stage head
+    wrist = ResNet18GN(out_dim=512)  # the second camera: its ResNet, its token projection, its MGF image embedding
+    extra = sum(p.numel() for p in wrist.parameters()) + 512 * 512 + 512 + config.mgf_dim
+    assert two - static == extra
 
 
 def test_random_shift_translates_by_whole_pixels():
@@ -70,7 +79,7 @@ def test_random_shift_translates_by_whole_pixels():
     )  # noqa: E501
 
 
-def test_cross_attention_is_top_left_causal_and_the_encoder_ignores_sigma():
+def test_cross_attention_is_top_left_causal_unless_configured_otherwise():
     policy = MDTPolicy(MDTConfig.preset("smoke"), lang_dim=8).eval()
     t = policy.transformer
     context = torch.randn(1, 3, 64)
@@ -81,6 +90,25 @@ def test_cross_attention_is_top_left_causal_and_the_encoder_ignores_sigma():
     out = t.decode(x, c_noise, changed)
     torch.testing.assert_close(out[:, :2], base[:, :2])  # actions 0, 1 see context tokens 0..i only (MDT's quirk)
     assert not torch.allclose(out[:, 2:], base[:, 2:])
+    torch.manual_seed(0)
+    full = MDTPolicy(MDTConfig.preset("smoke", causal_cross_attention=False), lang_dim=8).eval().transformer
+    assert not torch.allclose(full.decode(x, c_noise, changed)[:, 0], full.decode(x, c_noise, context)[:, 0])
+
+
+def test_the_encoder_runs_once_for_every_noise_level_of_a_sample():
+    """The context is sigma-free: DDIM's 10 decoder passes (sigma 80 .. 0.001) share one encoder pass."""
+    policy = MDTPolicy(MDTConfig.preset("smoke", **TINY_STATE), lang_dim=8).eval()
+    policy.normalizer.fit({"proprio": np.zeros((2, 16)), "state": np.zeros((2, 78))})
+    encoder_calls, noise_levels = [], []
+    policy.transformer.encoder_ln.register_forward_hook(lambda *_: encoder_calls.append(1))
+    policy.transformer.sigma_emb.register_forward_hook(lambda m, args, out: noise_levels.append(float(args[0][0])))
+    batch = {"proprio": torch.zeros(1, 16), "state": torch.zeros(1, 78)}
+    policy.sample(batch, torch.randn(1, 8))
+    assert len(encoder_calls) == 1 and len(set(noise_levels)) == policy.config.sampling_steps == 10
+    context = policy.encode(policy.obs_encoder(policy.observation_inputs(batch)), torch.randn(1, 8))
+    x = torch.randn(1, 10, 7)
+    low, high = (policy.transformer.decode(x, torch.tensor([c]), context) for c in (noise_levels[-1], noise_levels[0]))
+    assert not torch.allclose(low, high)  # the decoder does depend on sigma
 
 
 def test_normalizer_round_trip():
@@ -179,3 +207,19 @@ def test_checkpoint_round_trip_gives_identical_actions(annotated_demos, language
         load_agent(tmp_path / "c.pt", expect="mdt")
     with pytest.raises(ValueError, match="observation lacks"):
         agent.select_action({"proprio": obs["proprio"]}, text)
+
+
+def test_mugil_without_its_additions_trains_exactly_as_mdt(annotated_demos, language_cache, tmp_path):
+    """MuGIL with ratios 1 : 0 : 0 and SAL off is MDT: same network, same data, same seed, the same loss curve."""
+    from agents.train import train
+
+    tiny = {**TINY_STATE, "epochs": 1, "steps_per_epoch": 12, "batch_size": 8}
+    curves = {}
+    for agent, extra in (("mdt", {}), ("mugil", {"language_ratios": (1.0, 0.0, 0.0), "sal_weight": 0.0})):
+        out = tmp_path / agent
+        train(agent, annotated_demos, out, preset="smoke", overrides={**tiny, **extra}, cache_dir=language_cache,
+              log_every=1, progress=False)  # fmt: skip
+        curves[agent] = [(row["step"], row["loss"], row["diffusion"], row["cla"]) for row in
+                         load_checkpoint(out / "checkpoint.pt")["history"]]  # fmt: skip
+    assert len(curves["mdt"]) == 12
+    np.testing.assert_allclose(np.array(curves["mugil"]), np.array(curves["mdt"]), rtol=1e-5)

@@ -43,7 +43,9 @@ def test_smoke_training_saves_a_checkpoint_the_interface_acts_with(smoke_run, an
         assert (smoke_run / name).stat().st_size > 0
     rows = list(csv.DictReader((smoke_run / "losses.csv").open()))
     assert {"diffusion", "mgf", "cla", "sal", "samples_per_s", "data_share"} <= set(rows[0])
-    assert float(rows[-1]["loss"]) < float(rows[0]["loss"])
+    for term in ("loss", "diffusion", "mgf", "cla", "sal"):  # 80 steps take each term below 80% of its start
+        first, last = float(rows[0][term]), float(rows[-1][term])
+        assert last < 0.8 * first, f"{term}: {first:.3f} -> {last:.3f}"
     payload = load_checkpoint(smoke_run / "checkpoint.pt")
     assert payload["step"] == 80 and payload["config"]["language_ratios"] == (0.6, 0.1, 0.3)
     agent = make_agent("mugil", checkpoint=str(smoke_run / "checkpoint.pt"))

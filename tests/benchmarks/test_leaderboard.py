@@ -53,11 +53,11 @@ def test_rows_pool_runs_with_the_same_settings(results):
     rows = {row.name: row for row in lb.rows_from(results)}
     assert set(rows) == {
         "mdt (quick)",
-        "mugil (quick, fine_language=semantic)",
-        "mugil (quick, fine_language=non_semantic)",
+        "mugil (quick, fine_kind=semantic)",
+        "mugil (quick, fine_kind=non_semantic)",
         "scripted (smoke)",
     }
-    mugil = rows["mugil (quick, fine_language=semantic)"]
+    mugil = rows["mugil (quick, fine_kind=semantic)"]
     assert mugil.run_ids == ["mugil-quick-0000000002", "mugil-quick-0000000003"]  # two seeds, one row
     assert [mugil.rate(s).successes for s in EVAL_SUITES] == [8, 10, 7, 0]
     assert all(mugil.rate(s).n == 10 for s in EVAL_SUITES)
@@ -121,16 +121,16 @@ def test_reported_numbers_reproduce_the_papers_averages():
 def test_ablation_tables_from_config_keys(files):
     readme = files["README.md"]
     section = readme.split("## Ablation: Semantic vs non-semantic fine language")[1].split("## ")[0]
-    assert _row("mugil (quick, fine_language=non_semantic)", section)[1:3] == ["non_semantic", "—"]
-    assert _row("mugil (quick, fine_language=non_semantic)", section)[3] == "70.0 [39.7, 89.2] n=10"
+    assert _row("mugil (quick, fine_kind=non_semantic)", section)[1:3] == ["non_semantic", "—"]
+    assert _row("mugil (quick, fine_kind=non_semantic)", section)[3] == "70.0 [39.7, 89.2] n=10"
     assert _row("MuGIL w/ non-semantic fine", section)[1:7] == ["non_semantic", "72.5", "91.0", "65.0", "53.5", "70.50"]
-    assert "mdt (quick)" not in section  # no fine_language in its config
+    assert "mdt (quick)" not in section  # no fine_kind in its config
     ratios = readme.split("## Ablation: Language-mode sampling ratios")[1].split("## ")[0]
     assert _row("mdt (quick)", ratios)[1] == "1 : 0 : 0"
     assert _row("MuGIL 0.7:0.0:0.3", ratios)[1:7] == ["0.7 : 0 : 0.3", "74.0", "86.0", "69.0", "56.5", "71.38"]
     sal = readme.split("## Ablation: Subtask-aware loss")[1].split("## ")[0]
     assert _row("mdt (quick)", sal)[1] == "off"
-    assert _row("mugil (quick, fine_language=semantic)", sal)[1] == "on (λ=0.2)"
+    assert _row("mugil (quick, fine_kind=semantic)", sal)[1] == "on (λ=0.2)"
 
 
 def test_no_ablation_table_without_such_runs(results):

@@ -39,6 +39,40 @@ def test_generated_file_follows_the_libero_layout_with_labels(demo_dir):
         assert f.attrs["total"] == sum(int(f.demo(i).attrs["num_samples"]) for i in range(2))
 
 
+def test_demos_start_from_sampled_scenes_not_the_evaluation_init_states(demo_dir):
+    """Held-out training data: no demo's scene, as placed before settling, is one of the task's 50 init states.
+
+    The recorded first row comes after the settle steps, so the comparison is on the placement the
+    demo's reset drew (``placement_state``), object by object, within 1 mm. The same check on a
+    reset that loads a fixed init state finds it, so the check can fail.
+    """
+    import gymnasium as gym
+
+    from mugil_envs.demos.generate import DEMO_SEED_NAMESPACE, demo_seed
+
+    env = gym.make("MuGIL/LIBERO-Object", task_id=TASK.index, obs_mode="state")
+    try:
+        env.reset(seed=0, options={"init_state": 7})
+        scene = env.unwrapped.scene
+        fixed = [scene.object_positions(s) for s in scene.init_states]
+
+        def nearest(state) -> float:  # max object offset to the closest init state, metres
+            placed = scene.object_positions(state)
+            return min(float(np.abs(placed - q).max()) for q in fixed)
+
+        assert nearest(env.unwrapped.placement_state) < 1e-6  # a fixed init state is found
+        with load(demo_path(demo_dir, TASK)) as f:
+            drawn = f.attrs["initial_states"]
+            assert drawn["source"] == "sampled" and drawn["seed_namespace"] == DEMO_SEED_NAMESPACE
+            for i in range(f.num_demos):
+                attrs = f.demo(i).attrs
+                assert attrs["init_source"] == "sampled"
+                assert attrs["reset_seed"] == demo_seed(TASK, drawn["attempts"][i])
+                assert nearest(attrs["placement_state"]) > 1e-3
+    finally:
+        env.close()
+
+
 def test_replay_reproduces_success(demo_dir):
     with load(demo_path(demo_dir, TASK)) as f:
         assert all(replay_demo(f, i) for i in range(f.num_demos))
@@ -48,7 +82,7 @@ def test_rerun_resumes_without_duplicates(demo_dir, tmp_path):
     out = tmp_path / "copy"
     shutil.copytree(demo_dir, out)
     demo_path(out, TASK).unlink()  # as if killed after the parts, before the task file
-    first_part = next((out / ".parts" / TASK.name).glob("init_0.hdf5"))
+    first_part = next((out / ".parts" / TASK.name).glob("attempt_0.hdf5"))
     stamp = first_part.stat().st_mtime_ns
     result = generate_task(TASK, out, num_demos=2, size=32)
     assert result["written"] == 2 and first_part.stat().st_mtime_ns == stamp  # nothing re-recorded
@@ -90,3 +124,17 @@ def test_bad_files_give_clear_errors(demo_dir, tmp_path):
         load(broken)
     with pytest.raises(DemoFileError, match="no such demonstration file"):
         load(tmp_path / "missing.hdf5")
+
+
+def test_state_only_demos_record_no_frames_and_train_a_state_policy(tmp_path):
+    from agents.data import DemoDataset
+
+    result = generate_task(TASK, tmp_path, num_demos=1, cameras=())
+    with load(result["path"], expect_task=TASK) as f:
+        assert f.attrs["cameras"] == [] and f.attrs["env_args"]["env_kwargs"]["obs_mode"] == "state"
+        obs = f.demo(0)["obs"]
+        assert "agentview_rgb" not in obs and "eye_in_hand_rgb" not in obs
+        t = int(f.demo(0).attrs["num_samples"])
+        assert obs["object_state"].shape == (t, STATE_DIM)
+    data = DemoDataset(tmp_path, obs_mode="state", future_offset=None)
+    assert len(data) == t and data.camera_size is None

@@ -65,10 +65,10 @@ def test_demo_generation_killed_mid_episode_resumes_to_the_uninterrupted_file(ex
     cmd = [sys.executable, "-m", "mugil_envs.demos", "generate", "--suite", task.suite, "--tasks", str(task.index),
            "--demos-per-task", "2", "--size", "32", "--out", str(tmp_path)]  # fmt: skip
     parts = tmp_path / ".parts" / task.name
-    _kill_when(cmd, lambda: (parts / "init_0.hdf5").exists())  # the second episode has just begun
-    assert not demo_path(tmp_path, task).exists() and not (parts / "init_1.hdf5").exists()
+    _kill_when(cmd, lambda: (parts / "attempt_0.hdf5").exists())  # the second episode has just begun
+    assert not demo_path(tmp_path, task).exists() and not (parts / "attempt_1.hdf5").exists()
     run_quietly(cmd)
-    assert sorted(p.name for p in parts.glob("init_*")) == ["init_0.hdf5", "init_1.hdf5"]
+    assert sorted(p.name for p in parts.glob("attempt_*")) == ["attempt_0.hdf5", "attempt_1.hdf5"]
     ours, theirs = _hdf5_content(demo_path(tmp_path, task)), _hdf5_content(demo_path(reference, task))
     assert ours.keys() == theirs.keys()
     for key, value in theirs.items():

@@ -1,0 +1,238 @@
+"""The leaderboard's data model: result files grouped into measured rows, rates with Wilson intervals.
+
+Runs with the same agent (label, factory arguments other than the checkpoint), preset, env
+settings, language, step limits and config (other than :data:`PER_RUN_KEYS`) form one
+*measured row*; their episodes are pooled, and :attr:`Row.seeds` keeps them by
+training seed for the spread over seeds.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import defaultdict
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from benchmarks.results import EpisodeRecord, RunResult
+from mugil_envs.stages import count_stage_reaches
+from mugil_envs.suites import EVAL_SUITES, SUITE_MAX_STEPS
+
+__all__ = ["PER_RUN_KEYS", "Rate", "Row", "ablation_value", "ratios", "rows_from", "stagewise", "wilson_interval"]
+
+PER_RUN_KEYS = frozenset({"seed", "checkpoint_sha256", "data_digest"})
+"""Config keys that differ between the runs one method pools (its training seeds, their checkpoints,
+each suite's training data): not part of a row's identity."""
+Z95 = 1.959963984540054
+"""Two-sided 95% normal quantile."""
+
+
+def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion, as fractions in [0, 1].
+
+    Args:
+        successes: number of successes, ``0 <= successes <= n``.
+        n: number of trials, ``> 0``.
+        z: normal quantile (default: 95% two-sided).
+    """
+    if n <= 0 or not 0 <= successes <= n:
+        raise ValueError(f"need 0 <= successes <= n and n > 0, got successes={successes}, n={n}")
+    p = successes / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+@dataclass(frozen=True)
+class Rate:
+    """A success count out of ``n`` episodes."""
+
+    successes: int
+    n: int
+
+    @property
+    def pct(self) -> float:
+        """Success rate in percent."""
+        return 100.0 * self.successes / self.n
+
+    @property
+    def interval_pct(self) -> tuple[float, float]:
+        """95% Wilson interval in percent."""
+        lo, hi = wilson_interval(self.successes, self.n)
+        return 100.0 * lo, 100.0 * hi
+
+    def cell(self) -> str:
+        """``"70.0 [39.7, 89.2] n=10"``."""
+        lo, hi = self.interval_pct
+        return f"{self.pct:.1f} [{lo:.1f}, {hi:.1f}] n={self.n}"
+
+
+@dataclass
+class Row:
+    """One measured leaderboard row: the pooled episodes of runs with the same settings."""
+
+    label: str
+    preset: str
+    env: str
+    language: str
+    protocol: str
+    config: dict[str, Any]
+    run_ids: list[str] = field(default_factory=list)
+    episodes: list[EpisodeRecord] = field(default_factory=list)
+    seeds: dict[Any, list[EpisodeRecord]] = field(default_factory=dict)
+    """Training seed (the config's ``seed``; ``None`` when it has none) -> that seed's episodes."""
+    variant: str = ""
+    """What sets the row apart from others with the same label and preset (empty if none)."""
+
+    @property
+    def name(self) -> str:
+        """Label, preset and variant, e.g. ``"mugil (quick)"``, ``"mugil (quick, fine_kind=non_semantic)"``."""
+        return f"{self.label} ({self.preset}{', ' + self.variant if self.variant else ''})"
+
+    def describe(self) -> str:
+        """What was measured: preset, observation mode and image size, language, protocol."""
+        return f"measured · {self.preset} · {self.env} · {self.language} language · {self.protocol}"
+
+    def suite_episodes(self, suite: str) -> list[EpisodeRecord]:
+        """This row's episodes of ``suite``."""
+        return [e for e in self.episodes if e.suite == suite]
+
+    def rate(self, suite: str) -> Rate | None:
+        """Pooled success over the suite's episodes (``None`` if none)."""
+        eps = self.suite_episodes(suite)
+        return Rate(sum(e.success for e in eps), len(eps)) if eps else None
+
+    def seed_rates(self, suite: str) -> list[Rate]:
+        """One rate per training seed with episodes of ``suite``, in seed order."""
+        out = []
+        for seed in sorted(self.seeds, key=lambda s: (s is None, s)):
+            eps = [e for e in self.seeds[seed] if e.suite == suite]
+            if eps:
+                out.append(Rate(sum(e.success for e in eps), len(eps)))
+        return out
+
+    def average(self) -> tuple[float | None, Rate | None]:
+        """Mean of the four evaluation suites' rates, and the pooled rate when their n are equal.
+
+        With equal n the mean equals the pooled rate, so its Wilson interval applies; otherwise
+        only the mean is given. ``(None, None)`` unless all four suites were evaluated.
+        """
+        rates = [self.rate(s) for s in EVAL_SUITES]
+        if any(r is None for r in rates):
+            return None, None
+        mean = sum(r.pct for r in rates) / len(rates)
+        pooled = Rate(sum(r.successes for r in rates), sum(r.n for r in rates))
+        return mean, pooled if len({r.n for r in rates}) == 1 else None
+
+
+def _env_label(env: dict[str, Any]) -> str:
+    base = f"env v{env['env_version']}"
+    if env.get("cameras"):
+        return f"{env['obs_mode']} {'+'.join(env['cameras'])} {env['camera_size']}px {env['render_quality']} · {base}"
+    return f"{env['obs_mode']} · {base}"
+
+
+def _protocol_label(protocol: dict[str, Any]) -> str:
+    limits = protocol["step_limits"]
+    if all(SUITE_MAX_STEPS.get(s) == n for s, n in limits.items()):
+        steps = "suite step limits"
+    elif len(set(limits.values())) == 1:
+        steps = f"{next(iter(limits.values()))} steps"
+    else:
+        steps = "step limits " + ", ".join(f"{s} {n}" for s, n in sorted(limits.items()))
+    return f"{steps}, settle {protocol['settle_steps']}"
+
+
+def rows_from(results: Iterable[RunResult]) -> list[Row]:
+    """Group runs into measured rows (pooling their episodes), sorted by label and preset."""
+    rows: dict[str, Row] = {}
+    for run in results:
+        row = Row(
+            label=run.agent["label"],
+            preset=run.preset,
+            env=_env_label(run.env),
+            language=run.protocol["language"],
+            protocol=_protocol_label(run.protocol),
+            config={k: v for k, v in run.config.items() if k not in PER_RUN_KEYS},
+        )
+        kwargs = {k: v for k, v in (run.agent.get("kwargs") or {}).items() if k != "checkpoint"}
+        key = json.dumps(
+            [row.label, run.agent.get("target"), kwargs, row.preset, row.env, row.language, row.protocol, row.config],
+            sort_keys=True,
+        )
+        row = rows.setdefault(key, row)
+        row.run_ids.append(run.run_id)
+        row.episodes.extend(run.episodes)
+        row.seeds.setdefault(run.config.get("seed"), []).extend(run.episodes)
+    ordered = sorted(rows.values(), key=lambda r: (r.label, r.preset, r.env, r.language, r.protocol, r.run_ids))
+    _name_variants(ordered)
+    return ordered
+
+
+def _name_variants(rows: Sequence[Row]) -> None:
+    """Set :attr:`Row.variant` where rows share a label and preset: the settings that differ."""
+    groups: dict[tuple[str, str], list[Row]] = defaultdict(list)
+    for row in rows:
+        groups[row.label, row.preset].append(row)
+    for group in groups.values():
+        if len(group) < 2:
+            continue
+        keys = sorted({k for row in group for k in row.config})
+        differing = [k for k in keys if len({json.dumps(row.config.get(k), sort_keys=True) for row in group}) > 1]
+        for row in group:
+            parts = [
+                f"{a}={getattr(row, a)}"
+                for a in ("env", "language", "protocol")
+                if len({getattr(r, a) for r in group}) > 1
+            ]
+            parts += [f"{k}={ablation_value(k, row.config) if k in row.config else '—'}" for k in differing]
+            row.variant = ", ".join(parts) or f"run {row.run_ids[0]}"
+
+
+def stagewise(episodes: Sequence[EpisodeRecord]) -> list[tuple[int, int]]:
+    """Stage-wise success counts over tasks with different numbers of stages.
+
+    Args:
+        episodes: records of one suite (any tasks).
+
+    Returns:
+        Per stage k (index k-1), ``(reached, eligible)``: episodes that completed stages 1..k in
+        order, out of the episodes whose task has at least k stages.
+    """
+    by_task: dict[tuple[str, int], list[EpisodeRecord]] = defaultdict(list)
+    for e in episodes:
+        by_task[e.suite, e.task_id].append(e)
+    depth = max((e.num_stages for e in episodes), default=0)
+    reached, eligible = [0] * depth, [0] * depth
+    for records in by_task.values():
+        n = records[0].num_stages
+        if any(r.num_stages != n for r in records):
+            raise ValueError(f"task {records[0].suite} {records[0].task_id} has records with different num_stages")
+        counts = count_stage_reaches([r.to_dict() for r in records], n)["ordered"]
+        for k, c in enumerate(counts):
+            reached[k] += c
+            eligible[k] += len(records)
+    return list(zip(reached, eligible, strict=True))
+
+
+def ratios(value: Any) -> tuple[float, float, float] | None:
+    """``language_ratios`` as (coarse, fine, both) floats from a list or a dict, else ``None``."""
+    if isinstance(value, dict) and set(value) == {"coarse", "fine", "both"}:
+        value = [value["coarse"], value["fine"], value["both"]]
+    if isinstance(value, list | tuple) and len(value) == 3 and all(isinstance(v, int | float) for v in value):
+        return float(value[0]), float(value[1]), float(value[2])
+    return None
+
+
+def ablation_value(key: str, config: dict[str, Any]) -> str:
+    """A config value as an ablation table prints it (``0.6 : 0.1 : 0.3``, ``on (λ=0.2)``)."""
+    value = config.get(key)
+    if key == "language_ratios" and ratios(value) is not None:
+        return " : ".join(f"{v:g}" for v in ratios(value))
+    if key == "sal_weight" and isinstance(value, int | float):
+        return f"on (λ={value:g})" if value > 0 else "off"
+    return str(value)
+
+

@@ -1,0 +1,312 @@
+"""The MDT vs MuGIL study on CPU: ``python -m benchmarks.study`` reproduces it and regenerates the leaderboard.
+
+## Protocol
+
+* **Data.** 20 scripted-expert demonstrations per task, every one from a scene freshly sampled
+  from the task's BDDL regions (:mod:`mugil_envs.demos.generate`); LIBERO's 50 fixed init states
+  are held out for evaluation. Privileged-state observations (proprio + object poses), so the
+  demos record no frames. Annotated by the template annotator (S = 4).
+* **Models.** The ``quick`` training preset (:mod:`agents.mdt.config`), the same network for every
+  arm; an arm changes only what the paper's method and ablations change (:data:`ARMS`).
+* **Evaluation.** 20 rollouts per task (n = 200 per suite), the suite step limits, 10 settle
+  steps, coarse language (LIBERO-10's MuGIL also with ``predicted``), run seed 0.
+
+## Units
+
+A unit is one suite: its demos (regenerated when absent; generation is deterministic, so a later
+run on another machine makes the same files, and each result records their digest), their
+annotation, then one *job* per (arm, training seed): train, then evaluate. Jobs run in
+``--jobs`` parallel processes (one core each). A job whose result file exists is skipped, so the
+study resumes job by job; ``--arms`` and ``--seeds`` pick a subset. Results land in
+``leaderboard/results`` like every other run.
+
+Examples::
+
+    python -m benchmarks.study                                   # everything (hours on 2 cores)
+    python -m benchmarks.study --suite LIBERO-Object --arms mdt,mugil --seeds 0
+    python -m benchmarks.study --list                            # the jobs and which are done
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from mugil_envs.suites import EVAL_SUITES, check_suite, resolve_suites
+
+__all__ = ["ARMS", "DEMOS_PER_TASK", "PRESET", "ROLLOUTS", "Arm", "Job", "jobs", "main"]
+
+PRESET = "study"
+"""The result files' preset name."""
+TRAIN_PRESET = "quick"
+"""The training preset of every arm (``agents.mdt.config.PRESETS``), as ``make run`` trains it."""
+DEMOS_PER_TASK = 20
+ROLLOUTS = 20
+SEEDS = (0, 1, 2)
+EVAL_SEED = 0
+"""The evaluation run seed: every arm meets the same episodes (init state i mod 50, same reset seeds)."""
+_ALL = EVAL_SUITES
+_GOAL_10 = ("LIBERO-Goal", "LIBERO-10")
+_OBJECT_10 = ("LIBERO-Object", "LIBERO-10")
+
+
+@dataclass(frozen=True)
+class Arm:
+    """One trained configuration of the study.
+
+    Attributes:
+        name: the leaderboard label, e.g. ``"mugil"``.
+        agent: ``mdt`` or ``mugil``.
+        overrides: config fields on top of the ``study`` preset.
+        suites: where it is trained and evaluated.
+        seeds: training seeds.
+        languages: evaluation languages per suite (default ``coarse`` only).
+        about: one line for the docs.
+    """
+
+    name: str
+    agent: str
+    overrides: dict[str, Any]
+    suites: tuple[str, ...]
+    seeds: tuple[int, ...]
+    about: str
+    languages: dict[str, tuple[str, ...]] = field(default_factory=dict)
+
+    def languages_for(self, suite: str) -> tuple[str, ...]:
+        """The evaluation languages of ``suite``."""
+        return self.languages.get(suite, ("coarse",))
+
+
+ARMS: tuple[Arm, ...] = (
+    Arm("mdt", "mdt", {}, _ALL, SEEDS, "MDT: coarse language only"),
+    Arm("mugil", "mugil", {}, _ALL, SEEDS, "MuGIL: mixed language 0.6:0.1:0.3 and SAL (lambda 0.2)",
+        {"LIBERO-10": ("coarse", "predicted")}),
+    Arm("mugil-nosal", "mugil", {"sal_weight": 0.0}, _ALL, (0,), "MuGIL: mixed language, SAL off"),
+    Arm("mugil-nonsemantic", "mugil", {"fine_kind": "non_semantic"}, _GOAL_10, (0,),
+        'ablation: fine language "Task k. Step j"'),
+    Arm("mugil-r523", "mugil", {"language_ratios": (0.5, 0.2, 0.3)}, _GOAL_10, (0,), "ablation: ratios 0.5:0.2:0.3"),
+    Arm("mugil-r703", "mugil", {"language_ratios": (0.7, 0.0, 0.3)}, _GOAL_10, (0,), "ablation: ratios 0.7:0.0:0.3"),
+    Arm("mugil-sal0.05", "mugil", {"sal_weight": 0.05}, _OBJECT_10, (0,), "SAL sensitivity: lambda 0.05"),
+    Arm("mugil-sal0.1", "mugil", {"sal_weight": 0.1}, _OBJECT_10, (0,), "SAL sensitivity: lambda 0.1"),
+    Arm("mugil-salobs", "mugil", {"sal_input": "observation"}, _OBJECT_10, (0,),
+        "SAL's head reads the observation tokens only (not the language token)"),
+)  # fmt: skip
+"""Every arm of the study (the leaderboard's study section reads them by name)."""
+
+
+@dataclass(frozen=True)
+class Job:
+    """One (suite, arm, training seed): train, then evaluate in each of the arm's languages."""
+
+    suite: str
+    arm: Arm
+    seed: int
+
+    @property
+    def key(self) -> str:
+        """``<suite>-<arm>-s<seed>``, a folder and log name."""
+        return f"{self.suite}-{self.arm.name}-s{self.seed}"
+
+    def overrides(self) -> dict[str, Any]:
+        """The config overrides of the training run."""
+        return {**self.arm.overrides, "seed": self.seed}
+
+
+def jobs(suites: tuple[str, ...] = _ALL, arms: tuple[str, ...] | None = None,
+         seeds: tuple[int, ...] | None = None) -> list[Job]:  # fmt: skip
+    """The study's jobs, suite by suite; within a suite the first seed of every arm comes first."""
+    by_name = {a.name: a for a in ARMS}
+    unknown = sorted(set(arms or ()) - set(by_name))
+    if unknown:
+        raise ValueError(f"unknown study arms {unknown}; known: {list(by_name)}")
+    chosen = [by_name[a] for a in arms] if arms else list(ARMS)
+    out = []
+    for suite in suites:
+        suite_jobs = [Job(suite, arm, s) for arm in chosen if suite in arm.suites for s in arm.seeds
+                      if seeds is None or s in seeds]  # fmt: skip
+        out += sorted(suite_jobs, key=lambda j: (j.arm.seeds.index(j.seed), chosen.index(j.arm)))
+    return out
+
+
+# --- one suite's data ---------------------------------------------------------------------------
+
+
+def suite_data(suite: str, out: Path, workers: int) -> Path:
+    """The suite's annotated demos (generated and annotated when absent); returns their folder."""
+    from mugil_envs.annotate.pipeline import annotate_dir
+    from mugil_envs.annotate.template import TemplateGenerator
+    from mugil_envs.demos.generate import generate_tasks
+    from mugil_envs.suites import suite_tasks
+
+    demos = out / "demos" / f"state-{DEMOS_PER_TASK}" / suite
+    results = generate_tasks(list(suite_tasks(suite)), demos, DEMOS_PER_TASK, size=128, render_quality="fast",
+                             workers=workers, cameras=())  # fmt: skip
+    failed = [f"{s} task {i}: {r['error']}" for s, i, r in results if "error" in r]
+    if failed:
+        raise RuntimeError("demo generation failed for " + "; ".join(failed))
+    annotated = out / "annotated" / f"state-{DEMOS_PER_TASK}" / suite
+    annotate_dir(demos, annotated, TemplateGenerator(), progress=False)
+    return annotated
+
+
+def data_digest(folder: Path) -> str:
+    """sha256 over every demo file's actions and reset seeds, in file order: the same demos, the same digest."""
+    import h5py
+
+    from agents.data import find_demo_files
+
+    digest = hashlib.sha256()
+    for path in find_demo_files(folder):
+        with h5py.File(path, "r") as f:
+            for key in sorted(f["data"], key=lambda k: int(k.split("_")[1])):
+                group = f["data"][key]
+                digest.update(group["actions"][()].tobytes())
+                digest.update(str(group.attrs.get("reset_seed", "")).encode())
+    return digest.hexdigest()
+
+
+# --- one job ------------------------------------------------------------------------------------
+
+
+def _spec(job: Job, language: str, checkpoint: Path, extra: dict[str, Any]):
+    from benchmarks.evaluate import AgentFactory, EvalSpec
+
+    config = {"arm": job.arm.name, **extra}
+    kwargs = {"spec": job.arm.agent, "checkpoint": str(checkpoint)}
+    return EvalSpec(
+        agent=AgentFactory("agents.registry:make_agent", kwargs, label=job.arm.name), suites=(job.suite,),
+        rollouts=ROLLOUTS, seed=EVAL_SEED, language=language, preset=PRESET, config=config,
+        env_kwargs={"render_quality": "fast"},
+    )  # fmt: skip
+
+
+def run_job(job: Job, data: Path, out: Path, results: Path) -> list[Path]:
+    """Train ``job`` (resuming a checkpoint) and evaluate it in this process; returns its result files."""
+    from agents.checkpoint import load_checkpoint
+    from agents.train import CHECKPOINT, train
+    from benchmarks.evaluate import evaluate
+    from benchmarks.results import load_result
+
+    folder = out / "train" / job.key
+    checkpoint = folder / CHECKPOINT
+    finished = False
+    if checkpoint.exists():
+        payload = load_checkpoint(checkpoint)
+        finished = payload["step"] >= payload["config"]["epochs"] * payload["config"]["steps_per_epoch"]
+    if not finished:
+        train(job.arm.agent, data, folder, preset=TRAIN_PRESET, overrides=job.overrides(), resume=checkpoint.exists(),
+              progress=False, threads=1)  # fmt: skip
+    payload = load_checkpoint(checkpoint)
+    extra = {**payload["config"], "train_preset": payload["preset"], "data_digest": data_digest(data),
+             "train_initial_states": payload["data"]["initial_states"]}  # fmt: skip
+    paths = []
+    for language in job.arm.languages_for(job.suite):
+        spec = _spec(job, language, checkpoint, extra)
+        evaluate(spec, results, workers=0)
+        paths.append(results / f"{spec.run_id()}.json")
+        load_result(paths[-1])
+    return paths
+
+
+# --- driver -------------------------------------------------------------------------------------
+
+
+def _done(job: Job, results: Path) -> bool:
+    """Whether every result file of ``job`` exists (any checkpoint: matched by arm, suite, seed and language)."""
+    from benchmarks.results import load_results
+
+    wanted = set(job.arm.languages_for(job.suite))
+    found = set()
+    for run in load_results(results) if results.exists() else []:
+        c = run.config
+        if run.preset == PRESET and c.get("arm") == job.arm.name and job.suite in run.protocol["tasks"] \
+                and c.get("seed") == job.seed:  # fmt: skip
+            found.add(run.protocol["language"])
+    return wanted <= found
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The command line (see the module docstring)."""
+    p = argparse.ArgumentParser(prog="python -m benchmarks.study", description=__doc__.splitlines()[0])
+    p.add_argument("--suite", default="all", help="a suite or 'all' (the four evaluation suites)")
+    p.add_argument("--arms", default=None, help=f"comma list of arms (default all: {', '.join(a.name for a in ARMS)})")
+    p.add_argument("--seeds", default=None, help="comma list of training seeds (default: each arm's)")
+    p.add_argument("--jobs", type=int, default=2, help="jobs in parallel, one core each")
+    p.add_argument("--workers", type=int, default=2, help="processes for demo generation")
+    p.add_argument("--out", default="runs/study", help="cache of demos, annotations and checkpoints")
+    p.add_argument("--results", default="leaderboard/results")
+    p.add_argument("--leaderboard", default="leaderboard")
+    p.add_argument("--list", action="store_true", help="list the jobs and whether each is done, then exit")
+    p.add_argument("--job", default=None, help=argparse.SUPPRESS)  # internal: run one job in this process
+    p.add_argument("--data", default=None, help=argparse.SUPPRESS)  # internal: the job's annotated demos
+    args = p.parse_args(argv)
+    suites = resolve_suites(args.suite)
+    arms = tuple(a for a in args.arms.split(",") if a) if args.arms else None
+    seeds = tuple(int(s) for s in args.seeds.split(",")) if args.seeds else None
+    out, results = Path(args.out), Path(args.results)
+    if args.jobs < 1 or args.workers < 1:
+        p.error("--jobs and --workers must be >= 1")
+    todo = jobs(suites, arms, seeds)
+    if args.job is not None:
+        (job,) = [j for j in todo if j.key == args.job]
+        data = Path(args.data) if args.data else suite_data(job.suite, out, 1)
+        for path in run_job(job, data, out, results):
+            print(f"result: {path}", flush=True)
+        return 0
+    if args.list:
+        for job in todo:
+            print(f"{'done ' if _done(job, results) else 'to do'}  {job.key}  ({job.arm.about})")
+        return 0
+    return _drive(todo, suites, args, out, results)
+
+
+def _drive(todo: list[Job], suites: tuple[str, ...], args, out: Path, results: Path) -> int:
+    from tqdm import tqdm
+
+    from benchmarks.leaderboard import build, write
+    from benchmarks.results import load_results
+
+    start = time.perf_counter()
+    logs = out / "logs"
+    logs.mkdir(parents=True, exist_ok=True)
+    failures = []
+    bar = tqdm(total=len(todo), desc="study jobs", unit="job", dynamic_ncols=True)
+    for suite in suites:
+        pending = [j for j in todo if j.suite == suite and not _done(j, results)]
+        bar.update(sum(1 for j in todo if j.suite == suite) - len(pending))
+        if not pending:
+            continue
+        data = suite_data(check_suite(suite), out, args.workers)  # once per suite, before its jobs
+        running: dict[subprocess.Popen, tuple[Job, Any]] = {}
+        while pending or running:
+            while pending and len(running) < args.jobs:
+                job = pending.pop(0)
+                log = open(logs / f"{job.key}.log", "w")  # noqa: SIM115 - closed when the job ends
+                cmd = [sys.executable, "-m", "benchmarks.study", "--job", job.key, "--data", str(data),
+                       "--suite", suite, "--out", str(out), "--results", str(results)]  # fmt: skip
+                env = {**os.environ, "OMP_NUM_THREADS": "1"}
+                running[subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)] = (job, log)
+            time.sleep(2)
+            for proc in [q for q in running if q.poll() is not None]:
+                job, log = running.pop(proc)
+                log.close()
+                if proc.returncode:
+                    failures.append(f"{job.key} (exit {proc.returncode}, log {logs / (job.key + '.log')})")
+                bar.update(1)
+                bar.set_postfix(last=job.key)
+    bar.close()
+    write(build(load_results(results)), args.leaderboard)
+    print(f"study: {len(todo)} jobs in {time.perf_counter() - start:.0f} s; leaderboard regenerated in "
+          f"{args.leaderboard}/" + (f"; failed: {', '.join(failures)}" if failures else ""))  # fmt: skip
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,150 @@
+"""The leaderboard's study section: MDT vs MuGIL under the study protocol, with seeds and differences.
+
+Reads the measured rows of preset ``study`` (:mod:`benchmarks.study`, one row per arm, pooled over
+training seeds) and renders: per suite and on average, each method's mean ± s.d. over seeds and
+its pooled rate with a Wilson interval; MuGIL − MDT with a 95% bootstrap interval
+(:func:`benchmarks.comparison.bootstrap_difference`); ``predicted`` vs ``coarse`` language where
+both were run; and stage-wise plots with the methods' curves on the same axes.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Sequence
+
+from benchmarks.comparison import BOOTSTRAP_RESAMPLES, bootstrap_difference, seed_spread
+from benchmarks.results import EpisodeRecord
+from benchmarks.rows import Rate, Row, stagewise
+from mugil_envs.suites import EVAL_SUITES
+
+__all__ = ["BASELINE", "METHODS", "study_files", "study_section"]
+
+PRESET = "study"
+BASELINE = "mdt"
+METHODS = ("mdt", "mugil-nosal", "mugil")
+"""The study's main arms, in table order; the others are ablations (their own tables)."""
+_NAMES = {"mdt": "MDT", "mugil-nosal": "MuGIL (mixed language)", "mugil": "MuGIL (mixed language + SAL)"}
+
+
+def _study_rows(rows: Sequence[Row], language: str = "coarse") -> dict[str, Row]:
+    return {r.label: r for r in rows if r.preset == PRESET and r.language == language}
+
+
+def _method_cell(row: Row | None, suites: Sequence[str]) -> str:
+    """``mean ± s.d. (k seeds) · pooled [lo, hi] n=N`` over ``suites`` (their mean when several)."""
+    if row is None or any(row.rate(s) is None for s in suites):
+        return "—"
+    per_seed = [row.seed_rates(s) for s in suites]
+    k = min(len(r) for r in per_seed)
+    seed_means = [sum(r[i].pct for r in per_seed) / len(suites) for i in range(k)]
+    mean, sd = seed_spread(seed_means)
+    spread = f"{mean:.1f} ± {sd:.1f} ({k} seeds)" if sd is not None else f"{mean:.1f} (1 seed)"
+    pooled = Rate(sum(row.rate(s).successes for s in suites), sum(row.rate(s).n for s in suites))
+    lo, hi = pooled.interval_pct
+    return f"{spread} · {pooled.pct:.1f} [{lo:.1f}, {hi:.1f}] n={pooled.n}"
+
+
+def _difference_cell(a: Row | None, b: Row | None, suites: Sequence[str]) -> str:
+    if a is None or b is None or any(a.rate(s) is None or b.rate(s) is None for s in suites):
+        return "—"
+    return _difference(
+        [e for s in suites for e in a.suite_episodes(s)], [e for s in suites for e in b.suite_episodes(s)]
+    )
+
+
+def _difference(a: Sequence[EpisodeRecord], b: Sequence[EpisodeRecord]) -> str:
+    diff, lo, hi = bootstrap_difference(a, b)
+    return f"{diff:+.1f} [{lo:+.1f}, {hi:+.1f}]"
+
+
+def study_section(rows: Sequence[Row]) -> list[str]:
+    """Markdown lines of the study section (empty without study rows)."""
+    main = _study_rows(rows)
+    if not main:
+        return []
+    present = [m for m in METHODS if m in main]
+    suites = [s for s in EVAL_SUITES if any(main[m].rate(s) for m in present)]
+    header = ["Suite", *(_NAMES[m] for m in present)]
+    others = [m for m in present if m != BASELINE]
+    if BASELINE in main:
+        header += [f"{_NAMES[m]} − MDT" for m in others]
+    body = []
+    for label, group in [*((s, [s]) for s in suites), *([("Avg. (4 suites)", list(EVAL_SUITES))])]:
+        cells = [_method_cell(main[m], group) for m in present]
+        if BASELINE in main:
+            cells += [_difference_cell(main[m], main[BASELINE], group) for m in others]
+        body.append([label, *cells])
+    lines = [
+        "## MDT vs MuGIL (study protocol)",
+        "",
+        "`python -m benchmarks.study`: 20 demos per task from freshly sampled scenes (LIBERO's fixed init states are "
+        "held out), privileged-state observations, the `study` training preset, 20 rollouts per task (n = 200 per "
+        "suite and seed), suite step limits, coarse language. Each method cell: mean ± s.d. of the per-seed success "
+        "rates (%) · the pooled rate over all seeds with its 95% Wilson interval and n. Differences: points, with a "
+        f"95% bootstrap interval ({BOOTSTRAP_RESAMPLES:,} resamples of tasks, then of episodes within each task, "
+        "pooled over seeds).",
+        "",
+        _table(header, body),
+        "",
+        *(f"![study stage-wise, {s}](study-stagewise-{s}.png)" for s in suites),
+        "",
+    ]
+    predicted = _study_rows(rows, "predicted")
+    pairs = [(m, s) for m in predicted for s in EVAL_SUITES if predicted[m].rate(s) and m in main and main[m].rate(s)]
+    if pairs:
+        body = []
+        for m, s in pairs:
+            guided = predicted[m].suite_episodes(s)
+            coarse = [e for seed in predicted[m].seeds for e in main[m].seeds.get(seed, []) if e.suite == s]
+            body.append([f"{m} · {s}", predicted[m].rate(s).cell(), _rate(coarse).cell(), _difference(guided, coarse)])
+        lines += [
+            "### Language at evaluation: `predicted` vs `coarse`",
+            "",
+            "`predicted` feeds the fine instruction of the stage the agent's own SAL head names (a class covering "
+            "several stages gives the first of them); the same checkpoints with coarse language beside it.",
+            "",
+            _table(["Arm · suite", "predicted", "coarse (same seeds)", "predicted − coarse"], body),
+            "",
+        ]
+    return lines
+
+
+def _rate(episodes: Sequence[EpisodeRecord]) -> Rate:
+    return Rate(sum(e.success for e in episodes), len(episodes))
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    return "\n".join(lines + ["| " + " | ".join(str(c) for c in row) + " |" for row in rows])
+
+
+def _plot(suite: str, rows: dict[str, Row]) -> bytes:
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6, 4), dpi=100)
+    ax = fig.subplots()
+    for label in METHODS:
+        row = rows.get(label)
+        if row is None or not row.rate(suite):
+            continue
+        counts = stagewise(row.suite_episodes(suite))
+        x = list(range(1, len(counts) + 1))
+        rate = row.rate(suite)
+        ax.plot(x, [100.0 * r / n for r, n in counts], marker="o",
+                label=f"{_NAMES[label]} ({len(row.seed_rates(suite))} seeds, n={rate.n}): {rate.pct:.1f}%")  # fmt: skip
+        ax.set_xticks(x)
+    ax.set(xlabel="stage k (stages 1..k completed in order)", ylabel="% of episodes (tasks with a stage k)",
+           ylim=(0, 105), title=f"{suite}: stage-wise success, study protocol")  # fmt: skip
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize="small")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", metadata={"Software": None})
+    return buf.getvalue()
+
+
+def study_files(rows: Sequence[Row]) -> dict[str, bytes]:
+    """``study-stagewise-<suite>.png`` for every suite with study rows."""
+    main = _study_rows(rows)
+    suites = [s for s in EVAL_SUITES if any(r.rate(s) for r in main.values())]
+    return {f"study-stagewise-{s}.png": _plot(s, main) for s in suites}

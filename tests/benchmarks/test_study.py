@@ -1,0 +1,103 @@
+"""The study's jobs and its leaderboard section: seeds, pooled intervals, differences (pure: no simulator)."""
+
+from __future__ import annotations
+
+import pytest
+
+from benchmarks import leaderboard as lb
+from benchmarks.comparison import bootstrap_difference, seed_spread
+from benchmarks.results import EpisodeRecord, RunResult
+from benchmarks.study import ARMS, jobs
+from mugil_envs.stages import plan_for
+from mugil_envs.suites import EVAL_SUITES, get_task
+
+
+def test_jobs_cover_every_arm_and_put_first_seeds_first():
+    todo = jobs(("LIBERO-Object",))
+    arms = [a for a in ARMS if "LIBERO-Object" in a.suites]
+    assert len(todo) == sum(len(a.seeds) for a in arms)
+    firsts = [j for j in todo if j.seed == j.arm.seeds[0]]
+    assert todo[: len(firsts)] == firsts and todo[0].arm.name == "mdt" and todo[1].arm.name == "mugil"
+    assert len({j.key for j in todo}) == len(todo)
+    assert [j.key for j in jobs(("LIBERO-10",), arms=("mugil",), seeds=(1,))] == ["LIBERO-10-mugil-s1"]
+    with pytest.raises(ValueError, match="unknown study arms \\['ppo'\\]; known: \\['mdt'"):
+        jobs(arms=("ppo",))
+
+
+def _episodes(suite: str, successes_per_task: list[int], rollouts: int = 20) -> list[EpisodeRecord]:
+    out = []
+    for task_id, k in enumerate(successes_per_task):
+        task = get_task(suite, task_id)
+        n = plan_for(task).num_stages
+        for ep in range(rollouts):
+            ok = ep < k
+            out.append(EpisodeRecord(
+                suite=suite, task_id=task_id, task_name=task.name, episode=ep, init_state=ep, seed=ep, success=ok,
+                steps=100, num_stages=n, stages_reached=[ok or i == 0 for i in range(n)], furthest_stage=n if ok else 1,
+                stage_first_step=[10 * (i + 1) if ok or i == 0 else None for i in range(n)], premise_ok=True,
+                host="test", wall_s=1.0,
+            ))  # fmt: skip
+    return out
+
+
+def test_bootstrap_difference_is_zero_for_equal_methods_and_excludes_zero_for_a_clear_gap():
+    same = _episodes("LIBERO-Object", [10] * 10)
+    diff, lo, hi = bootstrap_difference(same, same)
+    # two methods at 50% on 200 episodes each: the difference's s.d. is sqrt(2 * 0.25 / 200) = 5 points
+    assert diff == 0.0 and lo == pytest.approx(-9.8, abs=1.0) and hi == pytest.approx(9.8, abs=1.0)
+    better, worse = _episodes("LIBERO-Object", [18] * 10), _episodes("LIBERO-Object", [10] * 10)
+    diff, lo, hi = bootstrap_difference(better, worse)
+    assert diff == pytest.approx(40.0) and 30.0 < lo < diff < hi < 50.0
+    mixed = _episodes("LIBERO-Object", [20, 0] * 5)  # the spread over tasks widens the interval
+    _, lo2, hi2 = bootstrap_difference(mixed, worse)
+    assert hi2 - lo2 > hi - lo
+    with pytest.raises(ValueError, match="same tasks"):
+        bootstrap_difference(better, _episodes("LIBERO-Object", [10] * 9))
+    assert seed_spread([0.5, 0.7]) == pytest.approx((0.6, 0.1414213))
+    assert seed_spread([0.5]) == (0.5, None)
+
+
+def _run(label: str, seed: int, per_suite: dict[str, int], language: str = "coarse") -> RunResult:
+    eps = [e for suite, k in per_suite.items() for e in _episodes(suite, [k] * 10)]
+    config = {"arm": label, "seed": seed, "checkpoint_sha256": f"{label}{seed}", "data_digest": "d",
+              "language_ratios": [1.0, 0.0, 0.0] if label == "mdt" else [0.6, 0.1, 0.3],
+              "sal_weight": 0.0 if label == "mdt" else 0.2}  # fmt: skip
+    return RunResult(
+        run_id=f"{label}-study-{seed}{language}", identity="x", preset="study", config=config,
+        agent={"label": label, "name": label, "target": "agents.registry:make_agent",
+               "kwargs": {"spec": label, "checkpoint": f"/runs/{label}-{seed}.pt"}},
+        protocol={"rollouts_per_task": 20, "tasks": {s: list(range(10)) for s in per_suite}, "init_states": "i mod 50",
+                  "step_limits": {"LIBERO-Goal": 300, "LIBERO-Object": 280, "LIBERO-Spatial": 220, "LIBERO-10": 520},
+                  "settle_steps": 10, "language": language, "terminate_on_success": True},
+        env={"obs_mode": "state", "cameras": [], "camera_size": 128, "render_quality": "fast", "image_flip": "none",
+             "env_version": 0},
+        seeds={"seed": 0}, versions={}, git={"commit": "0" * 40, "dirty": False},
+        hardware={"cpu": "test", "cores": 2, "gpus": []}, started="2026-12-15T00:00:00+00:00",
+        finished="2026-12-15T01:00:00+00:00", episodes=eps,
+    )  # fmt: skip
+
+
+def test_the_study_section_pools_seeds_and_gives_the_difference_with_its_interval():
+    everywhere = dict.fromkeys(EVAL_SUITES, 0)
+    results = [
+        _run("mdt", 0, {**everywhere, "LIBERO-Object": 14}),
+        _run("mdt", 1, {**everywhere, "LIBERO-Object": 16}),
+        _run("mugil", 0, {**everywhere, "LIBERO-Object": 18}),
+        _run("mugil", 1, {**everywhere, "LIBERO-Object": 18}),
+        _run("mugil", 0, {"LIBERO-10": 2}, language="predicted"),
+    ]
+    files = lb.build(results)
+    readme = files["README.md"]
+    assert "## MDT vs MuGIL (study protocol)" in readme
+    line = next(ln for ln in readme.splitlines() if ln.startswith("| LIBERO-Object |"))
+    cells = [c.strip() for c in line.strip("|").split("|")]
+    # mdt: seeds at 70% and 80% -> 75.0 ± 7.1; pooled 300 of 400
+    assert cells[1].startswith("75.0 ± 7.1 (2 seeds) · 75.0 [") and cells[1].endswith("n=400")
+    assert cells[2].startswith("90.0 ± 0.0 (2 seeds) · 90.0 [")
+    diff, lo, hi = (float(x) for x in cells[3].replace("[", "").replace("]", "").replace(",", "").split())
+    assert diff == pytest.approx(15.0) and 0 < lo < 15.0 < hi
+    assert "### Language at evaluation: `predicted` vs `coarse`" in readme
+    assert "| mugil · LIBERO-10 | 10.0 [" in readme  # predicted 20 of 200; coarse of the same seed: 0 of 200
+    assert set(files) >= {f"study-stagewise-{s}.png" for s in EVAL_SUITES}
+    mdt_rows = [r for r in lb.rows_from(results) if r.label == "mdt"]
+    assert len(mdt_rows) == 1 and sorted(mdt_rows[0].seeds) == [0, 1]  # one row, pooled over seeds
