@@ -33,11 +33,19 @@ class Agent(Protocol):
 
 
 class ChunkedAgent:
-    """Executes each predicted chunk whole before predicting the next (MDT's rollout)."""
+    """Executes the first ``execute_steps`` actions of each predicted chunk, then predicts the next.
+
+    ``execute_steps=None`` executes each chunk whole (MDT's rollout); fewer re-plan more often
+    (receding horizon: diffusion_policy executes 8 of 16, openpi 5 of 10 on LIBERO).
+    """
 
     name = "chunked"
 
-    def __init__(self) -> None:
+    def __init__(self, execute_steps: int | None = None) -> None:
+        if execute_steps is not None and (isinstance(execute_steps, bool) or not isinstance(execute_steps, int)
+                                          or execute_steps < 1):  # fmt: skip
+            raise ValueError(f"execute_steps must be None (the whole chunk) or an int >= 1, got {execute_steps!r}")
+        self.execute_steps = execute_steps
         self._queue: deque[np.ndarray] = deque()
 
     def reset(self, env: Any = None) -> None:
@@ -54,5 +62,5 @@ class ChunkedAgent:
             chunk = np.asarray(self.predict_action_chunk(obs, language), np.float32)
             if chunk.ndim != 2 or chunk.shape[1] != 7 or len(chunk) == 0:
                 raise ValueError(f"{self.name}: expected an action chunk of shape (Ta, 7), got {chunk.shape}")
-            self._queue.extend(np.clip(chunk, -1.0, 1.0))
+            self._queue.extend(np.clip(chunk[: self.execute_steps], -1.0, 1.0))
         return self._queue.popleft()

@@ -89,7 +89,8 @@ def load_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
     return payload
 
 
-def load_agent(path: str | os.PathLike, expect: str | None = None, seed: int | None = None, device: str | None = None):
+def load_agent(path: str | os.PathLike, expect: str | None = None, seed: int | None = None, device: str | None = None,
+               execute_steps: int | None = None):  # fmt: skip
     """An agent (:data:`AGENT_CLASSES`) acting with the checkpoint's EMA weights.
 
     Args:
@@ -97,6 +98,7 @@ def load_agent(path: str | os.PathLike, expect: str | None = None, seed: int | N
         expect: raise unless the checkpoint is of this agent (``mdt`` or ``mugil``).
         seed: seed of the sampling noise (``None``: torch's global generator).
         device: where to run (default CPU).
+        execute_steps: actions of each chunk executed before re-planning (default: the config's).
     """
     from agents.language import Vocabulary
 
@@ -108,4 +110,5 @@ def load_agent(path: str | os.PathLike, expect: str | None = None, seed: int | N
     policy.load_state_dict(payload["ema"])
     vocabulary = Vocabulary.from_state_dict(payload["vocabulary"])
     agent_cls = _import(payload["agent"], AGENT_CLASSES)
-    return agent_cls(policy, vocabulary, payload["env_kwargs"], seed=seed, device=device or "cpu")
+    return agent_cls(policy, vocabulary, payload["env_kwargs"], seed=seed, device=device or "cpu",
+                     execute_steps=execute_steps)  # fmt: skip

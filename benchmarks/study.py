@@ -55,6 +55,9 @@ EVAL_SEED = 0
 _ALL = EVAL_SUITES
 _GOAL_10 = ("LIBERO-Goal", "LIBERO-10")
 _OBJECT_10 = ("LIBERO-Object", "LIBERO-10")
+IMAGE = {"obs_mode": "rgb", "mgf_weight": 0.1, "batch_size": 64, "epochs": 6}
+"""The image variant: the ``quick`` preset's 64 px agentview ResNet (width 16) with MGF, 3000 steps at batch 64
+(about 100 samples/s on one core: 32 min)."""
 
 
 @dataclass(frozen=True)
@@ -69,6 +72,7 @@ class Arm:
         seeds: training seeds.
         languages: evaluation languages per suite (default ``coarse`` only).
         about: one line for the docs.
+        frames: side of the agentview frames its demos record (0: none, privileged state).
     """
 
     name: str
@@ -78,6 +82,7 @@ class Arm:
     seeds: tuple[int, ...]
     about: str
     languages: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    frames: int = 0
 
     def languages_for(self, suite: str) -> tuple[str, ...]:
         """The evaluation languages of ``suite``."""
@@ -97,6 +102,9 @@ ARMS: tuple[Arm, ...] = (
     Arm("mugil-sal0.1", "mugil", {"sal_weight": 0.1}, _OBJECT_10, (0,), "SAL sensitivity: lambda 0.1"),
     Arm("mugil-salobs", "mugil", {"sal_input": "observation"}, _OBJECT_10, (0,),
         "SAL's head reads the observation tokens only (not the language token)"),
+    Arm("mdt-rgb64", "mdt", IMAGE, ("LIBERO-Object",), (0,), "image variant: MDT on a 64 px agentview", frames=64),
+    Arm("mugil-rgb64", "mugil", IMAGE, ("LIBERO-Object",), (0,), "image variant: MuGIL on a 64 px agentview",
+        frames=64),
 )  # fmt: skip
 """Every arm of the study (the leaderboard's study section reads them by name)."""
 
@@ -138,20 +146,25 @@ def jobs(suites: tuple[str, ...] = _ALL, arms: tuple[str, ...] | None = None,
 # --- one suite's data ---------------------------------------------------------------------------
 
 
-def suite_data(suite: str, out: Path, workers: int) -> Path:
-    """The suite's annotated demos (generated and annotated when absent); returns their folder."""
+def suite_data(suite: str, out: Path, workers: int, frames: int = 0) -> Path:
+    """The suite's annotated demos (generated and annotated when absent); returns their folder.
+
+    ``frames``: side of the agentview frames to record (0: none, for privileged-state training).
+    """
     from mugil_envs.annotate.pipeline import annotate_dir
     from mugil_envs.annotate.template import TemplateGenerator
     from mugil_envs.demos.generate import generate_tasks
     from mugil_envs.suites import suite_tasks
 
-    demos = out / "demos" / f"state-{DEMOS_PER_TASK}" / suite
-    results = generate_tasks(list(suite_tasks(suite)), demos, DEMOS_PER_TASK, size=128, render_quality="fast",
-                             workers=workers, cameras=())  # fmt: skip
+    kind = f"rgb{frames}-{DEMOS_PER_TASK}" if frames else f"state-{DEMOS_PER_TASK}"
+    demos = out / "demos" / kind / suite
+    results = generate_tasks(list(suite_tasks(suite)), demos, DEMOS_PER_TASK, size=frames or 128,
+                             render_quality="fast", workers=workers,
+                             cameras=("agentview",) if frames else ())  # fmt: skip
     failed = [f"{s} task {i}: {r['error']}" for s, i, r in results if "error" in r]
     if failed:
         raise RuntimeError("demo generation failed for " + "; ".join(failed))
-    annotated = out / "annotated" / f"state-{DEMOS_PER_TASK}" / suite
+    annotated = out / "annotated" / kind / suite
     annotate_dir(demos, annotated, TemplateGenerator(), progress=False)
     return annotated
 
@@ -256,7 +269,7 @@ def main(argv: list[str] | None = None) -> int:
     todo = jobs(suites, arms, seeds)
     if args.job is not None:
         (job,) = [j for j in todo if j.key == args.job]
-        data = Path(args.data) if args.data else suite_data(job.suite, out, 1)
+        data = Path(args.data) if args.data else suite_data(job.suite, out, 1, job.arm.frames)
         for path in run_job(job, data, out, results):
             print(f"result: {path}", flush=True)
         return 0
@@ -283,13 +296,13 @@ def _drive(todo: list[Job], suites: tuple[str, ...], args, out: Path, results: P
         bar.update(sum(1 for j in todo if j.suite == suite) - len(pending))
         if not pending:
             continue
-        data = suite_data(check_suite(suite), out, args.workers)  # once per suite, before its jobs
+        data = {f: suite_data(check_suite(suite), out, args.workers, f) for f in {j.arm.frames for j in pending}}
         running: dict[subprocess.Popen, tuple[Job, Any]] = {}
         while pending or running:
             while pending and len(running) < args.jobs:
                 job = pending.pop(0)
                 log = open(logs / f"{job.key}.log", "w")  # noqa: SIM115 - closed when the job ends
-                cmd = [sys.executable, "-m", "benchmarks.study", "--job", job.key, "--data", str(data),
+                cmd = [sys.executable, "-m", "benchmarks.study", "--job", job.key, "--data", str(data[job.arm.frames]),
                        "--suite", suite, "--out", str(out), "--results", str(results)]  # fmt: skip
                 env = {**os.environ, "OMP_NUM_THREADS": "1"}
                 running[subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)] = (job, log)

@@ -23,7 +23,10 @@ PRESET = "study"
 BASELINE = "mdt"
 METHODS = ("mdt", "mugil-nosal", "mugil")
 """The study's main arms, in table order; the others are ablations (their own tables)."""
-_NAMES = {"mdt": "MDT", "mugil-nosal": "MuGIL (mixed language)", "mugil": "MuGIL (mixed language + SAL)"}
+IMAGE_METHODS = ("mdt-rgb64", "mugil-rgb64")
+"""The image variant's arms (one suite)."""
+_NAMES = {"mdt": "MDT", "mugil-nosal": "MuGIL (mixed language)", "mugil": "MuGIL (mixed language + SAL)",
+          "mdt-rgb64": "MDT, 64 px agentview", "mugil-rgb64": "MuGIL, 64 px agentview"}  # fmt: skip
 
 
 def _study_rows(rows: Sequence[Row], language: str = "coarse") -> dict[str, Row]:
@@ -57,23 +60,30 @@ def _difference(a: Sequence[EpisodeRecord], b: Sequence[EpisodeRecord]) -> str:
     return f"{diff:+.1f} [{lo:+.1f}, {hi:+.1f}]"
 
 
+def _comparison_table(main: dict[str, Row], methods: Sequence[str], average: bool) -> tuple[str, list[str]]:
+    """The per-suite table of ``methods`` (the first is the baseline) and the suites it covers."""
+    present = [m for m in methods if m in main]
+    suites = [s for s in EVAL_SUITES if any(main[m].rate(s) for m in present)]
+    base, others = methods[0], [m for m in present if m != methods[0]]
+    header = ["Suite", *(_NAMES[m] for m in present)]
+    if base in main:
+        header += [f"{_NAMES[m]} − {_NAMES[base]}" for m in others]
+    groups = [(s, [s]) for s in suites] + ([("Avg. (4 suites)", list(EVAL_SUITES))] if average else [])
+    body = []
+    for label, group in groups:
+        cells = [_method_cell(main[m], group) for m in present]
+        if base in main:
+            cells += [_difference_cell(main[m], main[base], group) for m in others]
+        body.append([label, *cells])
+    return _table(header, body), suites
+
+
 def study_section(rows: Sequence[Row]) -> list[str]:
     """Markdown lines of the study section (empty without study rows)."""
     main = _study_rows(rows)
-    if not main:
+    if not any(m in main for m in METHODS + IMAGE_METHODS):
         return []
-    present = [m for m in METHODS if m in main]
-    suites = [s for s in EVAL_SUITES if any(main[m].rate(s) for m in present)]
-    header = ["Suite", *(_NAMES[m] for m in present)]
-    others = [m for m in present if m != BASELINE]
-    if BASELINE in main:
-        header += [f"{_NAMES[m]} − MDT" for m in others]
-    body = []
-    for label, group in [*((s, [s]) for s in suites), *([("Avg. (4 suites)", list(EVAL_SUITES))])]:
-        cells = [_method_cell(main[m], group) for m in present]
-        if BASELINE in main:
-            cells += [_difference_cell(main[m], main[BASELINE], group) for m in others]
-        body.append([label, *cells])
+    table, suites = _comparison_table(main, METHODS, average=True)
     lines = [
         "## MDT vs MuGIL (study protocol)",
         "",
@@ -84,11 +94,23 @@ def study_section(rows: Sequence[Row]) -> list[str]:
         f"95% bootstrap interval ({BOOTSTRAP_RESAMPLES:,} resamples of tasks, then of episodes within each task, "
         "pooled over seeds).",
         "",
-        _table(header, body),
+        table,
         "",
         *(f"![study stage-wise, {s}](study-stagewise-{s}.png)" for s in suites),
         "",
     ]
+    if any(m in main for m in IMAGE_METHODS):
+        table, _ = _comparison_table(main, IMAGE_METHODS, average=False)
+        lines += [
+            "### Image variant",
+            "",
+            "The same protocol with the policy reading a 64 px agentview frame (`fast` rendering) instead of the "
+            "privileged state: the `quick` preset's image variant (ResNet-18 of width 16, MGF on), 3000 steps at "
+            "batch 64, demos recorded with frames.",
+            "",
+            table,
+            "",
+        ]
     predicted = _study_rows(rows, "predicted")
     pairs = [(m, s) for m in predicted for s in EVAL_SUITES if predicted[m].rate(s) and m in main and main[m].rate(s)]
     if pairs:

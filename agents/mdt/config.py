@@ -91,7 +91,9 @@ class MDTConfig:
     code (parity); ``False`` lets every action attend to the whole context."""
     # -- actions and diffusion --
     chunk: int = 10
-    """Action chunk length, executed whole before re-planning (Table I: 10)."""
+    """Action chunk length (Table I: 10)."""
+    execute_steps: int = 10
+    """Actions of each chunk executed before re-planning (MDT: the whole chunk)."""
     sigma_data: float = 0.5
     """EDM data standard deviation (Table I: sigma_t 0.5)."""
     sigma_min: float = 0.001
@@ -181,6 +183,8 @@ class MDTConfig:
             raise ValueError(f"lr_phases must be three non-negative shares summing to 1, got {self.lr_phases}")
         if not 0 < self.sigma_min < self.sigma_max:
             raise ValueError(f"need 0 < sigma_min < sigma_max, got {self.sigma_min}, {self.sigma_max}")
+        if not 1 <= self.execute_steps <= self.chunk:
+            raise ValueError(f"execute_steps must lie in [1, chunk={self.chunk}], got {self.execute_steps}")
         for name in ("chunk", "batch_size", "epochs", "steps_per_epoch", "sampling_steps", "goal_window"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")

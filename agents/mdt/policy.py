@@ -180,13 +180,15 @@ class MDTAgent(ChunkedAgent):
         seed: seed of an own generator for the sampling noise (same seed, same actions); ``None``
             draws from torch's global generator, which ``benchmarks.evaluate`` seeds per episode.
         device: where the policy runs (default: its parameters' device).
+        execute_steps: actions of each chunk executed before re-planning (default: the config's).
     """
 
     name = "mdt"
 
     def __init__(self, policy: MDTPolicy, vocabulary: Vocabulary, env_kwargs: dict[str, Any],
-                 seed: int | None = None, device: str | torch.device | None = None):  # fmt: skip
-        super().__init__()
+                 seed: int | None = None, device: str | torch.device | None = None,
+                 execute_steps: int | None = None):  # fmt: skip
+        super().__init__(execute_steps if execute_steps is not None else policy.config.execute_steps)
         self.device = torch.device(device) if device is not None else next(policy.parameters()).device
         self.policy = policy.to(self.device).eval()
         self.vocabulary = vocabulary

@@ -3,7 +3,14 @@
 import numpy as np
 import pytest
 
-from mugil_envs.annotate.assign import check_keyframes, keyframes_of, merge_segments, segment_index, stage_labels
+from mugil_envs.annotate.assign import (
+    check_keyframes,
+    first_segment_of_class,
+    keyframes_of,
+    merge_segments,
+    segment_index,
+    stage_labels,
+)
 
 
 def test_each_keyframe_ends_its_segment():
@@ -42,3 +49,19 @@ def test_stage_classes_map_more_segments_onto_s_in_time_order():
     assert np.all(np.diff(labels) >= 0) and labels[0] == 0 and labels[-1] == 3
     with pytest.raises(ValueError, match=r"\[0, 3\)"):
         stage_labels(np.arange(4), 3, 4)
+
+
+@pytest.mark.parametrize("num_segments", range(1, 11))
+def test_a_stage_class_maps_back_to_the_first_stage_of_its_range(num_segments):
+    """``predicted`` language: class s -> the earliest segment that ``stage_labels`` gives class s."""
+    labels = stage_labels(np.arange(num_segments), num_segments, num_classes=4)
+    for s in range(4):
+        j = first_segment_of_class(s, num_segments, 4)
+        if s in labels:
+            assert labels[j] == s and (j == 0 or labels[j - 1] < s)  # in the range, and its first step
+        else:  # K < S: classes K..S-1 never occur; they map to the last segment
+            assert j == num_segments - 1
+    if num_segments == 8:  # LIBERO-10's two-object tasks: class 1 covers carry + place of the first object
+        assert [first_segment_of_class(s, 8) for s in range(4)] == [0, 2, 4, 6]
+    with pytest.raises(ValueError, match="stage_class must lie in"):
+        first_segment_of_class(4, num_segments, 4)

@@ -29,3 +29,29 @@ def test_soft_reset_episodes_equal_hard_reset_episodes(suite, task_id):
     finally:
         hard.close()
         soft.close()
+
+
+def test_sampled_scenes_follow_the_seed_and_vary_like_libero_init_states():
+    """``init_state="sampled"``: the seed decides the scene; objects and arm joints vary as in the fixed states."""
+    import gymnasium as gym
+
+    from mugil_envs.scene import ROBOT_INIT_NOISE
+
+    env = gym.make("MuGIL/LIBERO-Goal", task_id=7, obs_mode="state")
+    try:
+        scenes = []
+        for seed in (5, 6, 5):
+            obs, info = env.reset(seed=seed, options={"init_state": "sampled"})
+            assert info["init_state"] == "sampled" and info["premise_ok"]
+            scenes.append(env.unwrapped.placement_state)
+        np.testing.assert_array_equal(scenes[0], scenes[2])
+        scene = env.unwrapped.scene
+        assert np.abs(scene.object_positions(scenes[0]) - scene.object_positions(scenes[1])).max() > 1e-3
+        fixed = np.array([s[1:8] for s in scene.init_states])  # [time, qpos, qvel]: the Panda's 7 joints come first
+        sampled = np.array([env.reset(seed=s, options={"init_state": "sampled"})[0]["proprio"][:7] for s in range(12)])
+        assert np.allclose(fixed.mean(0), sampled.mean(0), atol=3 * ROBOT_INIT_NOISE)
+        assert 0.5 * ROBOT_INIT_NOISE < sampled.std(0).mean() < 2 * ROBOT_INIT_NOISE  # noisy, as the fixed states
+        with pytest.raises(ValueError, match="or 'sampled'"):
+            env.reset(options={"init_state": "fresh"})
+    finally:
+        env.close()
