@@ -235,6 +235,8 @@ PRESETS: dict[str, dict[str, Any]] = {
     "paper-2cam": {"cameras": ("agentview", "eye_in_hand")},
     "quick": {
         "obs_mode": "state",
+        "causal_cross_attention": False,  # every action of a chunk sees the observation token
+        "execute_steps": 5,  # re-plan every 5 steps (LIBERO-Object, 40 episodes: 75% against ~1/3 executing 10)
         "language_encoder": "minilm",
         "latent_dim": 128,
         "n_heads": 4,
