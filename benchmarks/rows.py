@@ -92,8 +92,11 @@ class Row:
         return f"{self.label} ({self.preset}{', ' + self.variant if self.variant else ''})"
 
     def describe(self) -> str:
-        """What was measured: preset, observation mode and image size, language, protocol."""
-        return f"measured · {self.preset} · {self.env} · {self.language} language · {self.protocol}"
+        """What was measured: preset, observation mode and image size, language, protocol (and a leaky split)."""
+        text = f"measured · {self.preset} · {self.env} · {self.language} language · {self.protocol}"
+        if "train_preset" in self.config and self.config.get("train_initial_states") != ["sampled"]:
+            text += " · **trained on demos from the evaluation's fixed init states (before the held-out split)**"
+        return text
 
     def suite_episodes(self, suite: str) -> list[EpisodeRecord]:
         """This row's episodes of ``suite``."""

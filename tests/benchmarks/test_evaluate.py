@@ -37,10 +37,11 @@ class StageGuessAgent(RandomAgent):
     """A random agent whose stage head always says stage 1 (tests ``language="predicted"``)."""
 
     name = "stage-guess"
+    num_stage_classes = 4
 
     def predict_stage(self, obs, language):
-        """Stage 1, whatever it sees."""
-        assert language == get_task("LIBERO-Object", 0).language  # the coarse instruction
+        """Stage class 1, whatever it sees."""
+        assert language in (get_task("LIBERO-Object", 0).language, get_task("LIBERO-10", 1).language)  # coarse
         return 1
 
 
@@ -215,6 +216,13 @@ def test_oracle_fine_and_predicted_language(tmp_path):
     )
     steps = json.loads((logs / "LIBERO-Object-0-0.json").read_text())["steps"]
     assert {s["language"] for s in steps} == {plan.instruction(1)["fine"]} != {plan.instruction(0)["fine"]}
+    # K = 8 stages over S = 4 classes: class 1 covers stages 2 and 3 and is fed as stage 2, not stage 1
+    long_plan = plan_for(get_task("LIBERO-10", 1))
+    assert long_plan.num_stages == 8
+    evaluate(_spec(agent=guess, language="predicted", rollouts=1, max_steps=3, suites=("LIBERO-10",), task_ids=(1,)),
+             tmp_path / "c", workers=0, recorder=LanguageLog(logs))  # fmt: skip
+    steps = json.loads((logs / "LIBERO-10-1-0.json").read_text())["steps"]
+    assert {s["language"] for s in steps} == {long_plan.instruction(2)["fine"]} != {long_plan.instruction(1)["fine"]}
 
 
 _RESUME_SCRIPT = """
