@@ -17,10 +17,9 @@ have a stage k) and ``study-stagewise-<suite>.png``.
 from __future__ import annotations
 
 import argparse
-import io
 import os
 from collections import defaultdict
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -28,18 +27,13 @@ from benchmarks.reported import ABLATIONS, PAPER, ReportedRow, rows_for
 from benchmarks.results import RunResult, load_results, write_bytes_atomic
 from benchmarks.rows import Rate, Row, ablation_value, ratios, rows_from, stagewise, wilson_interval
 from benchmarks.study_report import study_files, study_section
+from benchmarks.tables import markdown_table, stage_plot
 from mugil_envs.suites import EVAL_SUITES, SUITES
 
 __all__ = ["Rate", "Row", "build", "main", "rows_from", "stagewise", "wilson_interval", "write"]
 _GENERATED_PATTERNS = ("LIBERO-*.md", "stagewise-*.png", "study-*.png")
 
 # --- rendering ------------------------------------------------------------------------------
-
-
-def _table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
-    return "\n".join(lines)
 
 
 def _flags(config: dict[str, Any]) -> tuple[str, str]:
@@ -83,7 +77,7 @@ def _main_table(rows: Sequence[Row]) -> str:
     body = [[row.name, *_flags(row.config), *_measured_cells(row, suites), row.describe()] for row in rows]
     for r in rows_for(table="Table II"):
         body.append([r.method, *_flags(r.config), *_reported_cells(r, suites), _reported_source(r)])
-    return _table(header, body)
+    return markdown_table(header, body)
 
 
 def _ablation_table(key: str, rows: Sequence[Row]) -> str:
@@ -96,31 +90,12 @@ def _ablation_table(key: str, rows: Sequence[Row]) -> str:
     ]
     for r in rows_for(ablation=key):
         body.append([r.method, ablation_value(key, r.config), *_reported_cells(r, suites), _reported_source(r)])
-    return _table(header, body)
+    return markdown_table(header, body)
 
 
 def _stage_plot(suite: str, rows: Sequence[Row]) -> bytes:
-    from matplotlib.figure import Figure  # object API: no pyplot state, no display backend
-
-    fig = Figure(figsize=(6, 4), dpi=100)
-    ax = fig.subplots()
-    for row in rows:
-        counts = stagewise(row.suite_episodes(suite))
-        x = list(range(1, len(counts) + 1))
-        y = [100.0 * r / n for r, n in counts]
-        rate = row.rate(suite)
-        ax.plot(x, y, marker="o", label=f"{row.name}, n={rate.n}, success {rate.pct:.1f}%")
-        ax.set_xticks(x)
-    ax.set_xlabel("stage k (stages 1..k completed in order)")
-    ax.set_ylabel("% of episodes (tasks with a stage k)")
-    ax.set_ylim(0, 105)
-    ax.set_title(f"{suite}: stage-wise success")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize="small")
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", metadata={"Software": None})
-    return buf.getvalue()
+    curves = [(f"{row.name}, n={row.rate(suite).n}, success {row.rate(suite).pct:.1f}%", row) for row in rows]
+    return stage_plot(suite, curves, f"{suite}: stage-wise success")
 
 
 def _suite_page(suite: str, rows: Sequence[Row]) -> str:
@@ -137,7 +112,7 @@ def _suite_page(suite: str, rows: Sequence[Row]) -> str:
         for r in rows_for(table="Table II")
         if suite in r.success
     ]
-    parts += ["## Success (%), 95% Wilson interval", "", _table(["Method", suite, "Source"], body), ""]
+    parts += ["## Success (%), 95% Wilson interval", "", markdown_table(["Method", suite, "Source"], body), ""]
 
     tasks = sorted({(e.task_id, e.task_name) for row in measured for e in row.suite_episodes(suite)})
     task_rows = []
@@ -148,7 +123,8 @@ def _suite_page(suite: str, rows: Sequence[Row]) -> str:
             k = sum(e.success for e in eps)
             cells.append(f"{k}/{len(eps)} ({100.0 * k / len(eps):.0f}%)" if eps else "—")
         task_rows.append([f"{task_id}: {task_name}", *cells])
-    parts += ["## Per task (successes / episodes)", "", _table(["Task", *(r.name for r in measured)], task_rows), ""]
+    task_table = markdown_table(["Task", *(r.name for r in measured)], task_rows)
+    parts += ["## Per task (successes / episodes)", "", task_table, ""]
 
     curves = [stagewise(row.suite_episodes(suite)) for row in measured]
     depth = max(len(c) for c in curves)
@@ -167,7 +143,7 @@ def _suite_page(suite: str, rows: Sequence[Row]) -> str:
         "",
         f"![stage-wise success, {suite}](stagewise-{suite}.png)",
         "",
-        _table(["Stage k", *(r.name for r in measured)], stage_rows),
+        markdown_table(["Stage k", *(r.name for r in measured)], stage_rows),
         "",
     ]
     return "\n".join(parts)
@@ -195,7 +171,7 @@ def _runs_table(results: Sequence[RunResult]) -> str:
                 run.finished,
             ]
         )
-    return _table(["Run", "Agent", "Preset", "Episodes", "Commit", "Hardware", "Finished"], body)
+    return markdown_table(["Run", "Agent", "Preset", "Episodes", "Commit", "Hardware", "Finished"], body)
 
 
 def build(results: Sequence[RunResult], results_link: str = "results") -> dict[str, str | bytes]:

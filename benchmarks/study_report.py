@@ -9,12 +9,12 @@ both were run; and stage-wise plots with the methods' curves on the same axes.
 
 from __future__ import annotations
 
-import io
 from collections.abc import Sequence
 
 from benchmarks.comparison import BOOTSTRAP_RESAMPLES, bootstrap_difference, seed_spread
 from benchmarks.results import EpisodeRecord
-from benchmarks.rows import Rate, Row, stagewise
+from benchmarks.rows import Rate, Row
+from benchmarks.tables import markdown_table, stage_plot
 from mugil_envs.suites import EVAL_SUITES
 
 __all__ = ["BASELINE", "METHODS", "study_files", "study_section"]
@@ -75,7 +75,7 @@ def _comparison_table(main: dict[str, Row], methods: Sequence[str], average: boo
         if base in main:
             cells += [_difference_cell(main[m], main[base], group) for m in others]
         body.append([label, *cells])
-    return _table(header, body), suites
+    return markdown_table(header, body), suites
 
 
 def study_section(rows: Sequence[Row]) -> list[str]:
@@ -88,7 +88,7 @@ def study_section(rows: Sequence[Row]) -> list[str]:
         "## MDT vs MuGIL (study protocol)",
         "",
         "`python -m benchmarks.study`: 20 demos per task from freshly sampled scenes (LIBERO's fixed init states are "
-        "held out), privileged-state observations, the `study` training preset, 20 rollouts per task (n = 200 per "
+        "held out), privileged-state observations, the `quick` training preset for every arm, 20 rollouts per task (n = 200 per "
         "suite and seed), suite step limits, coarse language. Each method cell: mean ± s.d. of the per-seed success "
         "rates (%) · the pooled rate over all seeds with its 95% Wilson interval and n. Differences: points, with a "
         f"95% bootstrap interval ({BOOTSTRAP_RESAMPLES:,} resamples of tasks, then of episodes within each task, "
@@ -125,7 +125,7 @@ def study_section(rows: Sequence[Row]) -> list[str]:
             "`predicted` feeds the fine instruction of the stage the agent's own SAL head names (a class covering "
             "several stages gives the first of them); the same checkpoints with coarse language beside it.",
             "",
-            _table(["Arm · suite", "predicted", "coarse (same seeds)", "predicted − coarse"], body),
+            markdown_table(["Arm · suite", "predicted", "coarse (same seeds)", "predicted − coarse"], body),
             "",
         ]
     return lines
@@ -135,34 +135,10 @@ def _rate(episodes: Sequence[EpisodeRecord]) -> Rate:
     return Rate(sum(e.success for e in episodes), len(episodes))
 
 
-def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    return "\n".join(lines + ["| " + " | ".join(str(c) for c in row) + " |" for row in rows])
-
-
 def _plot(suite: str, rows: dict[str, Row]) -> bytes:
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(6, 4), dpi=100)
-    ax = fig.subplots()
-    for label in METHODS:
-        row = rows.get(label)
-        if row is None or not row.rate(suite):
-            continue
-        counts = stagewise(row.suite_episodes(suite))
-        x = list(range(1, len(counts) + 1))
-        rate = row.rate(suite)
-        ax.plot(x, [100.0 * r / n for r, n in counts], marker="o",
-                label=f"{_NAMES[label]} ({len(row.seed_rates(suite))} seeds, n={rate.n}): {rate.pct:.1f}%")  # fmt: skip
-        ax.set_xticks(x)
-    ax.set(xlabel="stage k (stages 1..k completed in order)", ylabel="% of episodes (tasks with a stage k)",
-           ylim=(0, 105), title=f"{suite}: stage-wise success, study protocol")  # fmt: skip
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize="small")
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", metadata={"Software": None})
-    return buf.getvalue()
+    curves = [(f"{_NAMES[m]} ({len(rows[m].seed_rates(suite))} seeds, n={rows[m].rate(suite).n}): "
+               f"{rows[m].rate(suite).pct:.1f}%", rows[m]) for m in METHODS if m in rows and rows[m].rate(suite)]
+    return stage_plot(suite, curves, f"{suite}: stage-wise success, study protocol")
 
 
 def study_files(rows: Sequence[Row]) -> dict[str, bytes]:

@@ -109,7 +109,7 @@ class LiberoScene:
         state = np.array(state)
         rng = np.random.default_rng([seed, 1])
         for robot in self.base.robots:
-            address = 1 + np.asarray(robot._ref_joint_pos_indexes)
+            address = 1 + np.asarray([self.sim.model.get_joint_qpos_addr(j) for j in robot.robot_joints])
             state[address] = np.asarray(robot.init_qpos) + rng.normal(0.0, ROBOT_INIT_NOISE, len(address))
         return state
 
