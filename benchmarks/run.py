@@ -27,7 +27,7 @@ from typing import Any
 
 from mugil_envs.suites import resolve_suites, select_tasks
 
-__all__ = ["PRESETS", "RunPreset", "main", "run"]
+__all__ = ["PRESETS", "RunPreset", "checkpoint_config", "main", "run", "train_or_reuse"]
 
 LEARNED = ("mdt", "mugil")
 
@@ -111,10 +111,16 @@ def annotate(data: Path, out: Path) -> Path:
 
 def train_agent(agent: str, preset: RunPreset, data: Path, out: Path, suite_key: str) -> Path:
     """Train ``agent`` on ``data`` (or resume / reuse a finished run); returns the checkpoint."""
+    folder = out / "train" / f"{agent}-{preset.train_preset}-{suite_key}-{data.name}"
+    return train_or_reuse(agent, preset.train_preset, data, folder)
+
+
+def train_or_reuse(agent: str, train_preset: str, data: Path, folder: Path, overrides: dict[str, Any] | None = None,
+                   progress: bool = True) -> Path:  # fmt: skip
+    """The checkpoint of ``folder``: reused when finished, else trained (resuming a partial one)."""
     from agents.checkpoint import load_checkpoint, policy_class
     from agents.train import CHECKPOINT, train
 
-    folder = out / "train" / f"{agent}-{preset.train_preset}-{suite_key}-{data.name}"
     checkpoint = folder / CHECKPOINT
     if checkpoint.exists():
         payload = load_checkpoint(checkpoint)
@@ -124,16 +130,19 @@ def train_agent(agent: str, preset: RunPreset, data: Path, out: Path, suite_key:
             return checkpoint
         _say(f"train: resuming {checkpoint} at step {payload['step']} of {total}")
     else:
-        _say(f"train: {agent} ({preset.train_preset}) on {data} -> {folder}")
-    return train(agent, data, folder, preset=preset.train_preset, resume=checkpoint.exists())
+        _say(f"train: {agent} ({train_preset}) on {data} -> {folder}")
+    return train(agent, data, folder, preset=train_preset, overrides=overrides, resume=checkpoint.exists(),
+                 progress=progress)  # fmt: skip
 
 
-def _sha256(path: Path) -> str:
+def checkpoint_config(checkpoint: Path, payload: dict[str, Any]) -> dict[str, Any]:
+    """The config echo of a learned agent's result: its training config, preset, digest and training data's starts."""
     digest = hashlib.sha256()
-    with open(path, "rb") as f:
+    with open(checkpoint, "rb") as f:
         for block in iter(lambda: f.read(1 << 20), b""):
             digest.update(block)
-    return digest.hexdigest()
+    return {**payload["config"], "train_preset": payload["preset"], "checkpoint_sha256": digest.hexdigest(),
+            "train_initial_states": payload.get("data", {}).get("initial_states", ["unrecorded"])}  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> Path:
@@ -160,8 +169,7 @@ def run(args: argparse.Namespace) -> Path:
 
         payload = load_checkpoint(checkpoint)
         agent_kwargs["checkpoint"] = str(checkpoint)
-        config = {**payload["config"], "train_preset": payload["preset"], "checkpoint_sha256": _sha256(checkpoint),
-                  "train_initial_states": payload.get("data", {}).get("initial_states", ["unrecorded"])}  # fmt: skip
+        config = checkpoint_config(checkpoint, payload)
     elif args.agent == "random":
         agent_kwargs["seed"] = args.seed
     if args.agent in ("scripted", "random"):

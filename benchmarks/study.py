@@ -203,22 +203,13 @@ def _spec(job: Job, language: str, checkpoint: Path, extra: dict[str, Any]):
 def run_job(job: Job, data: Path, out: Path, results: Path) -> list[Path]:
     """Train ``job`` (resuming a checkpoint) and evaluate it in this process; returns its result files."""
     from agents.checkpoint import load_checkpoint
-    from agents.train import CHECKPOINT, train
     from benchmarks.evaluate import evaluate
     from benchmarks.results import load_result
+    from benchmarks.run import checkpoint_config, train_or_reuse
 
-    folder = out / "train" / job.key
-    checkpoint = folder / CHECKPOINT
-    finished = False
-    if checkpoint.exists():
-        payload = load_checkpoint(checkpoint)
-        finished = payload["step"] >= payload["config"]["epochs"] * payload["config"]["steps_per_epoch"]
-    if not finished:
-        train(job.arm.agent, data, folder, preset=TRAIN_PRESET, overrides=job.overrides(), resume=checkpoint.exists(),
-              progress=False, threads=1)  # fmt: skip
-    payload = load_checkpoint(checkpoint)
-    extra = {**payload["config"], "train_preset": payload["preset"], "data_digest": data_digest(data),
-             "train_initial_states": payload["data"]["initial_states"]}  # fmt: skip
+    checkpoint = train_or_reuse(job.arm.agent, TRAIN_PRESET, data, out / "train" / job.key, job.overrides(),
+                                progress=False)  # fmt: skip
+    extra = {**checkpoint_config(checkpoint, load_checkpoint(checkpoint)), "data_digest": data_digest(data)}
     paths = []
     for language in job.arm.languages_for(job.suite):
         spec = _spec(job, language, checkpoint, extra)

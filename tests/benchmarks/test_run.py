@@ -18,6 +18,7 @@ def test_smoke_preset_end_to_end_then_reuses_every_stage(tmp_path, capsys):
     record = json.loads(result.read_text())
     assert record["agent"]["label"] == "mugil" and record["preset"] == "smoke"
     assert len(record["episodes"]) == 2 and "checkpoint_sha256" in record["config"]
+    assert record["config"]["train_initial_states"] == ["sampled"]  # held out: no demo from an evaluated init state
     readme = (board / "README.md").read_text()
     assert "| mugil (smoke) |" in readme and "*reported*" in readme
     assert (board / "stagewise-LIBERO-Object.png").stat().st_size > 1000
@@ -31,3 +32,11 @@ def test_smoke_preset_end_to_end_then_reuses_every_stage(tmp_path, capsys):
     assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
     assert list(results.glob("*.json")) == [result]
     assert json.loads(result.read_text())["episodes"] == record["episodes"]
+
+
+def test_quick_is_the_study_protocol_on_one_suite():
+    from benchmarks.run import PRESETS
+    from benchmarks.study import DEMOS_PER_TASK, ROLLOUTS, TRAIN_PRESET
+    quick = PRESETS["quick"]
+    assert (quick.demos_per_task, quick.rollouts, quick.train_preset, quick.cameras) == (
+        DEMOS_PER_TASK, ROLLOUTS, TRAIN_PRESET, ())  # fmt: skip
