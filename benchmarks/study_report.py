@@ -87,12 +87,12 @@ def study_section(rows: Sequence[Row]) -> list[str]:
     lines = [
         "## MDT vs MuGIL (study protocol)",
         "",
-        "`python -m benchmarks.study`: 20 demos per task from freshly sampled scenes (LIBERO's fixed init states are "
-        "held out), privileged-state observations, the `quick` training preset for every arm, 20 rollouts per task "
-        "(n = 200 per suite and seed), suite step limits, coarse language. Each method cell: mean ± s.d. of the "
-        "per-seed success rates (%) · the pooled rate over all seeds with its 95% Wilson interval and n. Differences: points, with a "
-        f"95% bootstrap interval ({BOOTSTRAP_RESAMPLES:,} resamples of tasks, then of episodes within each task, "
-        "pooled over seeds).",
+        "`python -m benchmarks.study`: 20 demos per task from freshly sampled scenes (LIBERO's fixed init states "
+        "are held out), privileged-state observations, the `quick` training preset for every arm, 20 rollouts per "
+        "task (n = 200 per suite and seed), suite step limits, coarse language. Each method cell: mean ± s.d. of "
+        "the per-seed success rates (%) · the pooled rate over all seeds with its 95% Wilson interval and n. "
+        f"Differences: points, with a 95% bootstrap interval ({BOOTSTRAP_RESAMPLES:,} resamples of tasks, then of "
+        "episodes within each task, pooled over seeds).",
         "",
         table,
         "",
