@@ -216,3 +216,14 @@ def test_malformed_result_files_raise_clear_errors(tmp_path):
     (tmp_path / "bad.json").write_text("{not json")
     with pytest.raises(ResultFileError, match="not valid JSON"):
         load_result(tmp_path / "bad.json")
+
+
+def test_ablation_keys_are_the_fields_mugil_adds_to_mdt_as_a_real_run_echoes_them():
+    from agents.mugil.config import MUGIL_FIELDS, MuGILConfig
+    from benchmarks.reported import ABLATIONS
+
+    assert list(ABLATIONS) == list(MUGIL_FIELDS) and {"fine_kind", "language_ratios", "sal_weight"} <= set(ABLATIONS)
+    echoed = json.loads(json.dumps(MuGILConfig.preset("quick").to_dict()))  # what a result file's config holds
+    assert set(ABLATIONS) <= set(echoed)
+    for row in REPORTED:  # the paper's rows use the same keys
+        assert set(row.config) <= set(ABLATIONS) and set(row.ablations) <= set(ABLATIONS)
