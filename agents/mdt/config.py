@@ -11,16 +11,14 @@ presets:
 * ``paper-2cam``: the same with MDT's static *and* gripper cameras (112 px wrist). Table I's
   78.3 M trainable parameters are this count (ours: 77.8 M; MDT's unused 0.5 M ``proprio_emb``
   is not built), so the table describes MDT's two-camera network while the text uses one.
-* ``quick``: a whole LIBERO suite (10 tasks x 20 demos, ~25k samples) in about 20-25 CPU
-  minutes. Chosen by measurement (``python -m benchmarks.perf.train_speed --preset quick``, one
-  thread on a shared 2-core Xeon): privileged ``state`` observations (proprio + object poses)
-  through the MLP state encoder, a 128-wide transformer with 2 encoder / 3 decoder layers (1.9 M
-  parameters), batch 128, 4000 steps: 600-660 samples/s idle-ish, 385-550 under load, i.e. 20
-  passes over the suite in 21.8 min; MuGIL trained so reached 48 % success on LIBERO-Object
-  (50 rollouts, 95 % CI 35-62 %). The image variant (``--set obs_mode=rgb --set mgf_weight=0.1``:
-  one 64 px camera, ResNet-18 of width 16, MGF at 64 px) trains at ~100 samples/s, 6x slower,
-  i.e. ~3 passes in the same time. MGF needs images, so it is off with state observations;
-  CLA aligns against the goal *state*.
+* ``quick``: the study's network (``benchmarks.study``): privileged ``state`` observations
+  (proprio + object poses) through the MLP state encoder, a 128-wide transformer with 2 encoder
+  / 3 decoder layers (1.9 M parameters), batch 128, 4000 steps (10-13 min on one core at about
+  800 samples/s), every action attending to the whole context, re-planning every 5 steps. MGF
+  needs images, so it is off with state observations; CLA aligns against the goal *state*. On
+  LIBERO-Object (20 demos per task from sampled scenes, n = 200) MDT reached 78.5% and MuGIL
+  67.5%. The image variant (``--set obs_mode=rgb --set mgf_weight=0.1``: one 64 px camera,
+  ResNet-18 of width 16, MGF at 64 px) trains at ~100 samples/s, 6-8x slower.
 * ``smoke``: a tiny image model for CI (both 32 px cameras, all losses), 80 steps in ~20 s.
 """
 
@@ -236,7 +234,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     "quick": {
         "obs_mode": "state",
         "causal_cross_attention": False,  # every action of a chunk sees the observation token
-        "execute_steps": 5,  # re-plan every 5 steps (LIBERO-Object, 40 episodes: 75% against ~1/3 executing 10)
+        "execute_steps": 5,  # re-plan every 5 steps (LIBERO-Object, 40 episodes: 75% against 65% executing 10)
         "language_encoder": "minilm",
         "latent_dim": 128,
         "n_heads": 4,
