@@ -64,8 +64,8 @@ class RunPreset:
 PRESETS = {
     "smoke": RunPreset("LIBERO-Object", (0,), demos_per_task=2, image_size=32, render_quality="fast",
                        train_preset="smoke", rollouts=2),
-    # The quick policy reads privileged state (agents.mdt.config): its demos record no frames.
-    # The study's data and evaluation sizes on one suite (benchmarks.study): 20 demos, 20 rollouts per task.
+    # The study's protocol on one suite (benchmarks.study): 20 state-only demos (the quick policy reads privileged
+    # state) and 20 rollouts per task.
     "quick": RunPreset("LIBERO-Object", None, demos_per_task=20, image_size=32, render_quality="fast",
                        train_preset="quick", rollouts=20, cameras=()),
     # The paper's protocol: 20 demos and 20 rollouts per task, MDT/MoDE's 520 steps and 5 settle steps.
