@@ -538,7 +538,9 @@ def evaluate(
     if ray_address is not None and workers == 0:
         raise ValueError("ray_address needs workers >= 1 (the number of Ray actors), got workers=0")
     probe = spec.agent()  # fail here, before any worker starts, on a bad factory or checkpoint
-    if spec.language == "predicted" and not callable(getattr(probe, "predict_stage", None)):
+    if spec.language == "predicted" and not (
+        callable(getattr(probe, "predict_stage", None)) and isinstance(getattr(probe, "num_stage_classes", None), int)
+    ):
         raise ValueError(
             f"language='predicted' needs an agent with predict_stage(obs, language) -> int and "
             f"num_stage_classes (a stage head); {probe.name!r} has none: use 'coarse' or 'oracle-fine'"
