@@ -181,11 +181,11 @@ class MDTConfig:
             raise ValueError(f"lr_phases must be three non-negative shares summing to 1, got {self.lr_phases}")
         if not 0 < self.sigma_min < self.sigma_max:
             raise ValueError(f"need 0 < sigma_min < sigma_max, got {self.sigma_min}, {self.sigma_max}")
-        if not 1 <= self.execute_steps <= self.chunk:
-            raise ValueError(f"execute_steps must lie in [1, chunk={self.chunk}], got {self.execute_steps}")
         for name in ("chunk", "batch_size", "epochs", "steps_per_epoch", "sampling_steps", "goal_window"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not 1 <= self.execute_steps <= self.chunk:
+            raise ValueError(f"execute_steps must lie in [1, chunk={self.chunk}], got {self.execute_steps}")
 
     @property
     def max_steps(self) -> int:

@@ -113,7 +113,7 @@ def test_bad_actions_raise(goal_env, action, match):
     ("options", "match"),
     [
         ({"task_id": 10}, r"task_id must be an int in \[0, 10\) for LIBERO-Goal, got 10"),
-        ({"init_state": 50}, r"init_state must be an int in \[0, 50\) for LIBERO-Goal task 0, got 50"),
+        ({"init_state": 50}, r"init_state must be an int in \[0, 50\) for LIBERO-Goal task 0 \(or 'sampled'\), got 50"),
         ({"init_state": "3"}, r"got '3'"),
         ({"task": 1}, r"unknown reset options \['task'\]"),
     ],

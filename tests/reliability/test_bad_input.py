@@ -138,6 +138,8 @@ def test_truncated_checkpoint_is_a_clear_error(reference_training, tmp_path, kee
         ),  # fmt: skip
         (MuGILConfig, {"language_ratios": (1.2, -0.2, 0.0)}, r"language ratios must be .* got \(1.2, -0.2, 0.0\)"),
         (MuGILConfig, {"sal_weight": -1}, "sal_weight must be >= 0, got -1"),
+        (MDTConfig, {"execute_steps": 11}, r"execute_steps must lie in \[1, chunk=10\], got 11"),
+        (MuGILConfig, {"sal_input": "decoder"}, r"sal_input must be one of \['pooled', 'observation'\], got 'decoder'"),
         (MDTConfig, {"epochs": 1, "weights": 3}, r"unknown MDTConfig fields \['weights'\]"),
         (MDTConfig, {"image_size": -32}, "image_size must be >= 1, got -32"),
         (MDTConfig, {"latent_dim": -64}, "latent_dim must be >= 1, got -64"),
