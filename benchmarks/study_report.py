@@ -136,8 +136,11 @@ def _rate(episodes: Sequence[EpisodeRecord]) -> Rate:
 
 
 def _plot(suite: str, rows: dict[str, Row]) -> bytes:
-    curves = [(f"{_NAMES[m]} ({len(rows[m].seed_rates(suite))} seeds, n={rows[m].rate(suite).n}): "
-               f"{rows[m].rate(suite).pct:.1f}%", rows[m]) for m in METHODS if m in rows and rows[m].rate(suite)]
+    curves = []
+    for m in METHODS:
+        if m in rows and rows[m].rate(suite):
+            k, rate = len(rows[m].seed_rates(suite)), rows[m].rate(suite)
+            curves.append((f"{_NAMES[m]} ({k} seed{'s' * (k != 1)}, n={rate.n}): {rate.pct:.1f}%", rows[m]))
     return stage_plot(suite, curves, f"{suite}: stage-wise success, study protocol")
 
 
