@@ -236,6 +236,12 @@ def _done(job: Job, results: Path) -> bool:
     return wanted <= found
 
 
+def _seed(text: str) -> int:
+    if not text.strip().isdigit():
+        raise ValueError(f"--seeds expects a comma list of non-negative ints, e.g. 0,1,2; got {text!r}")
+    return int(text)
+
+
 def main(argv: list[str] | None = None) -> int:
     """The command line (see the module docstring)."""
     p = argparse.ArgumentParser(prog="python -m benchmarks.study", description=__doc__.splitlines()[0])
@@ -251,13 +257,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--job", default=None, help=argparse.SUPPRESS)  # internal: run one job in this process
     p.add_argument("--data", default=None, help=argparse.SUPPRESS)  # internal: the job's annotated demos
     args = p.parse_args(argv)
-    suites = resolve_suites(args.suite)
-    arms = tuple(a for a in args.arms.split(",") if a) if args.arms else None
-    seeds = tuple(int(s) for s in args.seeds.split(",")) if args.seeds else None
-    out, results = Path(args.out), Path(args.results)
     if args.jobs < 1 or args.workers < 1:
         p.error("--jobs and --workers must be >= 1")
-    todo = jobs(suites, arms, seeds)
+    try:
+        suites = resolve_suites(args.suite)
+        arms = tuple(a for a in args.arms.split(",") if a) if args.arms else None
+        seeds = tuple(_seed(s) for s in args.seeds.split(",")) if args.seeds else None
+        todo = jobs(suites, arms, seeds)
+    except ValueError as error:  # an unknown suite or arm, or a seed that is not an int
+        p.error(str(error))
+    out, results = Path(args.out), Path(args.results)
     if args.job is not None:
         (job,) = [j for j in todo if j.key == args.job]
         data = Path(args.data) if args.data else suite_data(job.suite, out, 1, job.arm.frames)

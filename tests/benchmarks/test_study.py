@@ -101,3 +101,20 @@ def test_the_study_section_pools_seeds_and_gives_the_difference_with_its_interva
     assert set(files) >= {f"study-stagewise-{s}.png" for s in EVAL_SUITES}
     mdt_rows = [r for r in lb.rows_from(results) if r.label == "mdt"]
     assert len(mdt_rows) == 1 and sorted(mdt_rows[0].seeds) == [0, 1]  # one row, pooled over seeds
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--arms", "ppo"], "unknown study arms"),
+        (["--seeds", "x"], "--seeds expects a comma list of non-negative ints"),
+        (["--suite", "LIBERO-99"], "unknown suite 'LIBERO-99'"),
+        (["--jobs", "0"], "--jobs and --workers must be >= 1"),
+    ],
+)
+def test_bad_arguments_are_usage_errors(argv, message, capsys):
+    from benchmarks.study import main
+
+    with pytest.raises(SystemExit) as raised:
+        main([*argv, "--list"])
+    assert raised.value.code == 2 and message in capsys.readouterr().err
