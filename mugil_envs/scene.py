@@ -90,11 +90,16 @@ class LiberoScene:
         The process-global NumPy RNG that LIBERO draws placements from is seeded here and
         restored afterwards, so callers' global RNG streams are untouched.
         """
-        saved = np.random.get_state()
-        np.random.seed(placement_seed)
+        saved, hard = np.random.get_state(), self.base.hard_reset
         try:
+            # LIBERO's soft reset puts objects that start on a fixture (a bowl on the stove or the cabinet) far off
+            # it, up to 1.9 m high; a fixed init state overwrites those poses, a sampled scene needs the hard
+            # reset's model rebuild, after which LIBERO's samplers place them as its init states have them.
+            self.base.hard_reset = hard or init_state is None
+            np.random.seed(placement_seed)
             self._obs = self._env.reset()
         finally:
+            self.base.hard_reset = hard
             np.random.set_state(saved)
         for robot in self.base.robots:  # gripper command ramps survive a soft reset; a hard one zeroes them
             robot.gripper.current_action = np.zeros(robot.gripper.dof)

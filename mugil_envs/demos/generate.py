@@ -88,7 +88,7 @@ def generate_task(
             env = env or gym.make(f"MuGIL/{task.suite}", task_id=task.index, **env_kwargs)
             demo = record_episode(env, demo_seed(task, attempt))
             if demo is None:
-                _atomic_text(failed, "expert failed within the time limit\n")
+                _atomic_text(failed, "no demo: the scene failed the task's premises, or the expert the time limit\n")
                 continue
             import h5py
 

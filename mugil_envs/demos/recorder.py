@@ -29,9 +29,11 @@ def record_episode(env, seed: int, init_state: int | str = SAMPLED) -> dict | No
     drawn from ``seed``) or a fixed init state's index. Camera frames are recorded for the env's
     cameras (none in ``obs_mode="state"``). Returns the demo's arrays and attributes
     (observations recorded *before* each action), or ``None`` when the expert fails within the
-    time limit.
+    time limit or when the scene fails the task's premises after settling.
     """
     obs, info = env.reset(seed=seed, options={"init_state": init_state})
+    if not info["premise_ok"]:  # the scene broke the task's BDDL :init (an object slid or fell while settling)
+        return None
     scene, tracker = env.unwrapped._scene, env.unwrapped._tracker
     expert = ScriptedExpert(env.unwrapped)
     expert.reset()

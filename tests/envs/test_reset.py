@@ -55,3 +55,24 @@ def test_sampled_scenes_follow_the_seed_and_vary_like_libero_init_states():
             env.reset(options={"init_state": "fresh"})
     finally:
         env.close()
+
+
+def test_sampled_scenes_put_objects_on_their_fixtures():
+    """LIBERO-Spatial 7 starts with a bowl on the stove and one on the cabinet.
+
+    LIBERO's soft reset places them up to 1.9 m off; sampled scenes rebuild the model first, so the
+    task's premises hold after settling.
+    """
+    import gymnasium as gym
+
+    env = gym.make("MuGIL/LIBERO-Spatial", task_id=7, obs_mode="state")
+    try:
+        for seed in (11, 12):
+            _, info = env.reset(seed=seed, options={"init_state": "sampled"})
+            assert info["premise_ok"]
+            bowls = env.unwrapped.scene.object_positions(env.unwrapped.scene.flat_state())[:2]
+            assert np.all(np.abs(bowls[:, :2]) < 0.45) and np.all(bowls[:, 2] < 1.3)  # on the table's fixtures
+        _, info = env.reset(seed=3, options={"init_state": 3})  # fixed init states keep the fast soft reset
+        assert info["premise_ok"]
+    finally:
+        env.close()
