@@ -37,7 +37,12 @@ _GENERATED_PATTERNS = ("LIBERO-*.md", "stagewise-*.png", "study-*.png")
 
 
 def _flags(config: dict[str, Any]) -> tuple[str, str]:
-    """The Table II columns ``Mixed Language`` and ``SAL`` (``–`` when the config does not say)."""
+    """The Table II columns ``Mixed Language`` and ``SAL`` (``–`` when the config does not say).
+
+    A trained agent without MuGIL's fields (MDT: coarse language, no stage head) has neither.
+    """
+    if "train_preset" in config and not any(k in config for k in ABLATIONS):
+        return "", ""
     mix = ratios(config.get("language_ratios"))
     mixed = "–" if mix is None else ("✓" if mix[1] + mix[2] > 0 else "")
     sal = config.get("sal_weight")
