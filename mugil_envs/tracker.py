@@ -30,10 +30,14 @@ class StageTracker:
     def __init__(self, plan: StagePlan, scene):
         self.plan = plan
         self.scene = scene
-        self._model = scene.sim.model._model
         self._geoms = {s.obj: self._geoms_of(s) for s in plan.stages if s.kind in REACH_KINDS}
         self._grasp_cache: dict[str, bool] = {}
         self.reset()
+
+    @property
+    def _model(self):
+        """The raw MuJoCo model, read each time: a hard reset (sampled scenes) builds a new one."""
+        return self.scene.sim.model._model
 
     def reset(self) -> None:
         """Forget progress (call after the scene is reset)."""
