@@ -222,18 +222,18 @@ def run_job(job: Job, data: Path, out: Path, results: Path) -> list[Path]:
 # --- driver -------------------------------------------------------------------------------------
 
 
-def _done(job: Job, results: Path) -> bool:
-    """Whether every result file of ``job`` exists (any checkpoint: matched by arm, suite, seed and language)."""
+def _finished(results: Path) -> set[tuple[str, str, int, str]]:
+    """``(arm, suite, seed, language)`` of every study result in ``results`` (read once; any checkpoint)."""
     from benchmarks.results import load_results
 
-    wanted = set(job.arm.languages_for(job.suite))
-    found = set()
-    for run in load_results(results) if results.exists() else []:
-        c = run.config
-        if run.preset == PRESET and c.get("arm") == job.arm.name and job.suite in run.protocol["tasks"] \
-                and c.get("seed") == job.seed:  # fmt: skip
-            found.add(run.protocol["language"])
-    return wanted <= found
+    return {(run.config.get("arm"), suite, run.config.get("seed"), run.protocol["language"])
+            for run in (load_results(results) if results.exists() else []) if run.preset == PRESET
+            for suite in run.protocol["tasks"]}  # fmt: skip
+
+
+def _done(job: Job, finished: set[tuple[str, str, int, str]]) -> bool:
+    """Whether every result of ``job`` is in ``finished`` (:func:`_finished`)."""
+    return all((job.arm.name, job.suite, job.seed, lang) in finished for lang in job.arm.languages_for(job.suite))
 
 
 def _seed(text: str) -> int:
@@ -274,8 +274,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"result: {path}", flush=True)
         return 0
     if args.list:
+        finished = _finished(results)
         for job in todo:
-            print(f"{'done ' if _done(job, results) else 'to do'}  {job.key}  ({job.arm.about})")
+            print(f"{'done ' if _done(job, finished) else 'to do'}  {job.key}  ({job.arm.about})")
         return 0
     return _drive(todo, suites, args, out, results)
 
@@ -292,7 +293,8 @@ def _drive(todo: list[Job], suites: tuple[str, ...], args, out: Path, results: P
     failures = []
     bar = tqdm(total=len(todo), desc="study jobs", unit="job", dynamic_ncols=True)
     for suite in suites:
-        pending = [j for j in todo if j.suite == suite and not _done(j, results)]
+        finished = _finished(results)
+        pending = [j for j in todo if j.suite == suite and not _done(j, finished)]
         bar.update(sum(1 for j in todo if j.suite == suite) - len(pending))
         if not pending:
             continue
