@@ -1,0 +1,74 @@
+"""The prose docs: README length, relative links, every docs page reachable, no commit hashes (no simulator)."""
+
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+README = ROOT / "README.md"
+DOCS = sorted((ROOT / "docs").glob("*.md"))
+PROSE = [README, *DOCS, ROOT / "CHANGELOG.md"]
+MAX_README_LINES = 250
+
+_LINK = re.compile(r"\[[^\]]*\]\(([^)\s]+)(?:\s+\"[^\"]*\")?\)")
+_HASH = re.compile(r"`[0-9a-f]{7,40}`")
+_FORBIDDEN_WORD = re.compile(r"\bissues?\b", re.IGNORECASE)
+_FENCE = re.compile(r"^(```|~~~)")
+
+
+def _prose_lines(path: Path) -> list[str]:
+    """The lines of ``path`` outside fenced code blocks."""
+    lines, fenced = [], False
+    for line in path.read_text(encoding="utf-8").splitlines():
+        if _FENCE.match(line.strip()):
+            fenced = not fenced
+            continue
+        if not fenced:
+            lines.append(line)
+    return lines
+
+
+def _relative_links(path: Path) -> list[str]:
+    """Relative link targets of ``path`` (no URLs, mail addresses or pure anchors), anchors dropped."""
+    targets = []
+    for line in _prose_lines(path):
+        for target in _LINK.findall(line):
+            if re.match(r"^[a-z][a-z0-9+.-]*:", target, re.IGNORECASE) or target.startswith("#"):
+                continue
+            targets.append(target.split("#", 1)[0])
+    return targets
+
+
+def _rel(path: Path) -> str:
+    return str(path.relative_to(ROOT))
+
+
+def test_readme_is_short():
+    lines = README.read_text(encoding="utf-8").splitlines()
+    assert len(lines) <= MAX_README_LINES, f"README.md has {len(lines)} lines; keep it to {MAX_README_LINES}"
+
+
+@pytest.mark.parametrize("doc", [README, *DOCS], ids=_rel)
+def test_relative_links_point_to_existing_files(doc):
+    missing = [t for t in _relative_links(doc) if not (doc.parent / t).exists()]
+    assert not missing, f"{_rel(doc)} links to missing files: {missing}"
+
+
+@pytest.mark.parametrize("doc", PROSE, ids=_rel)
+def test_no_commit_hashes_in_prose(doc):
+    found = _HASH.findall(doc.read_text(encoding="utf-8"))
+    assert not found, f"{_rel(doc)} names commits {found}; describe the change instead"
+
+
+@pytest.mark.parametrize("doc", PROSE, ids=_rel)
+def test_no_tracker_vocabulary_in_prose(doc):
+    found = [line for line in doc.read_text(encoding="utf-8").splitlines() if _FORBIDDEN_WORD.search(line)]
+    assert not found, f"{_rel(doc)} speaks of the tracker's items; talk about the project instead: {found}"
+
+
+def test_every_docs_page_is_linked_from_the_readme():
+    linked = {(README.parent / t).resolve() for t in _relative_links(README)}
+    unlinked = [_rel(page) for page in DOCS if page.resolve() not in linked]
+    assert DOCS, "docs/ has no pages"
+    assert not unlinked, f"README.md does not link {unlinked}"
