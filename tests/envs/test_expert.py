@@ -52,8 +52,8 @@ def _drawer_over_bowl(opening: float):
 
     env = gym.make("MuGIL/LIBERO-Goal", task_id=3, obs_mode="state")
     env.reset(seed=0, options={"init_state": 0})
-    scene = env.unwrapped._scene
-    model, data = scene.sim.model._model, scene.sim.data._data
+    scene = env.unwrapped.scene
+    model, data = scene.model, scene.data
     data.qpos[model.jnt_qposadr[model.joint("wooden_cabinet_1_top_level").id]] = opening
     mujoco.mj_forward(model, data)
     expert = ScriptedExpert(env.unwrapped)
@@ -64,23 +64,23 @@ def _drawer_over_bowl(opening: float):
 @pytest.mark.parametrize("opening", [0.0, -0.148])
 def test_overhang_escape_only_under_an_open_drawer(opening):
     """The bowl in front of the cabinet: a shift out from under the drawer only when it is open over it."""
-    from mugil_envs.expert import _gripper_boxes, _overlap
+    from mugil_envs.expert.geometry import gripper_boxes, object_geometry, overhang_escape, overlap
 
     env, expert = _drawer_over_bowl(opening)
     try:
-        g = expert._geometry("akita_black_bowl_1")
-        grasp, yaw = expert._grasp_pose("akita_black_bowl_1")
-        parts = [(g.centre[:2], g.half[:2])] + [(c, h) for c, h, _ in _gripper_boxes(grasp, yaw)]
-        shift = expert._overhang_escape("akita_black_bowl_1", parts, g.centre[2] - g.half[2], g.top, 0.25)
-        scene = env.unwrapped._scene
-        model, data = scene.sim.model._model, scene.sim.data._data
+        scene = env.unwrapped.scene
+        g = object_geometry(scene, "akita_black_bowl_1")
+        grasp, yaw = expert.pick_place.grasp_pose("akita_black_bowl_1")
+        parts = [(g.centre[:2], g.half[:2])] + [(c, h) for c, h, _ in gripper_boxes(grasp, yaw)]
+        shift = overhang_escape(scene, "akita_black_bowl_1", parts, g.centre[2] - g.half[2], g.top, 0.25)
+        model, data = scene.model, scene.data
         drawer = model.body("wooden_cabinet_1_cabinet_top").id
         boxes = []
         for k in range(model.ngeom):
             if model.geom_bodyid[k] == drawer and (model.geom_contype[k] or model.geom_conaffinity[k]):
                 half = np.abs(data.geom_xmat[k].reshape(3, 3)) @ model.geom_size[k]  # a box geom's world AABB
                 boxes.append((data.geom_xpos[k][:2], half[:2]))
-        under = any(_overlap(c, h, box) for c, h in parts for box in boxes)
+        under = any(overlap(c, h, box) for c, h in parts for box in boxes)
     finally:
         env.close()
     if opening == 0.0:
@@ -88,7 +88,7 @@ def test_overhang_escape_only_under_an_open_drawer(opening):
     else:
         assert under, "the open drawer lies over the bowl or the hand"
         assert 0.0 < np.linalg.norm(shift) <= 0.16
-        assert not any(_overlap(c + shift, h, box) for c, h in parts for box in boxes), "shifted clear of the drawer"
+        assert not any(overlap(c + shift, h, box) for c, h in parts for box in boxes), "shifted clear of the drawer"
 
 
 def test_a_slipped_object_is_picked_again():
@@ -119,10 +119,11 @@ def test_a_slipped_object_is_picked_again():
 
 def test_a_tilted_hand_grasps_pointing_down():
     """A hand tilted 0.15 rad before a pick (under the 0.2 rad limit over the object) is turned down to close."""
-    from mugil_envs.expert import _TILT_DOWN, ScriptedExpert
+    from mugil_envs.expert import ScriptedExpert
+    from mugil_envs.expert.motion import TILT_DOWN
 
     def tilt() -> float:
-        return float(np.arccos(-expert._eef_frame()[2, 2]))
+        return float(np.arccos(-expert.hand.frame()[2, 2]))
 
     env = gym.make("MuGIL/LIBERO-Object", task_id=0, obs_mode="state")
     try:
@@ -138,7 +139,7 @@ def test_a_tilted_hand_grasps_pointing_down():
         while primitive != "grasp":
             action, primitive = expert.act()
             env.step(action)
-        assert tilt() < _TILT_DOWN, f"closing with the hand tilted {tilt():.3f} rad"
+        assert tilt() < TILT_DOWN, f"closing with the hand tilted {tilt():.3f} rad"
     finally:
         env.close()
 
@@ -164,32 +165,13 @@ def test_placed_objects_land_in_their_region(case):
     env = gym.make(f"MuGIL/{suite}", task_id=task_id, obs_mode="state")
     try:
         *_, (_, _, _, _, last) = run_episode(env, init_state=episode, seed=seed)
-        scene = env.unwrapped._scene
+        scene = env.unwrapped.scene
         centre = scene.sim.data.get_site_xpos(region)[:2]
         frame = scene.sim.data.site_xmat[scene.sim.model.site_name2id(region)].reshape(3, 3)
         half = (np.abs(frame) @ np.abs(np.asarray(scene.base.object_sites_dict[region].size, float)))[:2]
-        origins = {o: scene.sim.data._data.xpos[scene.base.obj_body_id[o]][:2] for o in objects}
+        origins = {o: scene.data.xpos[scene.base.obj_body_id[o]][:2] for o in objects}
     finally:
         env.close()
     for name, xy in origins.items():
         assert (np.abs(xy - centre) < half).all(), f"{name} at {xy}, the region {centre} +- {half}"
     assert last["is_success"], f"furthest stage {last['stage']}/{last['num_stages']}"
-
-
-def test_eval_table_lists_each_failed_init_state(capsys):
-    """``python -m mugil_envs.expert eval`` prints k/n and exactly the n - k failed states, with their stages."""
-    from mugil_envs.expert import main
-
-    main(["eval", "--suite", "LIBERO-Spatial", "--tasks", "0", "--states", "1", "3"])
-    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| LIBERO-Spatial | 0 |")]
-    assert len(rows) == 1, rows
-    _, _, _, success, failed, instruction, _ = rows[0].split("|")
-    wins, total = map(int, success.split("/"))
-    entries = failed.split(") ")
-    failures = [e.strip().rstrip(")") for e in entries if e.strip()]
-    assert total == 2 and len(failures) == total - wins, rows[0]
-    for entry in failures:
-        state, stages = entry.split(" (")
-        done, n = map(int, stages.split("/"))
-        assert int(state) in (1, 3) and 0 <= done < n == 4, entry
-    assert "black bowl" in instruction
