@@ -13,11 +13,12 @@ from __future__ import annotations
 import importlib
 import os
 import pickle
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import torch
+
+from mugil_envs.files import atomic_write
 
 __all__ = [
     "AGENT_CLASSES",
@@ -61,17 +62,9 @@ def agent_payload(policy, vocabulary, env_kwargs: dict[str, Any], preset: str) -
 
 
 def save_checkpoint(path: str | os.PathLike, payload: dict[str, Any]) -> None:
-    """Write ``payload`` to ``path`` atomically (temporary file in the same folder, then ``os.replace``)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".pt.tmp")
-    os.close(fd)
-    try:
+    """Write ``payload`` to ``path`` atomically (:func:`mugil_envs.files.atomic_write`)."""
+    with atomic_write(path) as tmp:
         torch.save({"format": FORMAT, **payload}, tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
 
 
 def load_checkpoint(path: str | os.PathLike) -> dict[str, Any]:

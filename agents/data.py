@@ -32,10 +32,10 @@ from torch.utils.data import Dataset, Sampler
 
 from agents.language import Vocabulary
 from mugil_envs import constants as C
-from mugil_envs.demos import DemoFileError, load
+from mugil_envs.demos import DemoFileError, find_demo_files, load
 from mugil_envs.demos.schema import OBJECT_STATE
-from mugil_envs.instructions import both_instruction, non_semantic_instruction
-from mugil_envs.suites import TaskSpec
+from mugil_envs.tasks.instructions import both_instruction, non_semantic_instruction
+from mugil_envs.tasks.suites import TaskSpec
 
 __all__ = [
     "FINE_KINDS",
@@ -47,7 +47,6 @@ __all__ = [
     "MissingLabelsError",
     "check_language_ratios",
     "collate_batch",
-    "find_demo_files",
 ]
 
 LANGUAGE_MODES = ("coarse", "fine", "both")
@@ -71,21 +70,6 @@ def check_language_ratios(ratios: tuple[float, ...]) -> tuple[float, float, floa
 
 class MissingLabelsError(DemoFileError):
     """Demo files without the fine-instruction / stage labels that MuGIL trains on."""
-
-
-def find_demo_files(data_dir: str | os.PathLike) -> list[Path]:
-    """``*_demo.hdf5`` files under ``data_dir`` (e.g. ``DIR/libero_object/``), skipping hidden folders (``.parts``)."""
-    root = Path(data_dir)
-    if root.is_file():
-        return [root]
-    files = sorted(
-        p for p in root.rglob("*_demo.hdf5") if not any(s.startswith(".") for s in p.relative_to(root).parts)
-    )
-    if not files:
-        raise FileNotFoundError(
-            f"no *_demo.hdf5 files under {root} (expected DIR/<libero suite folder>/<task>_demo.hdf5)"
-        )
-    return files
 
 
 class DemoDataset(Dataset):

@@ -18,7 +18,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
@@ -26,6 +25,8 @@ from typing import Protocol
 
 import numpy as np
 import torch
+
+from mugil_envs.files import atomic_write
 
 __all__ = [
     "ENCODER_DIMS",
@@ -205,13 +206,6 @@ def build_vocabulary(texts: list[str], encoder: str, cache_dir: str | os.PathLik
             if list(cached["texts"]) == texts:
                 return Vocabulary(encoder, texts, torch.from_numpy(cached["embeddings"]))
     embeddings = get_encoder(encoder).encode(texts)
-    cache_dir.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=cache_dir, suffix=".npz.tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, texts=np.array(texts), embeddings=embeddings)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
+    with atomic_write(path) as tmp, open(tmp, "wb") as f:
+        np.savez(f, texts=np.array(texts), embeddings=embeddings)
     return Vocabulary(encoder, texts, torch.from_numpy(embeddings))

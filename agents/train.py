@@ -22,7 +22,6 @@ import io
 import json
 import os
 import sys
-import tempfile
 import time
 from collections import defaultdict
 from pathlib import Path
@@ -39,6 +38,7 @@ from agents.data import DemoDataset, EpochBatchSampler, collate_batch
 from agents.language import build_vocabulary
 from agents.mdt.config import PRESETS, MDTConfig
 from agents.optim import EMA, tri_stage_factor
+from mugil_envs.files import write_bytes_atomic, write_text_atomic
 
 __all__ = ["CHECKPOINT", "PAPER_PARAMETERS", "env_kwargs", "main", "parse_overrides", "train"]
 
@@ -73,15 +73,6 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
     return out
 
 
-def _atomic_write(path: Path, text: str | bytes) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(text.encode() if isinstance(text, str) else text)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
 
 
 def _write_curves(out: Path, history: list[dict[str, float]]) -> None:
@@ -91,7 +82,7 @@ def _write_curves(out: Path, history: list[dict[str, float]]) -> None:
     writer = csv.DictWriter(text, columns)
     writer.writeheader()
     writer.writerows(history)
-    _atomic_write(out / "losses.csv", text.getvalue())
+    write_text_atomic(out / "losses.csv", text.getvalue())
     import matplotlib
 
     matplotlib.use("Agg")
@@ -107,7 +98,7 @@ def _write_curves(out: Path, history: list[dict[str, float]]) -> None:
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=100)
     plt.close(fig)
-    _atomic_write(out / "losses.png", buffer.getvalue())
+    write_bytes_atomic(out / "losses.png", buffer.getvalue())
 
 
 def _setup_distributed(device: str | None) -> tuple[int, int, torch.device]:
@@ -228,7 +219,8 @@ def _run(agent: str, cls: type, config: MDTConfig, preset: str, data: Path, out:
     save_every = save_every or config.steps_per_epoch
     out.mkdir(parents=True, exist_ok=True)
     if rank == 0:
-        _atomic_write(out / "config.json", json.dumps({"agent": agent, "preset": preset, **config.to_dict()}, indent=2))
+        record = {"agent": agent, "preset": preset, **config.to_dict()}
+        write_text_atomic(out / "config.json", json.dumps(record, indent=2))
     window: dict[str, list[float]] = defaultdict(list)
     data_time = step_time = 0.0
     bar = tqdm(total=max_steps, initial=step, desc=f"{agent} {preset}", disable=rank != 0 or not progress,

@@ -77,7 +77,7 @@ from benchmarks.results import (
 )
 from mugil_envs import env_id
 from mugil_envs.annotate.assign import first_segment_of_class
-from mugil_envs.suites import EVAL_SUITES, SUITE_MAX_STEPS, SUITES, check_index, check_suite, suite_tasks
+from mugil_envs.tasks.suites import EVAL_SUITES, SUITE_MAX_STEPS, SUITES, check_index, check_suite, suite_tasks
 
 __all__ = [
     "ENV_KWARGS",
@@ -308,7 +308,7 @@ class EpisodeRunner:
     """One agent and one env (rebuilt when the suite changes) in one process; runs episodes."""
 
     def __init__(self, spec: EvalSpec, env_kwargs: dict[str, Any], recorder: RecorderFactory | None = None):
-        from mugil_envs.gl import configure_headless_gl
+        from mugil_envs.sim.gl import configure_headless_gl
 
         configure_headless_gl()
         self.spec = spec

@@ -24,11 +24,12 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.reported import ABLATIONS, PAPER, ReportedRow, rows_for
-from benchmarks.results import RunResult, load_results, write_bytes_atomic
+from benchmarks.results import RunResult, load_results
 from benchmarks.rows import Rate, Row, ablation_value, ratios, rows_from, stagewise, wilson_interval
 from benchmarks.study_report import study_files, study_section
 from benchmarks.tables import markdown_table, stage_plot
-from mugil_envs.suites import EVAL_SUITES, SUITES
+from mugil_envs.files import write_bytes_atomic
+from mugil_envs.tasks.suites import EVAL_SUITES, SUITES
 
 __all__ = ["Rate", "Row", "build", "main", "rows_from", "stagewise", "wilson_interval", "write"]
 _GENERATED_PATTERNS = ("LIBERO-*.md", "stagewise-*.png", "study-*.png")
@@ -144,7 +145,7 @@ def _suite_page(suite: str, rows: Sequence[Row]) -> str:
         "## Stage-wise success",
         "",
         "Episodes that completed stages 1..k in order, out of the episodes whose task has a stage k "
-        "(tasks have 2 to 8 stages; `mugil_envs/TASKS.md` lists them).",
+        "(tasks have 2 to 8 stages; `mugil_envs/tasks/TASKS.md` lists them).",
         "",
         f"![stage-wise success, {suite}](stagewise-{suite}.png)",
         "",

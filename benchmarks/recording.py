@@ -51,9 +51,9 @@ class EpisodeRerun:
 
     def _frames(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         env = self.env.unwrapped
-        frames = {name: env._flip(obs[key]) for name, key in C.CAMERA_KEYS.items() if key in obs}  # flips undo
+        frames = {name: env.flip_frame(obs[key]) for name, key in C.CAMERA_KEYS.items() if key in obs}  # flips undo
         if not frames:  # state observations: render the static camera for the viewer
-            frames = env._scene.render(("agentview",), self.frame_size)
+            frames = env.scene.render(("agentview",), self.frame_size)
         return frames
 
     def _log(self, t: int, obs: dict[str, np.ndarray], info: dict[str, Any]) -> None:

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from agents.mugil.config import MUGIL_FIELDS
-from mugil_envs.suites import EVAL_SUITES
+from mugil_envs.tasks.suites import EVAL_SUITES
 
 __all__ = ["ABLATIONS", "PAPER", "REPORTED", "ReportedRow", "rows_for"]
 

@@ -17,12 +17,13 @@ import shutil
 import socket
 import subprocess
 import sys
-import tempfile
 from dataclasses import asdict, dataclass, field, fields
 from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
 from typing import Any
+
+from mugil_envs.files import write_json_atomic
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -36,8 +37,6 @@ __all__ = [
     "load_result",
     "load_results",
     "now_iso",
-    "write_bytes_atomic",
-    "write_json_atomic",
     "write_result",
 ]
 
@@ -239,35 +238,6 @@ def _expect_int(data: dict, name: str, where: str) -> None:
 
 
 # --- files ----------------------------------------------------------------------------------
-
-
-def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
-    """Write ``data`` to ``path`` via a temp file in the same folder, fsync and ``os.replace``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the usual permissions
-        os.replace(tmp, path)  # readers see the old file or the new one, never a partial one
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def write_json_atomic(path: str | os.PathLike, data: Any) -> Path:
-    """Write ``data`` as indented JSON to ``path`` atomically (:func:`write_bytes_atomic`)."""
-    return write_bytes_atomic(path, (json.dumps(data, indent=1) + "\n").encode())
 
 
 def write_result(result: RunResult, results_dir: str | os.PathLike) -> Path:

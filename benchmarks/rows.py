@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from benchmarks.results import EpisodeRecord, RunResult
-from mugil_envs.stages import count_stage_reaches
-from mugil_envs.suites import EVAL_SUITES, SUITE_MAX_STEPS
+from mugil_envs.tasks.stages import count_stage_reaches
+from mugil_envs.tasks.suites import EVAL_SUITES, SUITE_MAX_STEPS
 
 __all__ = ["PER_RUN_KEYS", "Rate", "Row", "ablation_value", "ratios", "rows_from", "stagewise", "wilson_interval"]
 

@@ -11,6 +11,7 @@ Examples::
     python -m benchmarks.run --agent mugil                         # quick: one suite on a laptop CPU
     python -m benchmarks.run --agent mdt --preset smoke            # CI-sized, about two minutes
     python -m benchmarks.run --agent scripted --suite all --rollouts 20
+    python -m benchmarks.run --agent scripted --suite LIBERO-Goal --tasks 3 5 --rollouts 10   # a quick check
     python -m benchmarks.run --agent mugil --preset paper --suite all --data /path/to/libero/datasets
     python -m benchmarks.run --agent mugil --checkpoint runs/train/x/checkpoint.pt --eval-language oracle-fine
 """
@@ -25,7 +26,7 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from mugil_envs.suites import resolve_suites, select_tasks
+from mugil_envs.tasks.suites import resolve_suites, select_tasks
 
 __all__ = ["PRESETS", "RunPreset", "checkpoint_config", "main", "run", "train_or_reuse"]
 
@@ -155,6 +156,9 @@ def run(args: argparse.Namespace) -> Path:
     if args.rollouts is not None:
         preset = replace(preset, rollouts=args.rollouts)
     suites = resolve_suites(args.suite or preset.suite)
+    if args.tasks is not None:
+        select_tasks(suites, args.tasks)  # a clear error for an id out of range, before any work
+        preset = replace(preset, task_ids=tuple(args.tasks))
     suite_key = "all" if len(suites) > 1 else suites[0]
     out = Path(args.out)
     agent_kwargs: dict[str, Any] = {"spec": args.agent}
@@ -208,6 +212,9 @@ def run(args: argparse.Namespace) -> Path:
         bar.close()
     path = Path(args.results) / f"{spec.run_id()}.json"
     rate = sum(e.success for e in result.episodes) / max(1, len(result.episodes))
+    from benchmarks.tables import task_table
+
+    print(task_table(result.episodes), flush=True)
     _say(f"results: {rate:.1%} success over {len(result.episodes)} episodes -> {path}")
     files = build(load_results(args.results))
     write(files, args.leaderboard)
@@ -223,6 +230,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--preset", default="quick", choices=sorted(PRESETS))
     p.add_argument("--data", default=None, help="demo folder (official LIBERO or generated) instead of generating")
     p.add_argument("--checkpoint", default=None, help="evaluate this checkpoint instead of training")
+    p.add_argument("--tasks", type=int, nargs="+", default=None, metavar="K",
+                   help="evaluate only these task ids of every suite (default: the preset's)")
     p.add_argument("--rollouts", type=int, default=None, help="episodes per task (default: the preset's)")
     p.add_argument("--workers", type=int, default=2, help="worker processes for demos and evaluation")
     p.add_argument("--ray", default=None, metavar="ADDRESS", help="'local' or a Ray cluster address")

@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from mugil_envs.suites import EVAL_SUITES, check_suite, resolve_suites
+from mugil_envs.tasks.suites import EVAL_SUITES, check_suite, resolve_suites
 
 __all__ = ["ARMS", "DEMOS_PER_TASK", "PRESET", "ROLLOUTS", "Arm", "Job", "jobs", "main"]
 
@@ -154,7 +154,7 @@ def suite_data(suite: str, out: Path, workers: int, frames: int = 0) -> Path:
     from mugil_envs.annotate.pipeline import annotate_dir
     from mugil_envs.annotate.template import TemplateGenerator
     from mugil_envs.demos.generate import generate_tasks
-    from mugil_envs.suites import suite_tasks
+    from mugil_envs.tasks.suites import suite_tasks
 
     kind = f"rgb{frames}-{DEMOS_PER_TASK}" if frames else f"state-{DEMOS_PER_TASK}"
     demos = out / "demos" / kind / suite
@@ -173,7 +173,7 @@ def data_digest(folder: Path) -> str:
     """sha256 over every demo file's actions and reset seeds, in file order: the same demos, the same digest."""
     import h5py
 
-    from agents.data import find_demo_files
+    from mugil_envs.demos import find_demo_files
 
     digest = hashlib.sha256()
     for path in find_demo_files(folder):

@@ -15,7 +15,7 @@ from benchmarks.comparison import BOOTSTRAP_RESAMPLES, bootstrap_difference, see
 from benchmarks.results import EpisodeRecord
 from benchmarks.rows import Rate, Row
 from benchmarks.tables import markdown_table, stage_plot
-from mugil_envs.suites import EVAL_SUITES
+from mugil_envs.tasks.suites import EVAL_SUITES
 
 __all__ = ["BASELINE", "METHODS", "study_files", "study_section"]
 

@@ -16,6 +16,23 @@ def markdown_table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> str:
     return "\n".join(lines + ["| " + " | ".join(str(c) for c in row) + " |" for row in rows])
 
 
+def task_table(episodes: Sequence) -> str:
+    """Markdown, one row per task: successes / episodes, and the failed episodes.
+
+    Each failed episode is named by its init state and the stages it completed in order, ``init state
+    (done/stages)``. ``episodes``: :class:`benchmarks.results.EpisodeRecord` objects.
+    """
+    by_task: dict[tuple[str, int], list] = {}
+    for e in episodes:
+        by_task.setdefault((e.suite, e.task_id), []).append(e)
+    rows = []
+    for (suite, task_id), eps in sorted(by_task.items()):
+        eps = sorted(eps, key=lambda e: e.episode)
+        failed = " ".join(f"{e.init_state} ({e.furthest_stage}/{e.num_stages})" for e in eps if not e.success)
+        rows.append((suite, str(task_id), f"{sum(e.success for e in eps)}/{len(eps)}", failed or "-"))
+    return markdown_table(("suite", "task", "success", "failed: init state (stages done/stages)"), rows)
+
+
 def stage_plot(suite: str, curves: Sequence[tuple[str, Row]], title: str) -> bytes:
     """PNG bytes: one stage-wise curve per ``(legend label, row)`` on ``suite`` (x = stage k, y = % reaching it)."""
     from matplotlib.figure import Figure  # object API: no pyplot state, no display backend

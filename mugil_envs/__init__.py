@@ -6,8 +6,8 @@
 
 from gymnasium.envs.registration import register, registry
 
-from mugil_envs.gl import configure_headless_gl
-from mugil_envs.suites import SUITE_MAX_STEPS, SUITES
+from mugil_envs.sim.gl import configure_headless_gl
+from mugil_envs.tasks.suites import SUITE_MAX_STEPS, SUITES
 
 __all__ = ["ENV_IDS", "env_id"]
 __version__ = "0.1.0"

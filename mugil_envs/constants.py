@@ -34,4 +34,7 @@ IMAGE_FLIPS = ("none", "vertical", "horizontal")
 """Applied to upright frames: ``vertical`` = official LIBERO HDF5 / raw robosuite
 orientation; ``horizontal`` = OpenVLA / OFT / lerobot's 180-degree-rotated raw frames."""
 RENDER_QUALITIES = ("full", "fast")
-"""``full``: LIBERO's meshes; ``fast``: decimated visual meshes (:mod:`mugil_envs.fast_render`)."""
+"""``full``: LIBERO's meshes; ``fast``: decimated visual meshes (:mod:`mugil_envs.sim.fast_render`)."""
+
+ARTICULATED_JOINT_TYPES = (2, 3)
+"""MuJoCo joint types of drawers, doors and knobs (``mjJNT_SLIDE``, ``mjJNT_HINGE``)."""

@@ -9,10 +9,10 @@ import numpy as np
 from gymnasium import spaces
 
 from mugil_envs import constants as C
-from mugil_envs.bddl import load_problem
-from mugil_envs.premises import failing_premises
-from mugil_envs.stages import plan_for
-from mugil_envs.suites import TaskSpec, check_index, get_task, suite_tasks
+from mugil_envs.tasks.bddl import load_problem
+from mugil_envs.tasks.premises import failing_premises
+from mugil_envs.tasks.stages import plan_for
+from mugil_envs.tasks.suites import TaskSpec, check_index, get_task, suite_tasks
 
 __all__ = ["SAMPLED", "LiberoEnv"]
 
@@ -67,7 +67,7 @@ class LiberoEnv(gym.Env):
     ``stage_progress`` (``stage / num_stages``), ``instruction`` (``{"coarse", "fine", "both",
     "non_semantic"}`` for the current stage), and ``language`` = ``instruction[language_mode]``.
     ``reset`` adds ``premise_ok``: whether the task's BDDL ``:init`` atoms hold after settling
-    (:mod:`mugil_envs.premises`; ``False`` flags a scene the physics broke, e.g. an object that
+    (:mod:`mugil_envs.tasks.premises`; ``False`` flags a scene the physics broke, e.g. an object that
     slid off its support).
 
     ## Arguments
@@ -155,12 +155,17 @@ class LiberoEnv(gym.Env):
 
     @property
     def scene(self):
-        """The current task's :class:`~mugil_envs.scene.LiberoScene` (``None`` before the first reset)."""
+        """The current task's :class:`~mugil_envs.sim.scene.LiberoScene` (``None`` before the first reset)."""
         return self._scene
 
     @property
+    def tracker(self):
+        """The current task's :class:`~mugil_envs.tasks.tracker.StageTracker` (``None`` before the first reset)."""
+        return self._tracker
+
+    @property
     def plan(self):
-        """The current task's :class:`~mugil_envs.stages.StagePlan` (its stages and their instructions)."""
+        """The current task's :class:`~mugil_envs.tasks.stages.StagePlan` (its stages and their instructions)."""
         return plan_for(self.task)
 
     @property
@@ -218,7 +223,7 @@ class LiberoEnv(gym.Env):
         """The agentview frame (``render_mode="rgb_array"``) at ``camera_size``."""
         if self.render_mode != "rgb_array" or self._scene is None:
             return None
-        return self._flip(self._scene.render(("agentview",), self.camera_size)["agentview"])
+        return self.flip_frame(self._scene.render(("agentview",), self.camera_size)["agentview"])
 
     def close(self):
         """Free the simulation and its GL context."""
@@ -230,13 +235,13 @@ class LiberoEnv(gym.Env):
         if self._scene is not None and self._scene.task == task:
             return self._scene
         self.close()
-        from mugil_envs.gl import gl_error, is_gl_failure
+        from mugil_envs.sim.gl import gl_error, is_gl_failure
 
         try:  # imports robosuite and MuJoCo, which loads the MUJOCO_GL backend: keep it out of registration
-            from mugil_envs.scene import LiberoScene
+            from mugil_envs.sim.scene import LiberoScene
         except (ImportError, RuntimeError) as error:
             raise (gl_error(error) if is_gl_failure(error) else error) from error
-        from mugil_envs.tracker import StageTracker
+        from mugil_envs.tasks.tracker import StageTracker
 
         self._scene = LiberoScene(task, render_quality=self.render_quality)
         self._tracker = StageTracker(plan_for(task), self._scene)
@@ -246,13 +251,14 @@ class LiberoEnv(gym.Env):
         obs = {}
         if self.cameras:
             for camera, frame in self._scene.render(self.cameras, self.camera_size).items():
-                obs[C.CAMERA_KEYS[camera]] = self._flip(frame)
+                obs[C.CAMERA_KEYS[camera]] = self.flip_frame(frame)
         obs[C.OBS_PROPRIO] = self._scene.proprio()
         if "state" in self.obs_mode:
             obs[C.OBS_STATE] = self._scene.privileged_state()
         return obs
 
-    def _flip(self, frame: np.ndarray) -> np.ndarray:
+    def flip_frame(self, frame: np.ndarray) -> np.ndarray:
+        """An upright frame flipped as the env's ``image_flip`` says (as every returned frame is)."""
         if self.image_flip == "vertical":
             return np.ascontiguousarray(frame[::-1])
         if self.image_flip == "horizontal":

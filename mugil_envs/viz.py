@@ -139,7 +139,7 @@ def record_demo(demo_file, i: int, path: str | os.PathLike, segments: tuple | No
     """
     from mugil_envs.annotate.images import upright
     from mugil_envs.demos.schema import LABEL_GROUP
-    from mugil_envs.stages import plan_for
+    from mugil_envs.tasks.stages import plan_for
 
     demo = demo_file.demo(i)
     flip = demo_file.attrs.get("image_flip")

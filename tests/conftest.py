@@ -15,7 +15,7 @@ def expert_demos(tmp_path_factory):
     returns ``(out_dir, task)``. Treat it as read-only: copy it before changing anything.
     """
     from mugil_envs.demos.generate import generate_task
-    from mugil_envs.suites import get_task
+    from mugil_envs.tasks.suites import get_task
 
     task = get_task("LIBERO-Object", 0)
     out = tmp_path_factory.mktemp("expert_demos")

@@ -17,7 +17,7 @@ import h5py
 import mugil_envs  # noqa: F401
 from mugil_envs.constants import RENDER_QUALITIES
 from mugil_envs.demos.generate import demo_path, generate_task
-from mugil_envs.suites import get_task
+from mugil_envs.tasks.suites import get_task
 
 
 def measure(task, demos: int, size: int, render_quality: str) -> dict[str, float]:

@@ -18,7 +18,7 @@ import numpy as np
 
 import mugil_envs  # noqa: F401  (sets MUJOCO_GL before robosuite is imported)
 from mugil_envs.constants import RENDER_QUALITIES
-from mugil_envs.suites import get_task
+from mugil_envs.tasks.suites import get_task
 
 
 def _time(fn: Callable[[], object], repeats: int) -> float:
@@ -87,7 +87,7 @@ def measure_ours(task, steps: int, rgb: bool, size: int, quality: str = "full") 
             env.step(action)
         result = {"steps_per_s": steps / (time.perf_counter() - start), "reset_s": reset_s}
         if rgb:
-            scene = env.unwrapped._scene
+            scene = env.unwrapped.scene
             result["render_fps"] = 1 / _time(lambda: scene.render(("agentview",), size), 20)
         return result
     finally:

@@ -14,7 +14,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter
 
 import mugil_envs  # noqa: F401  (sets MUJOCO_GL before robosuite is imported)
-from mugil_envs.suites import EVAL_SUITES, check_suite, suite_tasks
+from mugil_envs.tasks.suites import EVAL_SUITES, check_suite, suite_tasks
 
 CHECKPOINTS = (0, 40, 80)
 """Steps after settling at which frames are compared."""
@@ -42,7 +42,7 @@ def ssim(a: np.ndarray, b: np.ndarray) -> float:
 
 def compare_task(task, size: int = 128, seed: int = 0) -> list[tuple[float, float]]:
     """(PSNR, SSIM) of fast against full at each of :data:`CHECKPOINTS` for one task."""
-    from mugil_envs.scene import LiberoScene
+    from mugil_envs.sim.scene import LiberoScene
 
     scenes = [LiberoScene(task, render_quality=q) for q in ("full", "fast")]
     try:

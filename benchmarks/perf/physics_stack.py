@@ -15,13 +15,13 @@ import numpy as np
 
 import mugil_envs  # noqa: F401  (MUJOCO_GL before robosuite)
 from mugil_envs.constants import OPEN_GRIPPER_NOOP
-from mugil_envs.scene import LiberoScene
-from mugil_envs.suites import get_task
+from mugil_envs.sim.scene import LiberoScene
+from mugil_envs.tasks.suites import get_task
 
 
 def raw_step_rate(scene: LiberoScene, steps: int = 5000) -> float:
     """``mj_step`` calls per second on the scene's model from its current state."""
-    model, data = scene.sim.model._model, scene.sim.data._data
+    model, data = scene.model, scene.data
     start = time.perf_counter()
     for _ in range(steps):
         mujoco.mj_step(model, data)
@@ -46,7 +46,7 @@ def bowl_on_ramekin(init_states: range = range(5), settle: int = 20) -> int:
             scene.reset(k, placement_seed=0)
             for _ in range(settle):
                 scene.step(np.asarray(OPEN_GRIPPER_NOOP))
-            held += bool(scene.base._eval_predicate(["on", "akita_black_bowl_1", "glazed_rim_porcelain_ramekin_1"]))
+            held += scene.eval_predicate(("on", "akita_black_bowl_1", "glazed_rim_porcelain_ramekin_1"))
     finally:
         scene.close()
     return held

@@ -27,12 +27,13 @@ Existing datasets of the group (ours: ``stage``, ``tracker_stage``, ``primitive`
 untouched. The file attr ``data.attrs["mugil_annotation"]`` is JSON ``{generator,
 thresholds, S, source, version}`` (plus ``model`` for ``openai`` and ``reviewed`` after
 ``--accept``). The non-semantic instruction of segment ``j`` is
-``mugil_envs.instructions.non_semantic_instruction(task.index, j)`` and "both" is
+``mugil_envs.tasks.instructions.non_semantic_instruction(task.index, j)`` and "both" is
 ``both_instruction(coarse, fine)``; consumers compute those.
 """
 
 from mugil_envs.annotate.assign import first_segment_of_class, merge_segments, segment_index, stage_labels
-from mugil_envs.annotate.generator import InstructionGenerator, SegmentRequest, make_generator
+from mugil_envs.annotate.factory import make_generator
+from mugil_envs.annotate.generator import InstructionGenerator, SegmentRequest
 from mugil_envs.annotate.keyframes import KeyframeParams, Kinematics, detect_keyframes, keypoint_discovery
 from mugil_envs.annotate.pipeline import Annotation, accept_review, annotate_demo, annotate_dir, annotate_file
 from mugil_envs.annotate.score import score_dir

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import argparse
 
-from mugil_envs.annotate.generator import GENERATORS, make_generator
+from mugil_envs.annotate.factory import GENERATORS, make_generator
 from mugil_envs.annotate.keyframes import DEFAULT_PARAMS, GRIPPER_SOURCES, KeyframeParams
 
 __all__ = ["main"]

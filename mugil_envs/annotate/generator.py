@@ -5,7 +5,7 @@ the candidate segment ends, the demo's robot-state signals and the agentview fra
 keyframe -- and returns one instruction per segment. The pipeline then joins neighbouring
 segments with equal instructions. Two implementations: ``"template"`` (offline, from the BDDL
 goal and the gripper events, :mod:`mugil_envs.annotate.template`) and ``"openai"`` (an
-OpenAI-compatible chat endpoint, :mod:`mugil_envs.annotate.chat`).
+OpenAI-compatible chat endpoint, :mod:`mugil_envs.annotate.chat`); :mod:`mugil_envs.annotate.factory` makes one by name.
 """
 
 from __future__ import annotations
@@ -16,11 +16,9 @@ from typing import Protocol
 import numpy as np
 
 from mugil_envs.annotate.keyframes import KeyframeParams, Kinematics
-from mugil_envs.suites import TaskSpec
+from mugil_envs.tasks.suites import TaskSpec
 
-__all__ = ["GENERATORS", "InstructionGenerator", "SegmentRequest", "make_generator"]
-
-GENERATORS = ("template", "openai")
+__all__ = ["InstructionGenerator", "SegmentRequest"]
 
 
 @dataclass(frozen=True)
@@ -87,18 +85,3 @@ class InstructionGenerator(Protocol):
     def generate(self, request: SegmentRequest) -> list[str]:
         """K instructions for the K segments of ``request``."""
         ...
-
-
-def make_generator(name: str, url: str | None = None, model: str | None = None, **kwargs) -> InstructionGenerator:
-    """A generator by name: ``"template"``, or ``"openai"`` (needs ``url`` and ``model``)."""
-    if name == "template":
-        from mugil_envs.annotate.template import TemplateGenerator
-
-        return TemplateGenerator(**kwargs)
-    if name == "openai":
-        if not url or not model:
-            raise ValueError(f"the openai generator needs an endpoint url and a model name, got {url!r}, {model!r}")
-        from mugil_envs.annotate.chat import ChatGenerator
-
-        return ChatGenerator(url, model, **kwargs)
-    raise ValueError(f"generator must be one of {GENERATORS}, got {name!r}")

@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -25,10 +24,11 @@ from mugil_envs.annotate.generator import InstructionGenerator, SegmentRequest
 from mugil_envs.annotate.images import upright, write_png
 from mugil_envs.annotate.keyframes import DEFAULT_PARAMS, KeyframeParams, Kinematics, detect_keyframes
 from mugil_envs.annotate.review import DemoReview, Review, ReviewError, read_review, review_path, write_review
-from mugil_envs.demos import DemoFileError, load
+from mugil_envs.demos import DemoFileError, find_demo_files, load
 from mugil_envs.demos.schema import LABEL_GROUP
-from mugil_envs.stages import plan_for
-from mugil_envs.suites import TaskSpec
+from mugil_envs.files import atomic_write
+from mugil_envs.tasks.stages import plan_for
+from mugil_envs.tasks.suites import TaskSpec
 
 __all__ = [
     "ANNOTATION_ATTR",
@@ -38,7 +38,6 @@ __all__ = [
     "annotate_demo",
     "annotate_dir",
     "annotate_file",
-    "demo_files",
     "is_annotated",
     "write_labels",
     "write_task_review",
@@ -116,17 +115,10 @@ def _demo_keys(data: h5py.Group) -> list[str]:
 @contextmanager
 def _atomic_copy(src: Path, dst: Path) -> Iterator[h5py.File]:
     """Yield a writable copy of ``src`` that replaces ``dst`` atomically on success."""
-    dst.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=dst.parent, suffix=".hdf5.tmp")
-    os.close(fd)
-    try:
+    with atomic_write(dst) as tmp:
         shutil.copyfile(src, tmp)
         with h5py.File(tmp, "r+") as f:
             yield f
-        os.replace(tmp, dst)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def is_annotated(path: str | os.PathLike) -> bool:
@@ -166,16 +158,6 @@ def annotate_file(
     return {"demos": len(counts), "segments": counts}
 
 
-def demo_files(in_dir: str | os.PathLike) -> list[Path]:
-    """The ``*.hdf5`` files under ``in_dir``, skipping generation scratch (``.parts``) and temporaries."""
-    root = Path(in_dir)
-    if not root.is_dir():
-        raise ValueError(f"--in must be a folder of demo files, got {root}")
-    return sorted(
-        p for p in root.rglob("*.hdf5") if not any(part.startswith(".") for part in p.relative_to(root).parts)
-    )
-
-
 def annotate_dir(
     in_dir: str | os.PathLike,
     out_dir: str | os.PathLike,
@@ -193,9 +175,9 @@ def annotate_dir(
     """
     from tqdm import tqdm
 
-    files = demo_files(in_dir)
-    if not files:
-        raise ValueError(f"no .hdf5 demo files under {in_dir}")
+    if not Path(in_dir).is_dir():
+        raise ValueError(f"--in must be a folder of demo files, got {in_dir}")
+    files = find_demo_files(in_dir)
     if Path(in_dir).resolve() == Path(out_dir).resolve():
         raise ValueError(f"--out must differ from --in ({in_dir}): official files are never rewritten in place")
     rows = []

@@ -19,11 +19,11 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from mugil_envs.annotate.assign import check_keyframes
+from mugil_envs.files import write_json_atomic
 
 __all__ = ["REVIEW_FORMAT", "DemoReview", "Review", "ReviewError", "read_review", "review_path", "write_review"]
 
@@ -71,18 +71,7 @@ def review_path(review_dir: str | os.PathLike, relative_path: str | os.PathLike)
 
 def write_review(path: str | os.PathLike, review: Review) -> None:
     """Write ``review`` atomically as indented JSON."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    body = {"format": REVIEW_FORMAT, "version": REVIEW_VERSION, **asdict(review)}
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(body, f, indent=1)
-            f.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_json_atomic(path, {"format": REVIEW_FORMAT, "version": REVIEW_VERSION, **asdict(review)})
 
 
 def read_review(path: str | os.PathLike) -> Review:

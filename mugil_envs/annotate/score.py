@@ -8,7 +8,7 @@ Our generated demos record the plan stage whose primitive produced each step
   ``tolerance`` steps, one-to-one (closest pairs first); precision, recall and F1 over all
   boundaries of a suite;
 * agreement: the share of steps whose assigned fine instruction equals the true stage's
-  (:meth:`mugil_envs.stages.StagePlan.instruction`).
+  (:meth:`mugil_envs.tasks.stages.StagePlan.instruction`).
 
 Files without ground truth (official LIBERO files) are skipped.
 """
@@ -21,9 +21,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from mugil_envs.annotate.assign import keyframes_of, segment_index
-from mugil_envs.annotate.pipeline import demo_files, is_annotated
+from mugil_envs.annotate.pipeline import is_annotated
 from mugil_envs.demos import load
-from mugil_envs.stages import plan_for
+from mugil_envs.demos.io import find_demo_files
+from mugil_envs.tasks.stages import plan_for
 
 __all__ = ["Counts", "format_table", "match_boundaries", "score_demo", "score_dir"]
 
@@ -106,7 +107,7 @@ def score_demo(
 def score_dir(in_dir: str | os.PathLike, tolerance: int = 3) -> dict[str, Counts]:
     """Suite -> summed counts over the annotated files with ground truth under ``in_dir`` (plus ``"all"``)."""
     scores: dict[str, Counts] = {}
-    for path in demo_files(in_dir):
+    for path in find_demo_files(in_dir):
         if not is_annotated(path):
             continue
         with load(path) as f:

@@ -1,6 +1,6 @@
 """The offline instruction generator: the task's stage plan aligned to the candidate segments.
 
-The BDDL goal gives the ordered stages (:func:`mugil_envs.stages.plan_for`) with their fine
+The BDDL goal gives the ordered stages (:func:`mugil_envs.tasks.stages.plan_for`) with their fine
 instructions -- the same vocabulary the environments report. Each step of the demo gets a
 symbol from its robot state: gripper open or closed, and the arm still (every joint within
 ``stopping_delta``), moving up, down or level (end-effector vertical speed against
@@ -29,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from mugil_envs.annotate.generator import SegmentRequest
-from mugil_envs.stages import plan_for
+from mugil_envs.tasks.stages import plan_for
 
 __all__ = ["SYMBOL_COSTS", "TemplateGenerator", "step_symbols"]
 

@@ -4,6 +4,6 @@
 ``mugil_envs.demos.load(path)`` opens official LIBERO files and ours alike.
 """
 
-from mugil_envs.demos.io import DemoFile, DemoFileError, arrays, load, write_demo_file
+from mugil_envs.demos.io import DemoFile, DemoFileError, arrays, find_demo_files, load, write_demo_file
 
-__all__ = ["DemoFile", "DemoFileError", "arrays", "load", "write_demo_file"]
+__all__ = ["DemoFile", "DemoFileError", "arrays", "find_demo_files", "load", "write_demo_file"]

@@ -22,12 +22,12 @@ import argparse
 import json
 import multiprocessing as mp
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from mugil_envs.suites import SUITES, TaskSpec, resolve_suites, select_tasks
+from mugil_envs.files import atomic_write, write_text_atomic
+from mugil_envs.tasks.suites import SUITES, TaskSpec, resolve_suites, select_tasks
 
 __all__ = ["DEMO_SEED_NAMESPACE", "demo_path", "demo_seed", "generate_task", "generate_tasks", "main"]
 
@@ -88,15 +88,12 @@ def generate_task(
             env = env or gym.make(f"MuGIL/{task.suite}", task_id=task.index, **env_kwargs)
             demo = record_episode(env, demo_seed(task, attempt))
             if demo is None:
-                _atomic_text(failed, "no demo: the scene failed the task's premises, or the expert the time limit\n")
+                write_text_atomic(failed, "no demo: the scene failed its premises, or the expert ran out of time\n")
                 continue
             import h5py
 
-            fd, tmp = tempfile.mkstemp(dir=parts, suffix=".tmp")
-            os.close(fd)
-            with h5py.File(tmp, "w") as f:
+            with atomic_write(done) as tmp, h5py.File(tmp, "w") as f:
                 _write_demo(f.create_group("demo"), demo)
-            os.replace(tmp, done)
     finally:
         if env is not None:
             env.close()
@@ -141,12 +138,6 @@ def _read_part(path: Path) -> dict:
 
 def _count(folder: Path, suffix: str) -> int:
     return sum(1 for _ in folder.glob(f"attempt_*{suffix}"))
-
-
-def _atomic_text(path: Path, text: str) -> None:
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def _worker(job: tuple) -> tuple[str, int, dict]:

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,41 +15,61 @@ import h5py
 import numpy as np
 
 from mugil_envs.demos.schema import DEMO_ATTRS, DEMO_DATASETS, FILE_ATTRS, LABEL_GROUP, OBS_DATASETS
-from mugil_envs.suites import SUITES, TaskSpec, suite_tasks
+from mugil_envs.files import atomic_write
+from mugil_envs.tasks.suites import SUITES, TaskSpec, suite_tasks
 
-__all__ = ["DemoFile", "DemoFileError", "arrays", "load", "write_demo_file"]
+__all__ = ["DEMO_FILE_PATTERN", "DemoFile", "DemoFileError", "arrays", "find_demo_files", "load", "write_demo_file"]
 
 
 class DemoFileError(ValueError):
     """A demonstration file that does not follow the LIBERO layout, or is of another task."""
 
 
+DEMO_FILE_PATTERN = "*_demo.hdf5"
+"""LIBERO's demo file naming (``<task name>_demo.hdf5``), which official files and ours share."""
+
+
+def find_demo_files(root: str | os.PathLike) -> list[Path]:
+    """The demo files under ``root`` (or ``root`` itself, if it is a file), sorted.
+
+    Matches :data:`DEMO_FILE_PATTERN` at any depth (``DIR/libero_object/<task>_demo.hdf5``) and skips
+    hidden files and folders: generation scratch (``.parts``) and temporaries of atomic writes.
+
+    Raises:
+        FileNotFoundError: ``root`` does not exist, or holds no demo file.
+    """
+    root = Path(root)
+    if root.is_file():
+        return [root]
+    if not root.is_dir():
+        raise FileNotFoundError(f"expected a folder of demo files or one demo file, got {root}, which does not exist")
+    files = sorted(
+        p for p in root.rglob(DEMO_FILE_PATTERN) if not any(s.startswith(".") for s in p.relative_to(root).parts)
+    )
+    if not files:
+        raise FileNotFoundError(
+            f"no {DEMO_FILE_PATTERN} files under {root} (expected DIR/<libero suite folder>/<task>_demo.hdf5)"
+        )
+    return files
+
+
 def write_demo_file(path: str | os.PathLike, task: TaskSpec, demos: list[dict], file_attrs: dict) -> None:
     """Write ``demos`` (from :func:`mugil_envs.demos.recorder.record_episode`) atomically to ``path``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    os.close(fd)
-    try:
-        with h5py.File(tmp, "w") as f:
-            data = f.create_group("data")
-            problem = {
-                "problem_name": task.name,
-                "domain_name": "robosuite",
-                "language_instruction": task.bddl_language,
-            }
-            data.attrs["problem_info"] = json.dumps(problem)
-            data.attrs["bddl_file_name"] = task.bddl_file
-            data.attrs["num_demos"] = len(demos)
-            data.attrs["total"] = sum(len(d["actions"]) for d in demos)
-            for key, value in file_attrs.items():
-                data.attrs[key] = value if isinstance(value, (str, int, float)) else json.dumps(value)
-            for i, demo in enumerate(demos):
-                _write_demo(data.create_group(f"demo_{i}"), demo)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
+    with atomic_write(path) as tmp, h5py.File(tmp, "w") as f:
+        data = f.create_group("data")
+        problem = {
+            "problem_name": task.name,
+            "domain_name": "robosuite",
+            "language_instruction": task.bddl_language,
+        }
+        data.attrs["problem_info"] = json.dumps(problem)
+        data.attrs["bddl_file_name"] = task.bddl_file
+        data.attrs["num_demos"] = len(demos)
+        data.attrs["total"] = sum(len(d["actions"]) for d in demos)
+        for key, value in file_attrs.items():
+            data.attrs[key] = value if isinstance(value, (str, int, float)) else json.dumps(value)
+        for i, demo in enumerate(demos):
+            _write_demo(data.create_group(f"demo_{i}"), demo)
 
 
 def _write_demo(group: h5py.Group, demo: dict) -> None:

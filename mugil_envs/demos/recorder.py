@@ -34,7 +34,7 @@ def record_episode(env, seed: int, init_state: int | str = SAMPLED) -> dict | No
     obs, info = env.reset(seed=seed, options={"init_state": init_state})
     if not info["premise_ok"]:  # the scene broke the task's BDDL :init (an object slid or fell while settling)
         return None
-    scene, tracker = env.unwrapped._scene, env.unwrapped._tracker
+    scene, tracker = env.unwrapped.scene, env.unwrapped.tracker
     expert = ScriptedExpert(env.unwrapped)
     expert.reset()
     cameras = {key: name for key, name in ((C.OBS_AGENTVIEW, "agentview"), (C.OBS_WRIST, "wrist")) if key in obs}

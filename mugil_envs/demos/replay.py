@@ -15,7 +15,7 @@ def replay_demo(demos: DemoFile, i: int, scene=None) -> bool:
     The gripper's command ramp is not part of the MuJoCo state; it is set to "open", the state the
     settle no-ops before every recorded demo leave it in.
     """
-    from mugil_envs.scene import LiberoScene
+    from mugil_envs.sim.scene import LiberoScene
 
     group = demos.demo(i)
     own = scene is None

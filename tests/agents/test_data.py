@@ -10,10 +10,10 @@ import pytest
 import torch
 from scipy import stats
 
-from agents.data import DemoDataset, EpochBatchSampler, MissingLabelsError, find_demo_files
-from mugil_envs.demos import DemoFileError, load
-from mugil_envs.instructions import both_instruction, non_semantic_instruction
-from mugil_envs.stages import plan_for
+from agents.data import DemoDataset, EpochBatchSampler, MissingLabelsError
+from mugil_envs.demos import DemoFileError, find_demo_files, load
+from mugil_envs.tasks.instructions import both_instruction, non_semantic_instruction
+from mugil_envs.tasks.stages import plan_for
 
 MUGIL = {"language_ratios": (0.6, 0.1, 0.3), "need_labels": True}
 

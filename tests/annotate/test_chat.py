@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from mugil_envs.annotate.chat import ChatGenerator, ChatReplyError, parse_reply
-from mugil_envs.annotate.generator import SegmentRequest, make_generator
+from mugil_envs.annotate.factory import make_generator
+from mugil_envs.annotate.generator import SegmentRequest
 from mugil_envs.annotate.keyframes import KeyframeParams, Kinematics
-from mugil_envs.suites import get_task
+from mugil_envs.tasks.suites import get_task
 
 TASK = get_task("LIBERO-Object", 0)
 

@@ -14,7 +14,7 @@ from mugil_envs.annotate.cli import main
 from mugil_envs.annotate.pipeline import ANNOTATION_ATTR
 from mugil_envs.demos import load
 from mugil_envs.demos.generate import demo_path
-from mugil_envs.stages import plan_for
+from mugil_envs.tasks.stages import plan_for
 
 pytestmark = pytest.mark.sim
 

@@ -4,11 +4,12 @@ import numpy as np
 import pytest
 
 from mugil_envs.annotate.assign import merge_segments
-from mugil_envs.annotate.generator import SegmentRequest, make_generator
+from mugil_envs.annotate.factory import make_generator
+from mugil_envs.annotate.generator import SegmentRequest
 from mugil_envs.annotate.keyframes import KeyframeParams, Kinematics, detect_keyframes
 from mugil_envs.annotate.template import TemplateGenerator
-from mugil_envs.stages import plan_for
-from mugil_envs.suites import get_task
+from mugil_envs.tasks.stages import plan_for
+from mugil_envs.tasks.suites import get_task
 
 TASK = get_task("LIBERO-Object", 0)  # reach, grasp, carry, place_in the alphabet soup
 PARAMS = KeyframeParams()

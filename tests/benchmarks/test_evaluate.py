@@ -19,8 +19,8 @@ import pytest
 from agents.reference import RandomAgent
 from benchmarks.evaluate import AgentFactory, EpisodeJournal, EvalSpec, evaluate
 from benchmarks.results import EpisodeRecord, ResultFileError, load_result
-from mugil_envs.stages import plan_for
-from mugil_envs.suites import get_task
+from mugil_envs.tasks.stages import plan_for
+from mugil_envs.tasks.suites import get_task
 
 FIXTURE = Path(__file__).parent / "fixtures" / "scripted-smoke-0000000005.json"
 STATE = {"obs_mode": "state"}

@@ -14,7 +14,7 @@ import pytest
 from benchmarks import leaderboard as lb
 from benchmarks.reported import REPORTED, rows_for
 from benchmarks.results import ResultFileError, load_result, load_results
-from mugil_envs.suites import EVAL_SUITES
+from mugil_envs.tasks.suites import EVAL_SUITES
 
 FIXTURES = Path(__file__).parent / "fixtures"
 
@@ -227,3 +227,23 @@ def test_ablation_keys_are_the_fields_mugil_adds_to_mdt_as_a_real_run_echoes_the
     assert set(ABLATIONS) <= set(echoed)
     for row in REPORTED:  # the paper's rows use the same keys
         assert set(row.config) <= set(ABLATIONS) and set(row.ablations) <= set(ABLATIONS)
+
+
+def test_task_table_counts_successes_and_names_each_failed_init_state(results):
+    from benchmarks.tables import task_table
+
+    scripted = next(r for r in results if r.agent["label"] == "scripted")
+    episodes = list(scripted.episodes)
+    first = episodes[0]
+    failed = type(first)(**{**first.__dict__, "episode": 7, "init_state": 7, "success": False, "furthest_stage": 1})
+    table = task_table([*episodes, failed])
+    row = next(line for line in table.splitlines() if line.startswith(f"| {first.suite} | {first.task_id} |"))
+    done = sum(e.success for e in episodes)
+    assert row == f"| {first.suite} | {first.task_id} | {done}/{len(episodes) + 1} | 7 (1/{first.num_stages}) |"
+
+
+def test_runner_rejects_a_task_id_out_of_range_before_any_work(tmp_path):
+    from benchmarks.run import main
+
+    with pytest.raises(ValueError, match="task_id"):
+        main(["--agent", "random", "--suite", "LIBERO-Goal", "--tasks", "10", "--out", str(tmp_path)])

@@ -22,7 +22,7 @@ def env(request):
 
 
 def test_render_frame(benchmark, env):
-    scene = env.unwrapped._scene
+    scene = env.unwrapped.scene
     frame = benchmark(lambda: scene.render(("agentview",), 128)["agentview"])
     assert frame.shape == (128, 128, 3) and frame.std() > 10  # a real image, not a blank buffer
 

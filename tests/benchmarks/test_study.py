@@ -8,8 +8,8 @@ from benchmarks import leaderboard as lb
 from benchmarks.comparison import bootstrap_difference, seed_spread
 from benchmarks.results import EpisodeRecord, RunResult
 from benchmarks.study import ARMS, jobs
-from mugil_envs.stages import plan_for
-from mugil_envs.suites import EVAL_SUITES, get_task
+from mugil_envs.tasks.stages import plan_for
+from mugil_envs.tasks.suites import EVAL_SUITES, get_task
 
 
 def test_jobs_cover_every_arm_and_put_first_seeds_first():

@@ -11,7 +11,7 @@ from mugil_envs.constants import STATE_DIM
 from mugil_envs.demos import DemoFileError, load, write_demo_file
 from mugil_envs.demos.generate import demo_path, generate_task
 from mugil_envs.demos.replay import replay_demo
-from mugil_envs.suites import get_task
+from mugil_envs.tasks.suites import get_task
 
 pytestmark = pytest.mark.sim
 TASK = get_task("LIBERO-Object", 0)

@@ -59,7 +59,7 @@ def test_fixture_placement_follows_the_seed_not_the_global_rng():
 
     def cabinet_position(seed):
         env.reset(seed=seed, options={"init_state": 0})
-        scene = env.unwrapped._scene
+        scene = env.unwrapped.scene
         return scene.sim.data.body_xpos[scene.base.obj_body_id["wooden_cabinet_1"]].copy()
 
     try:

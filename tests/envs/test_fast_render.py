@@ -12,7 +12,7 @@ import pytest
 import mugil_envs  # noqa: F401
 from benchmarks.perf.fidelity import psnr, ssim
 from mugil_envs.constants import OBS_AGENTVIEW
-from mugil_envs.meshes import Mesh, decimate, decimated_file, read_mesh, write_msh
+from mugil_envs.sim.meshes import Mesh, decimate, decimated_file, read_mesh, write_msh
 
 
 @pytest.fixture(scope="module")
@@ -78,8 +78,8 @@ def test_fast_frames_are_close_to_full_but_drawn_from_fewer_faces():
         frames = {q: env.reset(seed=0, options={"init_state": 0})[0][OBS_AGENTVIEW] for q, env in envs.items()}
         value = psnr(frames["full"], frames["fast"])
         assert 27 < value < float("inf") and ssim(frames["full"], frames["fast"]) > 0.9
-        fast_scene = envs["fast"].unwrapped._scene
-        assert fast_scene._fast.num_faces < 0.5 * int(fast_scene.sim.model._model.mesh_facenum.sum())
+        fast_scene = envs["fast"].unwrapped.scene
+        assert fast_scene.render_model.num_faces < 0.5 * int(fast_scene.model.mesh_facenum.sum())
     finally:
         for env in envs.values():
             env.close()

@@ -4,7 +4,7 @@ import gymnasium as gym
 import pytest
 
 import mugil_envs
-from mugil_envs.suites import SUITE_MAX_STEPS
+from mugil_envs.tasks.suites import SUITE_MAX_STEPS
 
 
 def test_ids_are_registered_with_string_entry_points():
@@ -24,7 +24,7 @@ def test_ids_are_registered_with_string_entry_points():
 
 def test_make_builds_no_simulator_until_reset():
     env = gym.make("MuGIL/LIBERO-10", task_id=3)
-    assert env.unwrapped._scene is None
+    assert env.unwrapped.scene is None
     assert env.unwrapped.task.index == 3
     assert env.observation_space["agentview_rgb"].shape == (128, 128, 3)
     env.close()

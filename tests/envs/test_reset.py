@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from mugil_envs.suites import get_task
+from mugil_envs.tasks.suites import get_task
 
 pytestmark = pytest.mark.sim
 
@@ -20,7 +20,7 @@ def _episodes(scene, actions):
 
 @pytest.mark.parametrize(("suite", "task_id"), [("LIBERO-10", 3), ("LIBERO-Goal", 7)])
 def test_soft_reset_episodes_equal_hard_reset_episodes(suite, task_id):
-    from mugil_envs.scene import LiberoScene
+    from mugil_envs.sim.scene import LiberoScene
 
     actions = np.random.default_rng(0).uniform(-1, 1, (15, 7))
     hard, soft = LiberoScene(get_task(suite, task_id), hard_reset=True), LiberoScene(get_task(suite, task_id))
@@ -35,7 +35,7 @@ def test_sampled_scenes_follow_the_seed_and_vary_like_libero_init_states():
     """``init_state="sampled"``: the seed decides the scene; objects and arm joints vary as in the fixed states."""
     import gymnasium as gym
 
-    from mugil_envs.scene import ROBOT_INIT_NOISE
+    from mugil_envs.sim.scene import ROBOT_INIT_NOISE
 
     env = gym.make("MuGIL/LIBERO-Goal", task_id=7, obs_mode="state")
     try:

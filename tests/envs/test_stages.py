@@ -5,9 +5,9 @@ from pathlib import Path
 
 import pytest
 
-from mugil_envs.stages import count_stage_reaches, plan_for
-from mugil_envs.suites import get_task, suite_tasks
-from mugil_envs.tasks import EVAL_SUITES, export
+from mugil_envs.tasks.export import EVAL_SUITES, export
+from mugil_envs.tasks.stages import count_stage_reaches, plan_for
+from mugil_envs.tasks.suites import get_task, suite_tasks
 
 SNAPSHOT = Path(__file__).with_name("snapshots") / "stage_plans.json"
 

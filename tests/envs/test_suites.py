@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from mugil_envs.suites import SUITE_MAX_STEPS, SUITES, TABLE_PATH, build_table_from_libero, get_task, suite_tasks
+from mugil_envs.tasks.suites import SUITE_MAX_STEPS, SUITES, TABLE_PATH, build_table_from_libero, get_task, suite_tasks
 
 
 def test_every_suite_has_its_tasks_in_order():

@@ -16,12 +16,12 @@ def _make(suite, task_id, init_state=0):
 
 
 def _eef(env):
-    scene = env._scene
+    scene = env.scene
     return scene.sim.data.site_xpos[scene.base.robots[0].eef_site_id].copy()
 
 
 def _fingers_yaw(env):
-    gripper, data = env._scene.base.robots[0].gripper, env._scene.sim.data
+    gripper, data = env.scene.base.robots[0].gripper, env.scene.sim.data
     left, right = (data.get_geom_xpos(gripper.important_geoms[k][0]) for k in ("left_fingerpad", "right_fingerpad"))
     return float(np.arctan2(*(left - right)[1::-1]))
 
@@ -41,7 +41,7 @@ def _move(env, target, gripper, steps=60, yaw=None):
 
 
 def _set_joint(env, joint, value):
-    scene = env._scene
+    scene = env.scene
     scene.sim.data.set_joint_qpos(joint, value)
     scene.sim.forward()
 
@@ -59,7 +59,7 @@ def test_zero_actions_stay_at_stage_zero_with_no_flags():
 
 def test_pick_and_place_walks_reach_grasp_carry_place_in_order():
     env = _make("LIBERO-Object", 0)
-    scene, obj = env._scene, "alphabet_soup_1"
+    scene, obj = env.scene, "alphabet_soup_1"
     joint = scene.base.objects_dict[obj].joints[-1]
     try:
         _move(env, _eef(env) + [0, 0, 0.1], -1)
@@ -88,9 +88,9 @@ def test_pick_and_place_walks_reach_grasp_carry_place_in_order():
 def _articulated_walk(suite, task_id, body, joint, value, approach, yaw=None):
     """Drive the gripper to ``body``'s handle through ``approach`` offsets, then set ``joint`` to ``value``."""
     env = _make(suite, task_id)
-    scene = env._scene
+    scene = env.scene
     try:
-        model, body_id = scene.sim.model._model, scene.sim.model.body_name2id(body)
+        model, body_id = scene.model, scene.sim.model.body_name2id(body)
         geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == body_id and model.geom_contype[g]]
         handle = min(geoms, key=lambda g: float(np.prod(model.geom_size[g])))  # the handle is its smallest geom
         target = scene.sim.data.geom_xpos[handle].copy()
@@ -140,7 +140,7 @@ def test_flags_latch_out_of_order_while_the_ordered_stage_waits():
 
 def test_push_reach_then_push():
     env = _make("LIBERO-Goal", 5)
-    scene = env._scene
+    scene = env.scene
     try:
         plate = scene.sim.data.body_xpos[scene.base.obj_body_id["plate_1"]].copy()
         info = _move(env, plate + [0, 0, 0.03], -1, steps=120)

@@ -30,7 +30,7 @@ from agents.mugil.config import MuGILConfig
 from agents.train import train
 from mugil_envs.demos import DemoFileError, load, write_demo_file
 from mugil_envs.env import LiberoEnv
-from mugil_envs.suites import get_task
+from mugil_envs.tasks.suites import get_task
 
 OBJECT_0, OBJECT_1 = get_task("LIBERO-Object", 0), get_task("LIBERO-Object", 1)
 
@@ -174,6 +174,6 @@ def test_no_working_gl_backend_names_mujoco_gl_and_the_packages(broken):
     env = {**os.environ, **broken}
     done = subprocess.run([sys.executable, "-c", _RENDER], env=env, capture_output=True, text=True, timeout=120)
     assert done.returncode != 0
-    assert "mugil_envs.gl.GLBackendError: " in done.stderr, done.stderr[-2000:]
+    assert "mugil_envs.sim.gl.GLBackendError: " in done.stderr, done.stderr[-2000:]
     for needle in (f"MUJOCO_GL={broken['MUJOCO_GL']!r}", "MUJOCO_GL=egl", "MUJOCO_GL=osmesa", "libegl1", "libosmesa6"):
         assert needle in done.stderr

@@ -7,12 +7,12 @@ import tempfile
 import numpy as np
 import pytest
 
+from benchmarks import premises
 from benchmarks.evaluate import AgentFactory, EvalSpec, evaluate
-from mugil_envs import premises
-from mugil_envs.bddl import load_problem
 from mugil_envs.env import LiberoEnv
-from mugil_envs.premises import failing_premises, holds, is_zone_atom
-from mugil_envs.suites import get_task
+from mugil_envs.tasks.bddl import load_problem
+from mugil_envs.tasks.premises import failing_premises, holds, is_zone_atom
+from mugil_envs.tasks.suites import get_task
 
 pytestmark = pytest.mark.sim
 BOWL_ON_RAMEKIN = ("on", "akita_black_bowl_1", "glazed_rim_porcelain_ramekin_1")
@@ -34,7 +34,7 @@ def test_reset_reports_premise_ok_and_a_displaced_object_breaks_its_atoms():
     env = LiberoEnv(task.suite, task_id=task.index, obs_mode="state")
     try:
         _, info = env.reset(seed=0, options={"init_state": 0})
-        scene = env._scene
+        scene = env.scene
         assert info["premise_ok"] is True and failing_premises(scene, problem) == ()
         assert "premise_ok" not in env.step(np.zeros(7))[-1]  # reset-time only
         strict = failing_premises(scene, problem, strict=True)  # LIBERO's literal zone check fails the shipped state

@@ -16,11 +16,12 @@ from __future__ import annotations
 import hashlib
 import os
 import struct
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from mugil_envs.files import atomic_write
 
 __all__ = ["ALGORITHM_VERSION", "Mesh", "cache_dir", "decimate", "decimated_file", "read_mesh", "write_msh"]
 
@@ -119,14 +120,8 @@ def decimated_file(
     if not texcoords:
         mesh.texcoords = None
     mesh = decimate(mesh, max_faces, min_fraction)
-    fd, tmp = tempfile.mkstemp(dir=target.parent, suffix=".tmp")
-    os.close(fd)
-    try:
+    with atomic_write(target) as tmp:  # readers never see a partial file
         write_msh(mesh, tmp)
-        os.replace(tmp, target)  # atomic: readers never see a partial file
-    except BaseException:
-        os.unlink(tmp)
-        raise
     return target
 
 

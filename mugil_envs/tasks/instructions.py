@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import re
 
-from mugil_envs.bddl import Problem
+from mugil_envs.tasks.bddl import Problem
 
 __all__ = ["both_instruction", "fine_instruction", "name_of", "non_semantic_instruction"]
 

@@ -1,7 +1,7 @@
 """``render_quality="fast"``: a render-only copy of the physics model with decimated visual meshes.
 
 The copy is compiled once per physics model from the same MJCF with every mesh that only visual
-geoms use replaced by its decimated, cached ``.msh`` (:mod:`mugil_envs.meshes`). Multisampling
+geoms use replaced by its decimated, cached ``.msh`` (:mod:`mugil_envs.sim.meshes`). Multisampling
 stays on: without it, edges alone cost ~10 dB PSNR against ``full`` at 128².
 
 Before each frame the physics state is mirrored into the copy: joint positions, mocap poses,
@@ -16,7 +16,7 @@ import xml.etree.ElementTree as ET
 import mujoco
 import numpy as np
 
-from mugil_envs.meshes import decimated_file
+from mugil_envs.sim.meshes import decimated_file
 
 __all__ = ["DEFAULT_MAX_FACES", "DEFAULT_MIN_FRACTION", "FastRenderModel"]
 

@@ -16,7 +16,7 @@ import numpy as np
 from mujoco import gl_context  # EGL / OSMesa / GLFW from MUJOCO_GL; registers its atexit first
 
 from mugil_envs.constants import MUJOCO_CAMERAS
-from mugil_envs.gl import gl_error
+from mugil_envs.sim.gl import gl_error
 
 __all__ = ["SceneRenderer"]
 

@@ -14,10 +14,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from mugil_envs.scene import ARTICULATED_JOINT_TYPES
-from mugil_envs.stages import Stage, StagePlan
+from mugil_envs.constants import ARTICULATED_JOINT_TYPES
+from mugil_envs.tasks.stages import Stage, StagePlan
 
-__all__ = ["REACH_KINDS", "REACH_MARGIN", "StageTracker", "descends"]
+__all__ = ["REACH_KINDS", "REACH_MARGIN", "StageTracker"]
 
 REACH_MARGIN = 0.03
 """Gripper-to-geometry distance (m) under which a reach stage holds."""
@@ -25,7 +25,7 @@ REACH_KINDS = ("reach", "reach_handle", "reach_door", "reach_knob")
 
 
 class StageTracker:
-    """Stage predicates of ``plan`` on ``scene`` (a :class:`mugil_envs.scene.LiberoScene`)."""
+    """Stage predicates of ``plan`` on ``scene`` (a :class:`mugil_envs.sim.scene.LiberoScene`)."""
 
     def __init__(self, plan: StagePlan, scene):
         self.plan = plan
@@ -33,11 +33,6 @@ class StageTracker:
         self._geoms = {s.obj: self._geoms_of(s) for s in plan.stages if s.kind in REACH_KINDS}
         self._grasp_cache: dict[str, bool] = {}
         self.reset()
-
-    @property
-    def _model(self):
-        """The raw MuJoCo model, read each time: a hard reset (sampled scenes) builds a new one."""
-        return self.scene.sim.model._model
 
     def reset(self) -> None:
         """Forget progress (call after the scene is reset)."""
@@ -80,21 +75,21 @@ class StageTracker:
         if s.kind in REACH_KINDS:
             return self._gripper_distance(s.obj) < REACH_MARGIN
         if s.kind == "grasp":
-            return self._grasped(s.obj)
+            return self.is_grasped(s.obj)
         if s.kind == "carry":
-            return self._grasped(s.obj) and self._over(s.obj, s.target)
+            return self.is_grasped(s.obj) and self._over(s.obj, s.target)
         if s.kind in ("place_on", "place_in"):
-            return self._goal(s) and not self._grasped(s.obj)
-        return self._goal(s)  # open, close, turn_on, turn_off, push
+            return self.goal_holds(s) and not self.is_grasped(s.obj)
+        return self.goal_holds(s)  # open, close, turn_on, turn_off, push
 
-    def _goal(self, s: Stage) -> bool:
-        return bool(self.scene.base._eval_predicate(list(s.goal)))
+    def goal_holds(self, s: Stage) -> bool:
+        """Whether stage ``s``'s BDDL goal atom holds now."""
+        return self.scene.eval_predicate(s.goal)
 
-    def _grasped(self, obj: str) -> bool:
+    def is_grasped(self, obj: str) -> bool:
+        """Whether the robot holds ``obj`` (one contact scan per object between two :meth:`update` calls)."""
         if obj not in self._grasp_cache:
-            base = self.scene.base
-            grasp = base._check_grasp(gripper=base.robots[0].gripper, object_geoms=base.objects_dict[obj])
-            self._grasp_cache[obj] = bool(grasp)
+            self._grasp_cache[obj] = self.scene.is_grasped(obj)
         return self._grasp_cache[obj]
 
     def _eef(self) -> np.ndarray:
@@ -103,7 +98,7 @@ class StageTracker:
 
     def _gripper_distance(self, obj: str) -> float:
         """Distance from the grip site to the nearest geom's box (boxes) or bounding sphere (others)."""
-        data, model = self.scene.sim.data._data, self._model
+        data, model = self.scene.data, self.scene.model
         eef = self._eef()
         best = np.inf
         for g in self._geoms[obj]:
@@ -129,23 +124,15 @@ class StageTracker:
 
     def _geoms_of(self, s: Stage) -> list[int]:
         """Geoms a reach stage approaches: the object's, or the moving part of a fixture."""
-        model = self._model
         # reach: a movable object; reach_handle / _door / _knob: the body the fixture's joint moves
-        root = self.scene.base.obj_body_id[s.obj] if s.kind == "reach" else self._moving_body(s.obj)
-        bodies = {root} | {b for b in range(model.nbody) if descends(model, b, root)}
-        return [g for g in range(model.ngeom) if model.geom_bodyid[g] in bodies and model.geom_contype[g]]
+        root = self.scene.base.obj_body_id[s.obj] if s.kind == "reach" else self.moving_body(s.obj)
+        return self.scene.collision_geoms(root)
 
-    def _moving_body(self, name: str) -> int:
-        base, model = self.scene.base, self.scene.sim.model
+    def moving_body(self, name: str) -> int:
+        """The body that fixture ``name``'s (first) slide or hinge joint moves: a drawer, door or knob."""
+        base, names, model = self.scene.base, self.scene.sim.model, self.scene.model
         holder = base.object_sites_dict.get(name) or base.get_object(name)
-        joints = [j for j in holder.joints if model._model.jnt_type[model.joint_name2id(j)] in ARTICULATED_JOINT_TYPES]
+        joints = [j for j in holder.joints if model.jnt_type[names.joint_name2id(j)] in ARTICULATED_JOINT_TYPES]
         if not joints:
             raise ValueError(f"{name} has no slide or hinge joint to act on")
-        return int(model._model.jnt_bodyid[model.joint_name2id(joints[0])])
-
-
-def descends(model, body: int, root: int) -> bool:
-    """Whether ``body`` is ``root`` or below it in the kinematic tree (the world body never is)."""
-    while body not in (0, root):
-        body = int(model.body_parentid[body])
-    return body == root and body != 0
+        return int(model.jnt_bodyid[names.joint_name2id(joints[0])])

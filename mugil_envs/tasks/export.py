@@ -1,6 +1,6 @@
 """``python -m mugil_envs.tasks --suite LIBERO-10 --format md|json``: every task's stage plan.
 
-The Markdown for the four evaluation suites is committed as ``mugil_envs/TASKS.md`` so the
+The Markdown for the four evaluation suites is committed as ``mugil_envs/tasks/TASKS.md`` so the
 decomposition can be reviewed (``python -m mugil_envs.tasks --suite eval --format md``).
 """
 
@@ -9,8 +9,8 @@ from __future__ import annotations
 import argparse
 import json
 
-from mugil_envs.stages import plan_for
-from mugil_envs.suites import EVAL_SUITES, SUITES, suite_tasks
+from mugil_envs.tasks.stages import plan_for
+from mugil_envs.tasks.suites import EVAL_SUITES, SUITES, suite_tasks
 
 
 def export(suites: tuple[str, ...]) -> list[dict]:
@@ -59,6 +59,3 @@ def main(argv: list[str] | None = None) -> None:
     rows = export(suites)
     print(to_markdown(rows) if args.format == "md" else json.dumps(rows, indent=1))
 
-
-if __name__ == "__main__":
-    main()

@@ -8,7 +8,7 @@ from functools import cache
 
 from bddl.parsing import scan_tokens
 
-from mugil_envs.suites import TaskSpec
+from mugil_envs.tasks.suites import TaskSpec
 
 __all__ = ["Problem", "load_problem"]
 

@@ -1,7 +1,7 @@
 """The frozen task table: the single source of every suite, task id and language.
 
 The table lives in ``data/tasks.json`` and is generated from the installed LIBERO package
-(``python -m mugil_envs.suites --regenerate``); a test checks it still matches. Loading it
+(``python -m mugil_envs.tasks.suites --regenerate``); a test checks it still matches. Loading it
 imports neither LIBERO nor MuJoCo, so registration and the fast tests stay cheap.
 """
 
@@ -14,6 +14,8 @@ import os
 from dataclasses import asdict, dataclass
 from functools import cache
 from pathlib import Path
+
+from mugil_envs.files import write_json_atomic
 
 __all__ = [
     "EVAL_SUITES",
@@ -190,9 +192,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.regenerate:
         rows = build_table_from_libero()
-        tmp = TABLE_PATH.with_suffix(".tmp")
-        tmp.write_text(json.dumps(rows, indent=1) + "\n")
-        tmp.replace(TABLE_PATH)
+        write_json_atomic(TABLE_PATH, rows)
         print(f"wrote {len(rows)} tasks to {TABLE_PATH}")
         return
     for task in all_tasks():

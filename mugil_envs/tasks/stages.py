@@ -26,9 +26,9 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from functools import cache
 
-from mugil_envs.bddl import Predicate, Problem, load_problem
-from mugil_envs.instructions import both_instruction, fine_instruction, non_semantic_instruction
-from mugil_envs.suites import TaskSpec
+from mugil_envs.tasks.bddl import Predicate, Problem, load_problem
+from mugil_envs.tasks.instructions import both_instruction, fine_instruction, non_semantic_instruction
+from mugil_envs.tasks.suites import TaskSpec
 
 __all__ = ["Stage", "StagePlan", "count_stage_reaches", "plan_for"]
 

@@ -1,0 +1,73 @@
+"""Atomic file writes: a reader sees the old file or the new one, never a partial one.
+
+Every file the project writes that a later run reads (demo files and their parts, annotated copies,
+checkpoints, result files, mesh and embedding caches, the task table) goes through :func:`atomic_write`:
+a temporary file in the target's folder, flushed to disk, given the usual permissions (``0666`` less
+the umask: ``mkstemp`` makes ``0600``), then moved over the target with ``os.replace``. A write that
+fails or is killed leaves at most a hidden ``.<name>.*.tmp`` file beside the target, which no
+reader looks at.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+__all__ = ["atomic_write", "write_bytes_atomic", "write_json_atomic", "write_text_atomic"]
+
+
+@contextmanager
+def atomic_write(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; when the block ends cleanly, it becomes ``path``.
+
+    Write the file with anything that takes a path (``h5py.File``, ``torch.save``, ``np.savez`` with a
+    ``suffix`` ending in ``.npz``). On an exception the temporary file is removed and ``path`` is
+    untouched. The parent folder is created.
+
+    Example::
+
+        with atomic_write(out / "task_demo.hdf5") as tmp, h5py.File(tmp, "w") as f:
+            f["data"] = ...
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        yield tmp
+        with open(tmp, "rb+") as f:  # the writer may have closed it without an fsync
+            os.fsync(f.fileno())
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically; returns ``path``."""
+    with atomic_write(path) as tmp:
+        tmp.write_bytes(data)
+    return Path(path)
+
+
+def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically; returns ``path``."""
+    return write_bytes_atomic(path, text.encode())
+
+
+def write_json_atomic(path: str | os.PathLike, data: Any) -> Path:
+    """Write ``data`` as indented JSON (with a final newline) to ``path`` atomically; returns ``path``."""
+    return write_text_atomic(path, json.dumps(data, indent=1) + "\n")
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
