@@ -1,0 +1,163 @@
+"""The worker side: one agent and one env running episodes, and the per-episode recording hook."""
+
+from __future__ import annotations
+
+import random
+import socket
+import sys
+import time
+from collections.abc import Callable
+from typing import Any, Protocol
+
+import numpy as np
+
+from benchmarks.evaluate.spec import EpisodeSpec, EvalSpec
+from benchmarks.results import (
+    EpisodeRecord,
+)
+from mugil_envs import env_id
+from mugil_envs.annotate.assign import first_segment_of_class
+
+__all__ = ["EpisodeRecorder", "EpisodeRunner", "RecorderFactory", "init_worker", "run_in_worker"]
+
+class EpisodeRecorder(Protocol):
+    """Per-episode hook, called in the worker (e.g. a rerun recording)."""
+
+    def step(self, t: int, obs: dict[str, np.ndarray], info: dict[str, Any], language: str, action: np.ndarray) -> None:
+        """Policy step ``t``: the observation and info the agent saw, the language in force, its action."""
+
+    def finish(self, obs: dict[str, np.ndarray], info: dict[str, Any], record: EpisodeRecord) -> None:
+        """The final observation and info, and the episode's record."""
+
+
+RecorderFactory = Callable[[EpisodeSpec, Any], EpisodeRecorder]
+"""Picklable ``(episode, env) -> EpisodeRecorder``, called in the worker after ``env.reset``."""
+
+
+# --- worker side ---------------------------------------------------------------------------
+
+
+class EpisodeRunner:
+    """One agent and one env (rebuilt when the suite changes) in one process; runs episodes."""
+
+    def __init__(self, spec: EvalSpec, env_kwargs: dict[str, Any], recorder: RecorderFactory | None = None):
+        from mugil_envs.sim.gl import configure_headless_gl
+
+        configure_headless_gl()
+        self.spec = spec
+        self.env_kwargs = dict(env_kwargs)
+        self.recorder = recorder
+        self.agent = spec.agent()
+        if "torch" in sys.modules:  # a process per core: more intra-op threads only contend (20 ms vs 2.4 s a chunk)
+            sys.modules["torch"].set_num_threads(1)
+        self._env = None
+        self._suite: str | None = None
+
+    def _env_for(self, suite: str):
+        if self._suite != suite:
+            import gymnasium as gym
+
+            self.close()
+            self._env = gym.make(
+                env_id(suite),
+                max_episode_steps=self.spec.step_limit(suite),
+                settle_steps=self.spec.settle_steps,
+                **self.env_kwargs,
+            )
+            self._suite = suite
+        return self._env
+
+    def run(self, episode: EpisodeSpec) -> dict[str, Any]:
+        """Run ``episode``; returns its :class:`EpisodeRecord` as a dict (plain types cross processes)."""
+        try:
+            return self._run(episode).to_dict()
+        except Exception as e:
+            raise RuntimeError(f"{episode} failed: {type(e).__name__}: {e}") from e
+
+    def _run(self, episode: EpisodeSpec) -> EpisodeRecord:
+        start = time.perf_counter()
+        env = self._env_for(episode.suite)
+        _seed_globals(episode.seed)
+        obs, info = env.reset(seed=episode.seed, options={"task_id": episode.task_id, "init_state": episode.init_state})
+        self.agent.reset(env)
+        recorder = self.recorder(episode, env) if self.recorder is not None else None
+        premise = info.get("premise_ok")
+        first: list[int | None] = [0 if f else None for f in info["stages_reached"]]
+        steps, success = 0, bool(info["is_success"])
+        while True:
+            language = self._language(env, obs, info)
+            action = np.asarray(self.agent.select_action(obs, language), np.float32)
+            if recorder is not None:
+                recorder.step(steps, obs, info, language, action)
+            obs, _, terminated, truncated, info = env.step(action)
+            steps += 1
+            success = success or bool(info["is_success"])
+            first = [s if s is not None or not f else steps for s, f in zip(first, info["stages_reached"], strict=True)]
+            if terminated or truncated:
+                break
+        record = EpisodeRecord(
+            suite=episode.suite,
+            task_id=episode.task_id,
+            task_name=info["task_name"],
+            episode=episode.episode,
+            init_state=episode.init_state,
+            seed=episode.seed,
+            success=success,
+            steps=steps,
+            num_stages=int(info["num_stages"]),
+            stages_reached=[bool(f) for f in info["stages_reached"]],
+            furthest_stage=int(info["stage"]),
+            stage_first_step=first,
+            premise_ok=None if premise is None else bool(premise),
+            host=socket.gethostname(),
+            wall_s=round(time.perf_counter() - start, 3),
+        )
+        if recorder is not None:
+            recorder.finish(obs, info, record)
+        return record
+
+    def _language(self, env, obs: dict[str, np.ndarray], info: dict[str, Any]) -> str:
+        mode = self.spec.language
+        if mode == "coarse":
+            return info["instruction"]["coarse"]
+        if mode == "oracle-fine":
+            return info["instruction"]["fine"]
+        classes = int(self.agent.num_stage_classes)
+        stage_class = self.agent.predict_stage(obs, info["instruction"]["coarse"])
+        if isinstance(stage_class, bool) or not isinstance(stage_class, int | np.integer) \
+                or not 0 <= stage_class < classes:  # fmt: skip
+            raise ValueError(
+                f"{self.agent.name}.predict_stage must return an int in [0, {classes}), got {stage_class!r}"
+            )
+        stage = first_segment_of_class(int(stage_class), int(info["num_stages"]), classes)
+        return env.unwrapped.plan.instruction(stage)["fine"]
+
+    def close(self) -> None:
+        """Close the env (frees the simulation and its GL context)."""
+        if self._env is not None:
+            self._env.close()
+            self._env, self._suite = None, None
+
+
+def _seed_globals(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed)
+    if "torch" in sys.modules:  # only agents that use torch import it
+        sys.modules["torch"].manual_seed(seed)
+
+
+_RUNNER: EpisodeRunner | None = None
+
+
+def init_worker(spec: EvalSpec, env_kwargs: dict[str, Any], recorder: RecorderFactory | None) -> None:
+    """A pool worker's initializer: build this process's :class:`EpisodeRunner`."""
+    global _RUNNER
+    from multiprocessing.util import Finalize
+
+    _RUNNER = EpisodeRunner(spec, env_kwargs, recorder)
+    Finalize(_RUNNER, _RUNNER.close, exitpriority=10)  # pool workers leave through os._exit: no atexit
+
+
+def run_in_worker(episode: EpisodeSpec) -> dict[str, Any]:
+    """Run ``episode`` on this worker's runner; the record as a dict (picklable)."""
+    return _RUNNER.run(episode)
