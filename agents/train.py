@@ -24,6 +24,8 @@ import os
 import sys
 import time
 from collections import defaultdict
+from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -153,42 +155,85 @@ def train(
     if threads or dev.type == "cpu":
         torch.set_num_threads(threads or 1)
     try:
-        return _run(agent, cls, config, preset, Path(data), out, payload, rank, world, dev, cache_dir,
-                    log_every, save_every, progress)  # fmt: skip
+        job = _Job(agent, cls, config, preset, Path(data), out, payload, rank, world, dev, cache_dir,
+                   log_every or max(1, min(50, config.steps_per_epoch // 4)), save_every or config.steps_per_epoch,
+                   progress)  # fmt: skip
+        return _run(job)
     finally:
         if world > 1:
             dist.destroy_process_group()
 
 
-def _run(agent: str, cls: type, config: MDTConfig, preset: str, data: Path, out: Path, payload: dict | None,
-         rank: int, world: int, device: torch.device, cache_dir: str | os.PathLike | None, log_every: int | None,
-         save_every: int | None, progress: bool) -> Path:  # fmt: skip
-    """One process's share of :func:`train`: data, vocabulary, model, optimiser, then the loop."""
-    if config.batch_size % world:
-        raise ValueError(f"batch_size {config.batch_size} must be divisible by the {world} processes")
+@dataclass
+class _Job:
+    """One process's share of :func:`train`: what to train, where, and this process's place in the run."""
 
-    def say(text: str) -> None:
-        if rank == 0:
+    agent: str
+    cls: type
+    config: MDTConfig
+    preset: str
+    data: Path
+    out: Path
+    payload: dict | None  # the checkpoint to resume, or None
+    rank: int
+    world: int
+    device: torch.device
+    cache_dir: str | os.PathLike | None
+    log_every: int
+    save_every: int
+    progress: bool
+
+    def say(self, text: str) -> None:
+        """Print on rank 0 only."""
+        if self.rank == 0:
             print(text, flush=True)
 
+
+@dataclass
+class _State:
+    """What the loop updates, and what it saves."""
+
+    dataset: DemoDataset
+    vocabulary: Any
+    policy: nn.Module
+    ema: EMA
+    optimizer: torch.optim.Optimizer
+    schedule: torch.optim.lr_scheduler.LambdaLR
+    step: int
+    history: list[dict]
+
+
+def _run(job: _Job) -> Path:
+    """Data, vocabulary, model and optimiser (:func:`_build`), then the loop (:func:`_loop`)."""
+    if job.config.batch_size % job.world:
+        raise ValueError(f"batch_size {job.config.batch_size} must be divisible by the {job.world} processes")
+    state = _build(job)
+    _loop(job, state)
+    job.say(f"saved {job.out / CHECKPOINT} (step {state.step})")
+    return job.out / CHECKPOINT
+
+
+def _build(job: _Job) -> _State:
+    config, payload = job.config, job.payload
     torch.manual_seed(config.seed)  # identical initial weights on every rank
-    dataset = DemoDataset(data, seed=config.seed, **cls.dataset_kwargs(config))
-    say(f"data: {len(dataset)} samples, {len(dataset.tasks)} tasks, {len(dataset.demo_lengths)} demos from "
-        f"{len(dataset.files)} files in {dataset.load_seconds:.1f} s")  # fmt: skip
+    dataset = DemoDataset(job.data, seed=config.seed, **job.cls.dataset_kwargs(config))
+    job.say(f"data: {len(dataset)} samples, {len(dataset.tasks)} tasks, {len(dataset.demo_lengths)} demos from "
+            f"{len(dataset.files)} files in {dataset.load_seconds:.1f} s")  # fmt: skip
     for turn in range(2):  # rank 0 embeds (and caches) the vocabulary first; the others read its cache
-        if (rank == 0) == (turn == 0):
-            vocabulary = build_vocabulary(dataset.texts, config.language_encoder, cache_dir)
-        if world > 1:
+        if (job.rank == 0) == (turn == 0):
+            vocabulary = build_vocabulary(dataset.texts, config.language_encoder, job.cache_dir)
+        if job.world > 1:
             dist.barrier()
     if payload is not None and payload["vocabulary"]["texts"][: len(dataset.texts)] != dataset.texts:
-        raise ValueError(f"{data}: the instructions differ from the checkpoint's (other data than the run's?)")
+        raise ValueError(f"{job.data}: the instructions differ from the checkpoint's (other data than the run's?)")
     dataset.set_vocabulary(vocabulary)
-    policy = cls(config, **cls.policy_kwargs(dataset, vocabulary))
+    policy = job.cls(config, **job.cls.policy_kwargs(dataset, vocabulary))
     if config.obs_mode == "state":
         policy.normalizer.fit(dataset.low_dim)
-    policy.to(device)
-    table = f" (Table I reports {PAPER_PARAMETERS / 1e6:.1f} M with two cameras)" if preset.startswith("paper") else ""
-    say(f"{agent} ({preset}): {policy.num_parameters() / 1e6:.2f} M trainable parameters{table}")
+    policy.to(job.device)
+    paper = job.preset.startswith("paper")
+    table = f" (Table I reports {PAPER_PARAMETERS / 1e6:.1f} M with two cameras)" if paper else ""
+    job.say(f"{job.agent} ({job.preset}): {policy.num_parameters() / 1e6:.2f} M trainable parameters{table}")
     ema = EMA(policy, config.ema_max_decay)
     optimizer = torch.optim.AdamW(policy.parameters(), lr=config.lr, betas=config.betas,
                                   weight_decay=config.weight_decay)  # fmt: skip
@@ -202,72 +247,88 @@ def _run(agent: str, cls: type, config: MDTConfig, preset: str, data: Path, out:
         optimizer.load_state_dict(payload["optimizer"])
         schedule.load_state_dict(payload["scheduler"])
         step, history = payload["step"], payload["history"]
-        say(f"resumed {out / CHECKPOINT} at step {step} of {max_steps}")
+        job.say(f"resumed {job.out / CHECKPOINT} at step {step} of {max_steps}")
+    return _State(dataset, vocabulary, policy, ema, optimizer, schedule, step, history)
+
+
+def _batches(job: _Job, state: _State) -> Iterator[dict[str, torch.Tensor]]:
+    """The loader's batches from ``state.step`` on, every generator where an uninterrupted run would have it."""
+    config, dataset, step, rank = job.config, state.dataset, state.step, job.rank
     torch.manual_seed(config.seed + 1_000 * rank + 7_919 * step)  # noise, masks, shifts: fresh per rank and resume
     dataset.generator.manual_seed(config.seed + 1_000 * rank + 7_919 * step + 1)
-    model = _LossModule(policy)
-    if world > 1:
-        model = nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
-    sampler = EpochBatchSampler(len(dataset), config.batch_size // world, config.seed, rank, world, start_batch=step)
+    sampler = EpochBatchSampler(len(dataset), config.batch_size // job.world, config.seed, rank, job.world,
+                                start_batch=step)  # fmt: skip
     batches = iter(
-        DataLoader(dataset, batch_sampler=sampler, collate_fn=collate_batch, pin_memory=device.type == "cuda")
+        DataLoader(dataset, batch_sampler=sampler, collate_fn=collate_batch, pin_memory=job.device.type == "cuda")
     )
-    if payload is not None and "rng" in payload and world == 1:  # continue the interrupted streams exactly
+    payload = job.payload
+    if payload is not None and "rng" in payload and job.world == 1:  # continue the interrupted streams exactly
         torch.set_rng_state(payload["rng"]["torch"])  # after the loader's iterator, which draws from it
         dataset.generator.set_state(payload["rng"]["data"])
-    log_every = log_every or max(1, min(50, config.steps_per_epoch // 4))
-    save_every = save_every or config.steps_per_epoch
-    out.mkdir(parents=True, exist_ok=True)
-    if rank == 0:
-        record = {"agent": agent, "preset": preset, **config.to_dict()}
-        write_text_atomic(out / "config.json", json.dumps(record, indent=2))
+    return batches
+
+
+def _loop(job: _Job, state: _State) -> None:
+    config, policy, optimizer, schedule = job.config, state.policy, state.optimizer, state.schedule
+    model = _LossModule(policy)
+    if job.world > 1:
+        device_ids = [job.device.index] if job.device.type == "cuda" else None
+        model = nn.parallel.DistributedDataParallel(model, device_ids=device_ids)
+    batches = _batches(job, state)
+    job.out.mkdir(parents=True, exist_ok=True)
+    if job.rank == 0:
+        record = {"agent": job.agent, "preset": job.preset, **config.to_dict()}
+        write_text_atomic(job.out / "config.json", json.dumps(record, indent=2))
     window: dict[str, list[float]] = defaultdict(list)
     data_time = step_time = 0.0
-    bar = tqdm(total=max_steps, initial=step, desc=f"{agent} {preset}", disable=rank != 0 or not progress,
-               dynamic_ncols=True)  # fmt: skip
+    bar = tqdm(total=config.max_steps, initial=state.step, desc=f"{job.agent} {job.preset}",
+               disable=job.rank != 0 or not job.progress, dynamic_ncols=True)  # fmt: skip
     policy.train()
-    while step < max_steps:
+    while state.step < config.max_steps:
         t0 = time.perf_counter()
-        batch = {k: v.to(device, non_blocking=True) for k, v in next(batches).items()}
+        batch = {k: v.to(job.device, non_blocking=True) for k, v in next(batches).items()}
         t1 = time.perf_counter()
         loss, metrics = model(batch)
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
         schedule.step()
-        step += 1
-        ema.update(policy, step)
+        state.step += 1
+        state.ema.update(policy, state.step)
         data_time += t1 - t0
         step_time += time.perf_counter() - t0
         for k, v in metrics.items():
             window[k].append(v)
         bar.update(1)
-        if step % log_every == 0 or step == max_steps:
+        if state.step % job.log_every == 0 or state.step == config.max_steps:
             n = len(window["loss"])
-            row = {"step": step, "epoch": step / config.steps_per_epoch, "lr": schedule.get_last_lr()[0],
+            row = {"step": state.step, "epoch": state.step / config.steps_per_epoch, "lr": schedule.get_last_lr()[0],
                    **{k: sum(v) / len(v) for k, v in window.items()},
                    "samples_per_s": n * config.batch_size / step_time, "data_share": data_time / step_time}  # fmt: skip
-            history.append(row)
+            state.history.append(row)
             window.clear()
             data_time = step_time = 0.0
             bar.set_postfix(loss=f"{row['loss']:.4f}", sps=f"{row['samples_per_s']:.0f}")
-            if rank == 0:
-                _write_curves(out, history)
-        if step % save_every == 0 or step == max_steps:
-            if rank == 0:
-                save_checkpoint(out / CHECKPOINT, {
-                    **agent_payload(ema.module, vocabulary, env_kwargs(config, dataset), preset),
-                    "model": policy.state_dict(), "optimizer": optimizer.state_dict(),
-                    "scheduler": schedule.state_dict(), "step": step, "history": history,
-                    "rng": {"torch": torch.get_rng_state(), "data": dataset.generator.get_state()},
-                    "data": {"path": str(data), "files": [str(f) for f in dataset.files], "samples": len(dataset),
-                             "initial_states": sorted(dataset.initial_states)},
-                })  # fmt: skip
-            if world > 1:
+            if job.rank == 0:
+                _write_curves(job.out, state.history)
+        if state.step % job.save_every == 0 or state.step == config.max_steps:
+            if job.rank == 0:
+                _save(job, state)
+            if job.world > 1:
                 dist.barrier()
     bar.close()
-    say(f"saved {out / CHECKPOINT} (step {step})")
-    return out / CHECKPOINT
+
+
+def _save(job: _Job, state: _State) -> None:
+    dataset = state.dataset
+    save_checkpoint(job.out / CHECKPOINT, {
+        **agent_payload(state.ema.module, state.vocabulary, env_kwargs(job.config, dataset), job.preset),
+        "model": state.policy.state_dict(), "optimizer": state.optimizer.state_dict(),
+        "scheduler": state.schedule.state_dict(), "step": state.step, "history": state.history,
+        "rng": {"torch": torch.get_rng_state(), "data": dataset.generator.get_state()},
+        "data": {"path": str(job.data), "files": [str(f) for f in dataset.files], "samples": len(dataset),
+                 "initial_states": sorted(dataset.initial_states)},
+    })  # fmt: skip
 
 
 def env_kwargs(config: MDTConfig, dataset: DemoDataset) -> dict[str, Any]:

@@ -67,25 +67,8 @@ def evaluate(
         )
     if ray_address is not None and workers == 0:
         raise ValueError("ray_address needs workers >= 1 (the number of Ray actors), got workers=0")
-    probe = spec.agent()  # fail here, before any worker starts, on a bad factory or checkpoint
-    if spec.language == "predicted" and not (
-        callable(getattr(probe, "predict_stage", None)) and isinstance(getattr(probe, "num_stage_classes", None), int)
-    ):
-        raise ValueError(
-            f"language='predicted' needs an agent with predict_stage(obs, language) -> int and "
-            f"num_stage_classes (a stage head); {probe.name!r} has none: use 'coarse' or 'oracle-fine'"
-        )
-    agent_env = dict(getattr(probe, "env_kwargs", None) or {})
-    check_env_kwargs(f"agent {probe.name!r} env_kwargs", agent_env)
-    env_kwargs = {**agent_env, **spec.env_kwargs}
+    env_kwargs, agent_info = _probe_agent(spec)
     env_info = _describe_env(spec, env_kwargs)
-    agent_info = {
-        "label": spec.agent.row_label,
-        "name": probe.name,
-        "target": spec.agent.target,
-        "kwargs": spec.agent.kwargs,
-    }
-    del probe
 
     results_dir = Path(results_dir)
     run_id, identity = spec.run_id(), spec.identity()
@@ -114,31 +97,57 @@ def evaluate(
                 if progress is not None:
                     progress(record, len(journal.records), len(episodes))
         wanted = {e.key for e in episodes}
-        result = RunResult(
-            run_id=run_id,
-            identity=identity,
-            agent=agent_info,
-            preset=spec.preset,
-            config=spec.config,
-            protocol=spec.protocol(),
-            env=env_info,
-            seeds={
-                "seed": spec.seed,
-                "episode_seed": "SeedSequence([seed, SUITES.index(suite), task_id, episode]).generate_state(1)[0]",
-            },
-            versions=capture_versions(),
-            git=capture_git(),
-            hardware=capture_hardware(),
-            started=started,
-            finished=now_iso(),
-            episodes=sorted((r for k, r in journal.records.items() if k in wanted), key=lambda r: r.key),
-        )
+        records = sorted((r for k, r in journal.records.items() if k in wanted), key=lambda r: r.key)
+        result = _result(spec, agent_info, env_info, started, records)
         write_result(result, results_dir)
     except BaseException:
         journal.close()
         raise
     journal.close(remove=True)
     return result
+
+
+def _probe_agent(spec: EvalSpec) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Build the agent once here, so a bad factory, checkpoint or language fails before any worker starts.
+
+    Returns the env kwargs (the agent's, then the spec's) and the result file's ``agent`` record.
+    """
+    probe = spec.agent()
+    if spec.language == "predicted" and not (
+        callable(getattr(probe, "predict_stage", None)) and isinstance(getattr(probe, "num_stage_classes", None), int)
+    ):
+        raise ValueError(
+            f"language='predicted' needs an agent with predict_stage(obs, language) -> int and "
+            f"num_stage_classes (a stage head); {probe.name!r} has none: use 'coarse' or 'oracle-fine'"
+        )
+    agent_env = dict(getattr(probe, "env_kwargs", None) or {})
+    check_env_kwargs(f"agent {probe.name!r} env_kwargs", agent_env)
+    agent_info = {"label": spec.agent.row_label, "name": probe.name, "target": spec.agent.target,
+                  "kwargs": spec.agent.kwargs}  # fmt: skip
+    return {**agent_env, **spec.env_kwargs}, agent_info
+
+
+def _result(spec: EvalSpec, agent: dict, env: dict, started: str, episodes: list[EpisodeRecord]) -> RunResult:
+    """The run's result file: what ran, on what, and every episode."""
+    return RunResult(
+        run_id=spec.run_id(),
+        identity=spec.identity(),
+        agent=agent,
+        preset=spec.preset,
+        config=spec.config,
+        protocol=spec.protocol(),
+        env=env,
+        seeds={
+            "seed": spec.seed,
+            "episode_seed": "SeedSequence([seed, SUITES.index(suite), task_id, episode]).generate_state(1)[0]",
+        },
+        versions=capture_versions(),
+        git=capture_git(),
+        hardware=capture_hardware(),
+        started=started,
+        finished=now_iso(),
+        episodes=episodes,
+    )
 
 
 def _describe_env(spec: EvalSpec, env_kwargs: dict[str, Any]) -> dict[str, Any]:
