@@ -59,8 +59,23 @@ class ChunkedAgent:
     def select_action(self, obs: dict[str, np.ndarray], language: str) -> np.ndarray:
         """Pop the queue, refilling it with a new chunk when empty."""
         if not self._queue:
-            chunk = np.asarray(self.predict_action_chunk(obs, language), np.float32)
-            if chunk.ndim != 2 or chunk.shape[1] != 7 or len(chunk) == 0:
-                raise ValueError(f"{self.name}: expected an action chunk of shape (Ta, 7), got {chunk.shape}")
-            self._queue.extend(np.clip(chunk[: self.execute_steps], -1.0, 1.0))
+            self._refill(obs, language)
         return self._queue.popleft()
+
+    def take_actions(self, obs: dict[str, np.ndarray], language: str) -> np.ndarray:
+        """Every action this agent executes open loop from now on, ``(n, 7)``.
+
+        They are what the next ``n`` calls of :meth:`select_action` would return, of which only the first reads
+        ``obs`` and ``language``.
+        """
+        if not self._queue:
+            self._refill(obs, language)
+        actions = np.stack(self._queue)
+        self._queue.clear()
+        return actions
+
+    def _refill(self, obs: dict[str, np.ndarray], language: str) -> None:
+        chunk = np.asarray(self.predict_action_chunk(obs, language), np.float32)
+        if chunk.ndim != 2 or chunk.shape[1] != 7 or len(chunk) == 0:
+            raise ValueError(f"{self.name}: expected an action chunk of shape (Ta, 7), got {chunk.shape}")
+        self._queue.extend(np.clip(chunk[: self.execute_steps], -1.0, 1.0))

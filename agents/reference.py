@@ -16,9 +16,11 @@ class RandomAgent(ChunkedAgent):
 
     name = "random"
 
-    def __init__(self, seed: int = 0):
+    def __init__(self, seed: int = 0, chunk: int = 1):
         super().__init__()
-        self.seed = seed
+        if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
+            raise ValueError(f"chunk must be an int >= 1, got {chunk!r}")
+        self.seed, self.chunk = seed, chunk
         self._rng = np.random.default_rng(seed)
 
     def reset(self, env: Any = None) -> None:
@@ -26,8 +28,8 @@ class RandomAgent(ChunkedAgent):
         super().reset(env)
 
     def predict_action_chunk(self, obs: dict[str, np.ndarray], language: str) -> np.ndarray:
-        """One uniform action, ``(1, 7)``."""
-        return self._rng.uniform(-1.0, 1.0, (1, 7)).astype(np.float32)
+        """``chunk`` uniform actions, ``(chunk, 7)``, executed open loop."""
+        return self._rng.uniform(-1.0, 1.0, (self.chunk, 7)).astype(np.float32)
 
 
 class ScriptedAgent(ChunkedAgent):

@@ -132,6 +132,9 @@ class Row:
 
 def _env_label(env: dict[str, Any]) -> str:
     base = f"env v{env['env_version']}"
+    physics = env.get("physics", "exact")  # before the mode was recorded, robosuite's loop: bit-identical to exact
+    if physics not in ("exact", "robosuite"):  # only bit-identical loops pool; any other mode is its own row
+        base += f" · {physics} physics"
     if env.get("cameras"):
         return f"{env['obs_mode']} {'+'.join(env['cameras'])} {env['camera_size']}px {env['render_quality']} · {base}"
     return f"{env['obs_mode']} · {base}"

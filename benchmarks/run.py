@@ -161,7 +161,10 @@ def run(args: argparse.Namespace) -> Path:
         preset = replace(preset, task_ids=tuple(args.tasks))
     suite_key = "all" if len(suites) > 1 else suites[0]
     out = Path(args.out)
-    agent_kwargs: dict[str, Any] = {"spec": args.agent}
+    plugin = _is_plugin(args.agent)
+    agent_kwargs: dict[str, Any] = dict(args.agent_arg) if plugin else {"spec": args.agent}
+    if args.agent_arg and not plugin:
+        raise ValueError(f"--agent-arg is for plug-in agents (--agent package.module:factory), got {args.agent}")
     config: dict[str, Any] = {}
     env_kwargs: dict[str, Any] = {"render_quality": preset.render_quality}
     if args.agent in LEARNED:
@@ -180,8 +183,10 @@ def run(args: argparse.Namespace) -> Path:
         env_kwargs["obs_mode"] = "state"  # no frames needed: privileged or blind
     if args.checkpoint and args.agent not in LEARNED:
         raise ValueError(f"--checkpoint is for the learned agents {LEARNED}, got --agent {args.agent}")
+    factory = (AgentFactory(args.agent, agent_kwargs, label=args.agent) if plugin
+               else AgentFactory("agents.registry:make_agent", agent_kwargs, label=args.agent))  # fmt: skip
     spec = EvalSpec(
-        agent=AgentFactory("agents.registry:make_agent", agent_kwargs, label=args.agent),
+        agent=factory,
         suites=suites, task_ids=preset.task_ids, rollouts=preset.rollouts, seed=args.seed,
         language=args.eval_language, max_steps=preset.max_steps, settle_steps=preset.settle_steps,
         env_kwargs=env_kwargs, preset=args.preset, config=config,
@@ -222,10 +227,27 @@ def run(args: argparse.Namespace) -> Path:
     return path
 
 
+def _agent_arg(item: str) -> tuple[str, Any]:
+    from agents.train import parse_overrides
+
+    ((key, value),) = parse_overrides([item]).items()
+    return key, value
+
+
+def _is_plugin(agent: str) -> bool:
+    """``package.module:factory`` (the gymnasium entry-point form), not a built-in name or ``sb3:PATH``."""
+    import re
+
+    return not agent.startswith("sb3:") and re.fullmatch(r"[A-Za-z_][\w.]*:[A-Za-z_][\w.]*", agent) is not None
+
+
 def parser() -> argparse.ArgumentParser:
     """The command line."""
     p = argparse.ArgumentParser(prog="python -m benchmarks.run", description=__doc__.splitlines()[0])
-    p.add_argument("--agent", required=True, help="mugil | mdt | scripted | random | sb3:PATH")
+    p.add_argument("--agent", required=True,
+                   help="mugil | mdt | scripted | random | sb3:PATH | package.module:factory (your own policy)")
+    p.add_argument("--agent-arg", action="append", default=[], metavar="KEY=VALUE", type=_agent_arg,
+                   help="a keyword argument for a plug-in agent's factory (JSON value, else a string); repeatable")
     p.add_argument("--suite", default=None, help="LIBERO-Goal | LIBERO-Object | LIBERO-Spatial | LIBERO-10 | all")
     p.add_argument("--preset", default="quick", choices=sorted(PRESETS))
     p.add_argument("--data", default=None, help="demo folder (official LIBERO or generated) instead of generating")

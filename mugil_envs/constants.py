@@ -38,3 +38,8 @@ RENDER_QUALITIES = ("full", "fast")
 
 ARTICULATED_JOINT_TYPES = (2, 3)
 """MuJoCo joint types of drawers, doors and knobs (``mjJNT_SLIDE``, ``mjJNT_HINGE``)."""
+
+PHYSICS_MODES = ("exact", "lean", "robosuite")
+"""``exact``: robosuite's control loop without its Python overhead, bit-identical to LIBERO's env
+(:mod:`mugil_envs.sim.control`); ``lean``: one MuJoCo pass per substep, faster, not bit-identical (opt-in,
+never pooled with the others); ``robosuite``: robosuite's own loop, for reference."""

@@ -77,7 +77,9 @@ class LiberoEnv(gym.Env):
     cameras: subset of ``("agentview", "eye_in_hand")`` rendered in rgb modes.
     camera_size: square frame side in pixels.
     render_quality: ``"full"`` (LIBERO's meshes) or ``"fast"`` (decimated visual meshes, several
-        times faster on CPU; fidelity in the README). Datasets record theirs; evaluate with it.
+        times faster on CPU; fidelity in ``docs/rendering.md``). Datasets record theirs; evaluate with it.
+    physics: ``"exact"`` (default: LIBERO's control loop without robosuite's Python overhead,
+        bit-identical trajectories, :mod:`mugil_envs.sim.control`) or ``"robosuite"`` (its own loop).
     image_flip: ``"none" | "vertical" | "horizontal"`` applied to upright frames
         (``vertical`` matches official LIBERO files, ``horizontal`` OpenVLA/OFT/lerobot).
     settle_steps: open-gripper no-ops after loading the init state.
@@ -101,6 +103,7 @@ class LiberoEnv(gym.Env):
         cameras: tuple[str, ...] = ("agentview",),
         camera_size: int = 128,
         render_quality: str = "full",
+        physics: str = "exact",
         image_flip: str = "none",
         settle_steps: int = 10,
         terminate_on_success: bool = True,
@@ -113,6 +116,7 @@ class LiberoEnv(gym.Env):
         self._fixed_task = None if task_id is None else check_index("task_id", task_id, len(self.tasks), suite)
         self.obs_mode = _choice("obs_mode", obs_mode, C.OBS_MODES)
         self.render_quality = _choice("render_quality", render_quality, C.RENDER_QUALITIES)
+        self.physics = _choice("physics", physics, C.PHYSICS_MODES)
         self.image_flip = _choice("image_flip", image_flip, C.IMAGE_FLIPS)
         self.language_mode = _choice("language_mode", language_mode, C.LANGUAGE_MODES)
         self.reward_mode = _choice("reward_mode", reward_mode, C.REWARD_MODES)
@@ -141,6 +145,12 @@ class LiberoEnv(gym.Env):
             obs_spaces[C.OBS_STATE] = spaces.Box(-np.inf, np.inf, (C.STATE_DIM,), np.float32)
         self.observation_space = spaces.Dict(obs_spaces)
 
+        self.render_frames = True
+        """``False``: :meth:`step` leaves its observation's camera frames unrendered (zero-filled), for wrappers that
+        discard those observations (:class:`mugil_envs.wrappers.ActionChunk`); success, stages and the state are
+        still computed every step."""
+        self.frames_rendered = 0
+        """How many observations had their camera frames rendered (a counter for benchmarks and tests)."""
         self._scene = None  # the LIBERO simulation, built lazily in the process that steps it
         self._tracker = None
         self._task_id: int | None = None
@@ -217,7 +227,13 @@ class LiberoEnv(gym.Env):
         else:
             reward = 1.0 if self._success else 0.0
         terminated = self._success and self.terminate_on_success
-        return self._observation(), reward, terminated, False, self._info()
+        return self._observation(self.render_frames), reward, terminated, False, self._info()
+
+    def observation(self) -> dict[str, np.ndarray]:
+        """The observation of the current state, frames rendered (what :meth:`step` would have returned)."""
+        if self._scene is None:
+            raise gym.error.ResetNeeded("call reset() before observation()")
+        return self._observation()
 
     def render(self):
         """The agentview frame (``render_mode="rgb_array"``) at ``camera_size``."""
@@ -243,15 +259,19 @@ class LiberoEnv(gym.Env):
             raise (gl_error(error) if is_gl_failure(error) else error) from error
         from mugil_envs.tasks.tracker import StageTracker
 
-        self._scene = LiberoScene(task, render_quality=self.render_quality)
+        self._scene = LiberoScene(task, render_quality=self.render_quality, physics=self.physics)
         self._tracker = StageTracker(plan_for(task), self._scene)
         return self._scene
 
-    def _observation(self) -> dict[str, np.ndarray]:
+    def _observation(self, frames: bool = True) -> dict[str, np.ndarray]:
         obs = {}
-        if self.cameras:
+        if self.cameras and frames:
+            self.frames_rendered += 1
             for camera, frame in self._scene.render(self.cameras, self.camera_size).items():
                 obs[C.CAMERA_KEYS[camera]] = self.flip_frame(frame)
+        elif self.cameras:  # unrendered: zeros (a fresh array each time, as every observation is)
+            for camera in self.cameras:
+                obs[C.CAMERA_KEYS[camera]] = np.zeros((self.camera_size, self.camera_size, 3), np.uint8)
         obs[C.OBS_PROPRIO] = self._scene.proprio()
         if "state" in self.obs_mode:
             obs[C.OBS_STATE] = self._scene.privileged_state()

@@ -162,6 +162,7 @@ def _describe_env(spec: EvalSpec, env_kwargs: dict[str, Any]) -> dict[str, Any]:
         "camera_size": u.camera_size,
         "render_quality": u.render_quality,
         "image_flip": u.image_flip,
+        "physics": u.physics,
         "env_version": u.env_version,
     }
     env.close()

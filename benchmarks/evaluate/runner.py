@@ -11,6 +11,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from agents.base import ChunkedAgent
 from benchmarks.evaluate.spec import EpisodeSpec, EvalSpec
 from benchmarks.results import (
     EpisodeRecord,
@@ -37,6 +38,10 @@ RecorderFactory = Callable[[EpisodeSpec, Any], EpisodeRecorder]
 # --- worker side ---------------------------------------------------------------------------
 
 
+MAX_CHUNK = 256
+"""The longest open-loop action chunk the evaluator steps at once."""
+
+
 class EpisodeRunner:
     """One agent and one env (rebuilt when the suite changes) in one process; runs episodes."""
 
@@ -52,6 +57,7 @@ class EpisodeRunner:
             sys.modules["torch"].set_num_threads(1)
         self._env = None
         self._suite: str | None = None
+        self._chunked: tuple[Any, Any] = (None, None)  # (env, its ActionChunk wrapper)
 
     def _env_for(self, suite: str):
         if self._suite != suite:
@@ -84,15 +90,26 @@ class EpisodeRunner:
         premise = info.get("premise_ok")
         first: list[int | None] = [0 if f else None for f in info["stages_reached"]]
         steps, success = 0, bool(info["is_success"])
+        # a chunking agent executes its chunks open loop: the frames inside a chunk are never read, so they are not
+        # rendered (ActionChunk); every frame is read by a recorder, and by the stage head of 'predicted'
+        chunked = isinstance(self.agent, ChunkedAgent) and recorder is None and self.spec.language != "predicted"
         while True:
             language = self._language(env, obs, info)
-            action = np.asarray(self.agent.select_action(obs, language), np.float32)
-            if recorder is not None:
-                recorder.step(steps, obs, info, language, action)
-            obs, _, terminated, truncated, info = env.step(action)
-            steps += 1
-            success = success or bool(info["is_success"])
-            first = [s if s is not None or not f else steps for s, f in zip(first, info["stages_reached"], strict=True)]
+            if chunked:
+                chunk = self.agent.take_actions(obs, language)
+                obs, _, terminated, truncated, info = self._chunk_env(env).step(chunk)
+                step_infos = info["chunk_infos"]
+            else:
+                action = np.asarray(self.agent.select_action(obs, language), np.float32)
+                if recorder is not None:
+                    recorder.step(steps, obs, info, language, action)
+                obs, _, terminated, truncated, info = env.step(action)
+                step_infos = [info]
+            for step_info in step_infos:
+                steps += 1
+                success = success or bool(step_info["is_success"])
+                first = [s if s is not None or not f else steps
+                         for s, f in zip(first, step_info["stages_reached"], strict=True)]  # fmt: skip
             if terminated or truncated:
                 break
         record = EpisodeRecord(
@@ -115,6 +132,13 @@ class EpisodeRunner:
         if recorder is not None:
             recorder.finish(obs, info, record)
         return record
+
+    def _chunk_env(self, env):
+        if self._chunked[0] is not env:
+            from mugil_envs.wrappers import ActionChunk
+
+            self._chunked = (env, ActionChunk(env, max_actions=MAX_CHUNK))
+        return self._chunked[1]
 
     def _language(self, env, obs: dict[str, np.ndarray], info: dict[str, Any]) -> str:
         mode = self.spec.language

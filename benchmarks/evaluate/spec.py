@@ -18,7 +18,7 @@ __all__ = ["ENV_KWARGS", "LANGUAGES", "AgentFactory", "EpisodeSpec", "EvalSpec",
 
 LANGUAGES = ("coarse", "oracle-fine", "predicted")
 """Conditioning language modes of the protocol."""
-ENV_KWARGS = frozenset({"obs_mode", "cameras", "camera_size", "render_quality", "image_flip"})
+ENV_KWARGS = frozenset({"obs_mode", "cameras", "camera_size", "render_quality", "image_flip", "physics"})
 """Env settings an agent (``agent.env_kwargs``) or the caller may choose; the protocol owns the rest."""
 
 
@@ -53,9 +53,20 @@ class AgentFactory:
     def __call__(self) -> Agent:
         """Import ``target`` and build the agent."""
         module, name = self.target.split(":")
-        obj: Any = importlib.import_module(module)
+        try:
+            obj: Any = importlib.import_module(module)
+        except ModuleNotFoundError as e:
+            raise ValueError(
+                f"agent {self.target!r}: cannot import module {module!r} ({e}); expected an installed package or a "
+                f"module on PYTHONPATH"
+            ) from e
         for part in name.split("."):
+            if not hasattr(obj, part):
+                owner = getattr(obj, "__name__", module)
+                raise ValueError(f"agent {self.target!r}: {owner!r} has no attribute {part!r}")
             obj = getattr(obj, part)
+        if not callable(obj):
+            raise ValueError(f"agent {self.target!r}: expected a callable returning an Agent, got {type(obj).__name__}")
         agent = obj(**self.kwargs)
         if not isinstance(agent, Agent):
             raise ValueError(

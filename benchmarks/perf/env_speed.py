@@ -1,16 +1,20 @@
 """Env steps/s, reset time and renderer fps, ours against LIBERO's own envs, in one run.
 
-``python -m benchmarks.perf.env_speed [--suite LIBERO-10 --task 3 --steps 100]`` prints a
-ratio table (ours / upstream). Upstream "physics-only" is ``ControlEnv`` with no renderer and
-no camera observations; upstream "rgb" is ``OffScreenRenderEnv`` with one 128x128 agentview;
-upstream "renderer" is robosuite's ``sim.render`` of that camera on a fixed state.
+``python -m benchmarks.perf.env_speed [--suite LIBERO-10 --task 3 --steps 100] [--write]`` prints a
+ratio table (ours / upstream); ``--write`` also writes it to ``benchmarks/perf/results/env_speed.md``
+with the command, machine and date. Upstream "physics-only" is ``ControlEnv`` with no renderer and
+no camera observations; upstream "rgb" is ``OffScreenRenderEnv`` with one 128x128 agentview, which
+renders every step; upstream "renderer" is robosuite's ``sim.render`` of that camera on a fixed
+state. Ours: ``physics="exact"`` (the default) and ``"robosuite"`` (robosuite's own loop); rgb every
+step, and in open-loop chunks (:class:`mugil_envs.wrappers.ActionChunk`, the frame of each chunk's
+last step rendered), as an action-chunking agent is evaluated. Upstream is measured first, in a
+clean process state (before any of our renderers exist).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-import platform
 import time
 from collections.abc import Callable
 
@@ -63,7 +67,9 @@ def measure_upstream(task, steps: int, rgb: bool, size: int) -> dict[str, float]
         env.close()
 
 
-def measure_ours(task, steps: int, rgb: bool, size: int, quality: str = "full") -> dict[str, float]:
+def measure_ours(
+    task, steps: int, rgb: bool, size: int, quality: str = "full", physics: str = "exact", chunk: int = 1
+) -> dict[str, float]:
     """Steps/s, reset seconds (settle steps included; and renderer fps with ``rgb``) of ``MuGIL/<suite>``.
 
     The first reset, which builds the scene (and for ``fast`` the decimated render model, from
@@ -77,14 +83,19 @@ def measure_ours(task, steps: int, rgb: bool, size: int, quality: str = "full") 
         obs_mode="rgb" if rgb else "state",
         camera_size=size,
         render_quality=quality,
+        physics=physics,
     )
+    if chunk > 1:
+        from mugil_envs.wrappers import ActionChunk
+
+        env = ActionChunk(env, max_actions=chunk)
     try:
         env.reset(seed=0, options={"init_state": 0})
         reset_s = _time(lambda: env.reset(seed=0, options={"init_state": 0}), 2)
         actions = np.random.default_rng(0).uniform(-1, 1, (steps, 7)).astype(np.float32)
         start = time.perf_counter()
-        for action in actions:
-            env.step(action)
+        for i in range(0, steps, chunk):
+            env.step(actions[i : i + chunk] if chunk > 1 else actions[i])
         result = {"steps_per_s": steps / (time.perf_counter() - start), "reset_s": reset_s}
         if rgb:
             scene = env.unwrapped.scene
@@ -95,39 +106,60 @@ def measure_ours(task, steps: int, rgb: bool, size: int, quality: str = "full") 
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Measure both envs in both modes and print the ratio table."""
+    """Measure upstream first, then ours, and print (and with ``--write`` save) the ratio tables."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--suite", default="LIBERO-10")
     parser.add_argument("--task", type=int, default=3)
     parser.add_argument("--steps", type=int, default=100)
     parser.add_argument("--size", type=int, default=128)
+    parser.add_argument("--write", action="store_true", help="also write benchmarks/perf/results/env_speed.md")
+    parser.add_argument("--note", default="", help="a sentence for the header, e.g. what else ran on the machine")
     args = parser.parse_args(argv)
     task = get_task(args.suite, args.task)
     import mujoco
 
-    print(f"{task.suite} task {task.index} ({task.name}); {args.steps} random actions; {platform.processor()}")
-    print(f"mujoco {mujoco.__version__}, MUJOCO_GL={os.environ.get('MUJOCO_GL')}, {os.cpu_count()} CPUs")
-    physics = measure_ours(task, args.steps, False, args.size), measure_upstream(task, args.steps, False, args.size)
+    from benchmarks.results import capture_hardware
+
+    upstream = measure_upstream(task, args.steps, False, args.size)
     upstream_rgb = measure_upstream(task, args.steps, True, args.size)
-    rows = [("physics only", *physics)]
-    rows += [
-        (f"rgb {args.size}² agentview, {q}", measure_ours(task, args.steps, True, args.size, q), upstream_rgb)
-        for q in RENDER_QUALITIES
-    ]
-    print("| mode | ours steps/s | LIBERO steps/s | ratio | ours reset s | LIBERO reset s | ratio |")
-    print("|---|---|---|---|---|---|---|")
-    for mode, ours, upstream in rows:
-        print(
-            f"| {mode} | {ours['steps_per_s']:.1f} | {upstream['steps_per_s']:.1f} | "
-            f"{ours['steps_per_s'] / upstream['steps_per_s']:.2f}x | {ours['reset_s']:.2f} | "
-            f"{upstream['reset_s']:.2f} | {upstream['reset_s'] / ours['reset_s']:.1f}x faster |"
-        )
-    print()
-    print("| renderer alone, one 128² camera | ours fps | LIBERO fps | ratio |")
-    print("|---|---|---|---|")
-    for mode, ours, upstream in rows[1:]:
-        fps, base = ours["render_fps"], upstream["render_fps"]
-        print(f"| {mode.split(', ')[1]} | {fps:.1f} | {base:.1f} | {fps / base:.2f}x |")
+    n, size = args.steps, args.size
+    rows = [
+        ("physics only, exact", measure_ours(task, n, False, size), upstream),
+        ("physics only, robosuite's loop", measure_ours(task, n, False, size, physics="robosuite"), upstream),
+        ("physics only, lean (not bit-identical)", measure_ours(task, n, False, size, physics="lean"), upstream),
+        *((f"rgb {size}² agentview, {q}", measure_ours(task, n, True, size, q), upstream_rgb)
+          for q in RENDER_QUALITIES),
+        *((f"rgb {size}² agentview, fast, chunks of {k}", measure_ours(task, n, True, size, "fast", chunk=k),
+           upstream_rgb) for k in (5, 10)),
+    ]  # fmt: skip
+    hw = capture_hardware()
+    lines = [
+        "# Env speed: ours against LIBERO's own envs",
+        "",
+        f"Command: `python -m benchmarks.perf.env_speed --suite {args.suite} --task {args.task} --steps {n} "
+        f"--size {size}` ({task.name}; ours and LIBERO's envs in the same run, LIBERO's first).",
+        f"Machine: {hw['cpu']}, {hw['cores']} CPUs, {', '.join(hw['gpus']) or 'no GPU'}; mujoco {mujoco.__version__}, "
+        f"MUJOCO_GL={os.environ.get('MUJOCO_GL')}. Date: {time.strftime('%Y-%m-%d')}. {args.note}".rstrip(),
+        "",
+        "| mode | ours steps/s | LIBERO steps/s | ratio | ours reset s | LIBERO reset s | ratio |",
+        "|---|---|---|---|---|---|---|",
+        *(f"| {mode} | {o['steps_per_s']:.1f} | {u['steps_per_s']:.1f} | {o['steps_per_s'] / u['steps_per_s']:.2f}x "
+          f"| {o['reset_s']:.2f} | {u['reset_s']:.2f} | {u['reset_s'] / o['reset_s']:.1f}x faster |"
+          for mode, o, u in rows),
+        "",
+        f"| renderer alone, one {size}² camera | ours fps | LIBERO fps | ratio |",
+        "|---|---|---|---|",
+        *(f"| {mode.split(', ')[1]} | {o['render_fps']:.1f} | {u['render_fps']:.1f} | "
+          f"{o['render_fps'] / u['render_fps']:.2f}x |" for mode, o, u in rows[3:5]),
+    ]  # fmt: skip
+    text = "\n".join(lines) + "\n"
+    print(text)
+    if args.write:
+        from pathlib import Path
+
+        from mugil_envs.files import write_text_atomic
+
+        write_text_atomic(Path(__file__).parent / "results" / "env_speed.md", text)
 
 
 if __name__ == "__main__":

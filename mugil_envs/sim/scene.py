@@ -13,6 +13,7 @@ import mujoco
 import numpy as np
 
 from mugil_envs import constants as C
+from mugil_envs.sim.control import ExactStep, LeanStep, supports
 from mugil_envs.sim.fast_render import FastRenderModel
 from mugil_envs.sim.render import SceneRenderer
 from mugil_envs.tasks.suites import TaskSpec
@@ -47,11 +48,14 @@ class LiberoScene:
     run at physics speed.
     """
 
-    def __init__(self, task: TaskSpec, hard_reset: bool = False, render_quality: str = "full"):
+    def __init__(self, task: TaskSpec, hard_reset: bool = False, render_quality: str = "full", physics: str = "exact"):
         if render_quality not in C.RENDER_QUALITIES:
             raise ValueError(f"render_quality must be one of {C.RENDER_QUALITIES}, got {render_quality!r}")
+        if physics not in C.PHYSICS_MODES:
+            raise ValueError(f"physics must be one of {C.PHYSICS_MODES}, got {physics!r}")
         self.task = task
         self.render_quality = render_quality
+        self.physics = physics
         bddl = os.path.join(get_libero_path("bddl_files"), task.bddl_file)
         self.init_states = load_initial_states(os.path.join(get_libero_path("init_states"), task.init_states_file))
         self._env = ControlEnv(
@@ -67,6 +71,12 @@ class LiberoScene:
         self._renderers: dict[tuple, SceneRenderer] = {}
         self._rendered_model = None
         self._fast: FastRenderModel | None = None
+        self._exact: ExactStep | None = None
+        if physics in ("exact", "lean"):
+            why = supports(self.base)
+            if why is not None:
+                raise ValueError(f"physics={physics!r} runs LIBERO's Panda with OSC_POSE only; this scene has {why}")
+            self._exact = (ExactStep if physics == "exact" else LeanStep)(self.base)
 
     @property
     def base(self):
@@ -148,9 +158,15 @@ class LiberoScene:
         return state
 
     def step(self, action: np.ndarray) -> None:
-        """One 20 Hz control step (25 physics steps of 2 ms)."""
-        self._obs, _, done, _ = self._env.step(action)
-        self._success = bool(done)
+        """One 20 Hz control step (25 physics steps of 2 ms), as :attr:`physics` says."""
+        if self._exact is None:  # "robosuite": robosuite's own loop
+            self._obs, _, done, _ = self._env.step(action)
+            self._success = bool(done)
+            return
+        self._success = self._exact.step(action)
+        self._obs = {
+            name: o.obs for name, o in self.base._observables.items() if o.is_enabled() and o.is_active()
+        }  # robosuite's _get_observations, less the per-modality concatenations
 
     def is_success(self) -> bool:
         """Whether the task's BDDL goal holds in the current state."""

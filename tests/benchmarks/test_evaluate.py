@@ -191,9 +191,32 @@ def test_random_agent_with_fast_frames_in_two_workers(tmp_path):
         "camera_size": 32,
         "render_quality": "fast",
         "image_flip": "none",
+        "physics": "exact",
         "env_version": 0,
     }
     assert result.protocol["step_limits"] == {"LIBERO-Object": 15}
+
+
+@pytest.mark.sim
+def test_chunked_agents_step_chunks_and_meet_the_same_episodes(tmp_path):
+    """Open-loop chunks go through ActionChunk; a recorder makes the evaluator step one action at a time.
+
+    Frames inside a chunk are not rendered, a recorder reads every frame; both give the same episodes.
+    """
+    env = {"obs_mode": "rgb", "camera_size": 32, "render_quality": "fast"}
+    agent = AgentFactory("agents.reference:RandomAgent", {"seed": 3, "chunk": 5}, label="random")
+    chunked = evaluate(_spec(agent=agent, env_kwargs=env, max_steps=13), tmp_path / "a", workers=0)
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    stepped = evaluate(_spec(agent=agent, env_kwargs=env, max_steps=13), tmp_path / "b", workers=0,
+                       recorder=LanguageLog(logs))  # fmt: skip
+    assert len(list(logs.glob("*.json"))) == 2  # the recorder saw every step: the per-step path ran
+
+    def key(e):
+        return e.success, e.steps, e.stages_reached, e.furthest_stage, e.stage_first_step
+
+    assert [key(e) for e in chunked.episodes] == [key(e) for e in stepped.episodes]
+    assert all(e.steps == 13 for e in chunked.episodes)  # truncated inside the third chunk
 
 
 @pytest.mark.sim

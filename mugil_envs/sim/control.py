@@ -1,0 +1,233 @@
+"""LIBERO's control step without robosuite's Python around it: the same MuJoCo calls, in the same order.
+
+One 20 Hz control step of LIBERO's Panda with its ``OSC_POSE`` controller is 25 physics substeps.
+robosuite 1.4 runs each substep as ``mj_forward``, the robot's ``control`` (the OSC controller's
+``update``: a second ``mj_forward``, the site Jacobians, the mass matrix; then its torques), the
+gripper's command ramp, ``mj_step``, and a visit of every observable. Most of that time is Python:
+controller limits rebuilt every substep, name lookups, property chains, and 17 observables
+visited 25 times though each samples once per control step.
+
+:class:`ExactStep` makes exactly the MuJoCo calls robosuite makes, in its order, and computes the
+controller with robosuite's own functions (``orientation_error``, ``opspace_matrices``,
+``nullspace_torques``: numba-compiled, so the numbers are the same ones) on the same inputs. Indices
+and limits are resolved once per compiled model. Observables are visited only on the substeps where
+robosuite's timer would make one sample or wrap, with that timer's float arithmetic, so what the env
+observes is what robosuite would have observed. The second ``mj_forward`` of each substep stays: it is
+not free of side effects (it rewrites ``qacc_warmstart`` and renormalises free-joint quaternions),
+so dropping it would change the trajectory.
+
+The result is bit-identical ``qpos``/``qvel`` to LIBERO's own env for the same init state and
+actions (``tests/envs/test_physics.py``, every evaluation task). Only the configuration LIBERO uses
+is supported (one single-arm robot, ``OSC_POSE`` with fixed impedance, no interpolators, delta
+actions, a one-dof gripper); :func:`supports` says whether a scene qualifies, and the scene falls
+back to robosuite's own step otherwise.
+
+What robosuite does per policy step that nothing here reads is skipped: the robot's history buffers
+(``recent_qpos``, ``recent_ee_*``, the end-effector acceleration estimate) and the dense reward
+(LIBERO's sparse reward is its success check, which this step returns).
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+from robosuite.utils.control_utils import (
+    nullspace_torques,
+    opspace_matrices,
+    orientation_error,
+    set_goal_orientation,
+    set_goal_position,
+)
+
+__all__ = ["ExactStep", "LeanStep", "supports"]
+
+
+def supports(base) -> str | None:
+    """``None`` if :class:`ExactStep` reproduces ``base``'s step (a LIBERO problem env), else why not."""
+    if len(base.robots) != 1:
+        return f"{len(base.robots)} robots"
+    robot = base.robots[0]
+    c = robot.controller
+    kind = type(c).__name__
+    if kind != "OperationalSpaceController":
+        return f"controller {kind}"
+    if c.impedance_mode != "fixed" or not c.use_delta or not c.use_ori or not c.uncoupling:
+        return "an OSC configuration other than LIBERO's (fixed impedance, delta pose, uncoupled)"
+    if c.interpolator_pos is not None or c.interpolator_ori is not None:
+        return "controller interpolators"
+    if not robot.has_gripper or robot.gripper.dof != 1 or type(robot.gripper).__name__ != "PandaGripper":
+        return "a gripper other than the Panda's"
+    if base.viewer is not None:
+        return "an on-screen viewer"
+    periods = {(o._sampling_timestep, o._current_delay) for o in base._observables.values() if o._enabled}
+    if len(periods) != 1 or next(iter(periods))[1] != 0.0:
+        return "observables with different sampling rates or delays"
+    return None
+
+
+class ExactStep:
+    """robosuite's ``env.step`` for one LIBERO problem env ``base``; :meth:`step` returns the success check."""
+
+    lean = False
+
+    def __init__(self, base):
+        self.base = base
+        self._model = None
+
+    def _bind(self) -> None:
+        """Resolve indices and limits for the current compiled model (a hard reset builds a new one)."""
+        base = self.base
+        sim = base.sim
+        robot = base.robots[0]
+        c = robot.controller
+        self._model, self._data = sim.model._model, sim.data._data
+        self.robot, self.controller, self.gripper = robot, c, robot.gripper
+        self._substeps = int(base.control_timestep / base.model_timestep)
+        self._site = sim.model.site_name2id(c.eef_name)
+        self._qpos_index, self._qvel_index = c.qpos_index, c.qvel_index
+        self._arm_actuators = robot._ref_joint_actuator_indexes
+        self._torque_low, self._torque_high = robot.torque_limits
+        grip = [sim.model.actuator_name2id(a) for a in robot.gripper.actuators]
+        ctrl_range = sim.model.actuator_ctrlrange[grip]
+        self._grip_actuators = grip
+        self._grip_bias = 0.5 * (ctrl_range[:, 1] + ctrl_range[:, 0])
+        self._grip_weight = 0.5 * (ctrl_range[:, 1] - ctrl_range[:, 0])
+        self._grip_step = np.array([-1.0, 1.0]) * robot.gripper.speed
+        self._control_dim = c.control_dim
+        nv = self._model.nv
+        self._jacp, self._jacr = np.zeros((3, nv)), np.zeros((3, nv))
+        self._full_m = np.ndarray(shape=(nv, nv), dtype=np.float64, order="C")
+        self._observables = [o for o in base._observables.values() if o._enabled]
+        period = self._observables[0] if self._observables else None
+        self._period = period._sampling_timestep if period is not None else np.inf
+
+    def step(self, action: np.ndarray) -> bool:
+        """One control step with ``action`` (7,); returns LIBERO's success check after it."""
+        base = self.base
+        if base.sim.model._model is not self._model:
+            self._bind()
+        if base.done:
+            raise ValueError("executing action in terminated episode")
+        base.timestep += 1
+        model, data, dt = self._model, self._data, base.model_timestep
+        c = self.controller
+        arm, grip = action[: self._control_dim], action[self._control_dim :]
+        for i in range(self._substeps):
+            if self.lean:  # one pass: position and velocity stages, the controller on them, then the rest
+                mujoco.mj_step1(model, data)
+                self._read_state(c)
+                c.new_update = False
+                if i == 0:
+                    self._set_goal(c, arm)
+            else:
+                mujoco.mj_forward(model, data)
+                if i == 0:  # a policy step: the controller's new goal
+                    c.set_goal(arm)
+            self._run_controller(c)
+            g = self.gripper  # PandaGripper.format_action, then Manipulator.grip_action
+            g.current_action = np.clip(g.current_action + self._grip_step * np.sign(grip), -1.0, 1.0)
+            data.ctrl[self._grip_actuators] = self._grip_bias + self._grip_weight * g.current_action
+            data.ctrl[self._arm_actuators] = self.robot.torques
+            if self.lean:
+                mujoco.mj_step2(model, data)
+            else:
+                mujoco.mj_step(model, data)
+            self._observe(dt)
+        base.cur_time += base.control_timestep
+        base.done = (base.timestep >= base.horizon) and not base.ignore_done
+        base._post_process()
+        return bool(base._check_success())
+
+    @staticmethod
+    def _set_goal(c, arm: np.ndarray) -> None:
+        """``OperationalSpaceController.set_goal`` (fixed impedance, delta pose) on the state already read."""
+        scaled_delta = c.scale_action(arm)
+        if any(not math.isclose(elem, 0.0) for elem in scaled_delta[3:]):
+            c.goal_ori = set_goal_orientation(scaled_delta[3:], c.ee_ori_mat, orientation_limit=c.orientation_limits)
+        c.goal_pos = set_goal_position(scaled_delta[:3], c.ee_pos, position_limit=c.position_limits)
+
+    def _run_controller(self, c) -> None:
+        """``OperationalSpaceController.run_controller`` (fixed impedance, no interpolators), then the clip."""
+        if c.new_update:  # Controller.update
+            mujoco.mj_forward(self._model, self._data)
+            self._read_state(c)
+            c.new_update = False
+        desired_pos = np.array(c.goal_pos)
+        desired_ori = np.array(c.goal_ori)
+        ori_error = orientation_error(desired_ori, c.ee_ori_mat)
+        position_error = desired_pos - c.ee_pos
+        vel_pos_error = -c.ee_pos_vel
+        desired_force = np.multiply(np.array(position_error), np.array(c.kp[0:3])) + np.multiply(
+            vel_pos_error, c.kd[0:3]
+        )
+        vel_ori_error = -c.ee_ori_vel
+        desired_torque = np.multiply(np.array(ori_error), np.array(c.kp[3:6])) + np.multiply(
+            vel_ori_error, c.kd[3:6]
+        )
+        lambda_full, lambda_pos, lambda_ori, nullspace_matrix = opspace_matrices(
+            c.mass_matrix, c.J_full, c.J_pos, c.J_ori
+        )
+        decoupled_force = np.dot(lambda_pos, desired_force)
+        decoupled_torque = np.dot(lambda_ori, desired_torque)
+        decoupled_wrench = np.concatenate([decoupled_force, decoupled_torque])
+        torques = np.dot(c.J_full.T, decoupled_wrench) + self._data.qfrc_bias[self._qvel_index]
+        torques += nullspace_torques(c.mass_matrix, nullspace_matrix, c.initial_joint, c.joint_pos, c.joint_vel)
+        c.torques = torques
+        c.new_update = True
+        self.robot.torques = np.clip(torques, self._torque_low, self._torque_high)
+
+    def _read_state(self, c) -> None:
+        """The reads of ``Controller.update`` after its ``mj_forward``."""
+        model, data, site, qv = self._model, self._data, self._site, self._qvel_index
+        c.ee_pos = np.array(data.site_xpos[site])
+        c.ee_ori_mat = np.array(data.site_xmat[site].reshape([3, 3]))
+        jacp, jacr = self._jacp, self._jacr
+        mujoco.mj_jacSite(model, data, jacp, None, site)
+        c.ee_pos_vel = np.dot(jacp, data.qvel)
+        mujoco.mj_jacSite(model, data, None, jacr, site)
+        c.ee_ori_vel = np.dot(jacr, data.qvel)
+        c.joint_pos = np.array(data.qpos[self._qpos_index])
+        c.joint_vel = np.array(data.qvel[qv])
+        # the same expressions as robosuite's, memory layout included: numba's linear algebra in
+        # opspace_matrices rounds differently on differently laid out inputs
+        c.J_pos = np.array(jacp.reshape((3, -1))[:, qv])
+        c.J_ori = np.array(jacr.reshape((3, -1))[:, qv])
+        c.J_full = np.array(np.vstack([c.J_pos, c.J_ori]))
+        mujoco.mj_fullM(model, self._full_m, data.qM)
+        c.mass_matrix = self._full_m[qv, :][:, qv]
+
+    def _observe(self, dt: float) -> None:
+        """``MujocoEnv._update_observables``, visiting the observables only when one samples or wraps.
+
+        All enabled observables share one period and no delay (checked by :func:`supports`), so their
+        timers are equal: the first one's stands for all. Between visits the timers are advanced here, with
+        the same float additions robosuite makes.
+        """
+        observables = self._observables
+        if not observables:
+            return
+        first = observables[0]
+        t = first._time_since_last_sample + dt
+        if (not first._sampled and self._period >= t) or t >= self._period:
+            cache = self.base._obs_cache
+            for o in observables:
+                o.update(timestep=dt, obs_cache=cache)
+        else:
+            for o in observables:
+                o._time_since_last_sample = t
+
+
+class LeanStep(ExactStep):
+    """One MuJoCo pipeline per substep (``physics="lean"``): not bit-identical to LIBERO, not comparable with it.
+
+    ``mj_step1`` (positions, velocities, collisions, the mass matrix, the bias forces), the OSC torques
+    computed on exactly that state, then ``mj_step2`` (constraint forces and integration), in place of
+    robosuite's ``mj_forward``, ``mj_forward``, ``mj_step``. The physics is the same model and
+    integrator; the controller sees the state one solver warm start earlier and the constraint solve runs
+    once per substep, so trajectories part from exact mode's within a few steps and agree only
+    statistically, which is how this mode is validated (``docs/environments.md``).
+    """
+
+    lean = True
