@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 
-__all__ = ["GL_BACKENDS", "GLBackendError", "configure_headless_gl", "gl_error", "is_gl_failure"]
+__all__ = ["GL_BACKENDS", "GLBackendError", "caller_context_kept", "configure_headless_gl", "gl_error", "is_gl_failure"]
 
 GL_BACKENDS = ("egl", "osmesa", "glx")
 """Values of ``MUJOCO_GL`` that render without a window on Linux."""
@@ -44,3 +46,31 @@ def gl_error(error: BaseException) -> GLBackendError:
     """Wrap a context-creation failure into a :class:`GLBackendError` that names the fixes."""
     backend = os.environ.get("MUJOCO_GL", "<unset>")
     return GLBackendError(_HINT.format(backend=backend, error=f"{type(error).__name__}: {error}"))
+
+
+@contextmanager
+def caller_context_kept() -> Iterator[None]:
+    """Make the GL context that was current before the block current again after it (EGL).
+
+    Our renderers make their own context current to draw. robosuite's renderer does not make its
+    context current before each frame: it draws into whatever context is current. Without this,
+    a LIBERO env rendering after one of ours would draw into our context (another buffer size, so
+    another image). When no context was current before, ours is released. OSMesa and GLX keep
+    their current context per thread the same way but are not handled here.
+    """
+    if os.environ.get("MUJOCO_GL", "egl").lower() != "egl":
+        yield
+        return
+    from OpenGL import EGL
+
+    display, context = EGL.eglGetCurrentDisplay(), EGL.eglGetCurrentContext()
+    draw, read = EGL.eglGetCurrentSurface(EGL.EGL_DRAW), EGL.eglGetCurrentSurface(EGL.EGL_READ)
+    try:
+        yield
+    finally:
+        if context:
+            EGL.eglMakeCurrent(display, draw, read, context)
+        else:
+            from mujoco.egl import EGL_DISPLAY
+
+            EGL.eglMakeCurrent(EGL_DISPLAY, EGL.EGL_NO_SURFACE, EGL.EGL_NO_SURFACE, EGL.EGL_NO_CONTEXT)

@@ -16,7 +16,7 @@ import numpy as np
 from mujoco import gl_context  # EGL / OSMesa / GLFW from MUJOCO_GL; registers its atexit first
 
 from mugil_envs.constants import MUJOCO_CAMERAS
-from mugil_envs.sim.gl import gl_error
+from mugil_envs.sim.gl import caller_context_kept, gl_error
 
 __all__ = ["SceneRenderer"]
 
@@ -46,15 +46,16 @@ class SceneRenderer:
         # clearing and resolving a larger (default 640x480, multisampled) buffer is most of a small frame
         saved = model.vis.global_.offwidth, model.vis.global_.offheight
         model.vis.global_.offwidth = model.vis.global_.offheight = size
-        try:
-            self._gl = gl_context.GLContext(size, size)
-            self._gl.make_current()
-            self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
-        except Exception as error:  # the GL backends raise many unrelated types
-            raise gl_error(error) from error
-        finally:
-            model.vis.global_.offwidth, model.vis.global_.offheight = saved
-        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
+        with caller_context_kept():
+            try:
+                self._gl = gl_context.GLContext(size, size)
+                self._gl.make_current()
+                self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
+            except Exception as error:  # the GL backends raise many unrelated types
+                raise gl_error(error) from error
+            finally:
+                model.vis.global_.offwidth, model.vis.global_.offheight = saved
+            mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
         self._scene = mujoco.MjvScene(model, maxgeom=10_000)
         self._option = mujoco.MjvOption()
         self._option.geomgroup[0] = 0
@@ -67,24 +68,27 @@ class SceneRenderer:
 
     def render(self, data: mujoco.MjData) -> dict[str, np.ndarray]:
         """Camera name -> upright uint8 (size, size, 3) frame of ``data``'s current state."""
-        self._gl.make_current()
         frames = {}
-        for camera, camera_id in self._camera_ids.items():
-            self._camera.fixedcamid = camera_id
-            mujoco.mjv_updateScene(
-                self.model, data, self._option, self._perturb, self._camera, mujoco.mjtCatBit.mjCAT_ALL, self._scene
-            )
-            mujoco.mjr_render(self._rect, self._scene, self._context)
-            mujoco.mjr_readPixels(self._pixels, None, self._rect, self._context)
-            frames[camera] = self._pixels[::-1].copy()  # OpenGL rows run bottom-up
+        with caller_context_kept():
+            self._gl.make_current()
+            for camera, camera_id in self._camera_ids.items():
+                self._camera.fixedcamid = camera_id
+                mujoco.mjv_updateScene(
+                    self.model, data, self._option, self._perturb, self._camera, mujoco.mjtCatBit.mjCAT_ALL,
+                    self._scene,
+                )  # fmt: skip
+                mujoco.mjr_render(self._rect, self._scene, self._context)
+                mujoco.mjr_readPixels(self._pixels, None, self._rect, self._context)
+                frames[camera] = self._pixels[::-1].copy()  # OpenGL rows run bottom-up
         return frames
 
     def close(self) -> None:
         """Free the MuJoCo and GL contexts (idempotent)."""
         context, self._context = getattr(self, "_context", None), None
         if context is not None:
-            self._gl.make_current()
-            context.free()
+            with caller_context_kept():
+                self._gl.make_current()
+                context.free()
         gl, self._gl = getattr(self, "_gl", None), None
         if gl is not None:
             gl.free()
