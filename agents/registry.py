@@ -1,7 +1,7 @@
 """``make_agent(spec)``: every agent the runner can evaluate, by name.
 
 Specs: ``random``, ``scripted``, ``mdt`` / ``mugil`` (need ``checkpoint``), ``sb3:PATH`` (a saved
-stable-baselines3 model).
+stable-baselines3 model), ``openpi:HOST:PORT`` (a policy behind an openpi policy server, :mod:`agents.remote`).
 """
 
 from __future__ import annotations
@@ -57,11 +57,19 @@ register("mugil")(_learned("mugil"))
 
 
 def make_agent(spec: str, checkpoint: str | None = None, **kw) -> Agent:
-    """The agent ``spec`` names (``mdt | mugil | scripted | random | sb3:PATH``); ``kw`` go to its constructor."""
+    """The agent ``spec`` names (``mdt | mugil | scripted | random | sb3:PATH | openpi:HOST:PORT``).
+
+    ``kw`` go to its constructor.
+    """
     if spec.startswith("sb3:"):
         from agents.sb3 import SB3Agent
 
         return SB3Agent(spec[len("sb3:") :], **kw)
+    if spec.startswith("openpi:"):
+        from agents.remote import OpenpiAgent, parse_spec
+
+        host, port = parse_spec(spec)
+        return OpenpiAgent(host, port, **kw)
     if spec not in AGENTS:
-        raise ValueError(f"unknown agent {spec!r}; expected one of {sorted(AGENTS)} or sb3:PATH")
+        raise ValueError(f"unknown agent {spec!r}; expected one of {sorted(AGENTS)}, sb3:PATH or openpi:HOST:PORT")
     return AGENTS[spec](checkpoint, **kw)
