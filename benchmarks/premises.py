@@ -32,6 +32,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--tasks", type=int, nargs="*", help="task ids of every suite (default: all)")
     parser.add_argument("--init-states", type=int, default=50, help="init states 0..N-1 of every task")
     parser.add_argument("--strict", action="store_true", help="LIBERO's literal check of placement zones")
+    parser.add_argument("--write", action="store_true", help="also write benchmarks/perf/results/premises.md")
     args = parser.parse_args(argv)
     suites = {"eval": EVAL_SUITES, "all": SUITES}.get(args.suite, (args.suite,))
     tasks = [get_task(suite, i) for suite in suites
@@ -74,6 +75,10 @@ def main(argv: list[str] | None = None) -> None:
           for t, j, atoms in failures),
     ]  # fmt: skip
     print("\n".join(lines))
+    if args.write:
+        from benchmarks.perf.report import write_report
+
+        write_report("premises", "Task premises after reset and settling", "\n".join(lines))
 
 
 if __name__ == "__main__":

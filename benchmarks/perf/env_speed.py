@@ -116,10 +116,6 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--note", default="", help="a sentence for the header, e.g. what else ran on the machine")
     args = parser.parse_args(argv)
     task = get_task(args.suite, args.task)
-    import mujoco
-
-    from benchmarks.results import capture_hardware
-
     upstream = measure_upstream(task, args.steps, False, args.size)
     upstream_rgb = measure_upstream(task, args.steps, True, args.size)
     n, size = args.steps, args.size
@@ -132,14 +128,8 @@ def main(argv: list[str] | None = None) -> None:
         *((f"rgb {size}² agentview, fast, chunks of {k}", measure_ours(task, n, True, size, "fast", chunk=k),
            upstream_rgb) for k in (5, 10)),
     ]  # fmt: skip
-    hw = capture_hardware()
     lines = [
-        "# Env speed: ours against LIBERO's own envs",
-        "",
-        f"Command: `python -m benchmarks.perf.env_speed --suite {args.suite} --task {args.task} --steps {n} "
-        f"--size {size}` ({task.name}; ours and LIBERO's envs in the same run, LIBERO's first).",
-        f"Machine: {hw['cpu']}, {hw['cores']} CPUs, {', '.join(hw['gpus']) or 'no GPU'}; mujoco {mujoco.__version__}, "
-        f"MUJOCO_GL={os.environ.get('MUJOCO_GL')}. Date: {time.strftime('%Y-%m-%d')}. {args.note}".rstrip(),
+        f"{task.name}; ours and LIBERO's envs in the same run, LIBERO's first.",
         "",
         "| mode | ours steps/s | LIBERO steps/s | ratio | ours reset s | LIBERO reset s | ratio |",
         "|---|---|---|---|---|---|---|",
@@ -155,11 +145,9 @@ def main(argv: list[str] | None = None) -> None:
     text = "\n".join(lines) + "\n"
     print(text)
     if args.write:
-        from pathlib import Path
+        from benchmarks.perf.report import write_report
 
-        from mugil_envs.files import write_text_atomic
-
-        write_text_atomic(Path(__file__).parent / "results" / "env_speed.md", text)
+        write_report("env_speed", "Env speed: ours against LIBERO's own envs", text, args.note)
 
 
 if __name__ == "__main__":

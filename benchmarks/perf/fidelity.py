@@ -70,13 +70,14 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--suite", default="eval", help="a suite name, or 'eval' for the four evaluation suites")
     parser.add_argument("--size", type=int, default=128)
+    parser.add_argument("--write", action="store_true", help="also write benchmarks/perf/results/fidelity.md")
     args = parser.parse_args(argv)
     suites = EVAL_SUITES if args.suite == "eval" else (args.suite,)
     from tqdm import tqdm
 
     tasks = [t for s in suites for t in suite_tasks(check_suite(s))]
-    print("| suite | task | PSNR dB start / 40 / 80 | SSIM start / 40 / 80 |")
-    print("|---|---|---|---|")
+    rows = ["| suite | task | PSNR dB start / 40 / 80 | SSIM start / 40 / 80 |", "|---|---|---|---|"]
+    print("\n".join(rows))
     psnrs, ssims = [], []
     for task in tqdm(tasks, desc="tasks", leave=False):
         scores = compare_task(task, args.size)
@@ -84,14 +85,22 @@ def main(argv: list[str] | None = None) -> None:
         ssims += [s for _, s in scores]
         p = " / ".join(f"{p:.1f}" for p, _ in scores)
         s = " / ".join(f"{s:.3f}" for _, s in scores)
-        tqdm.write(f"| {task.suite} | {task.index} | {p} | {s} |")
+        rows.append(f"| {task.suite} | {task.index} | {p} | {s} |")
+        tqdm.write(rows[-1])
     below = sum(1 for t in range(len(tasks)) if min(psnrs[3 * t : 3 * t + 3]) < 30)
     q = np.percentile(psnrs, [0, 10, 50, 90, 100])
-    print(
-        f"\nPSNR over {len(psnrs)} frames: min {q[0]:.1f}, p10 {q[1]:.1f}, median {q[2]:.1f}, "
+    summary = (
+        f"PSNR over {len(psnrs)} frames: min {q[0]:.1f}, p10 {q[1]:.1f}, median {q[2]:.1f}, "
         f"p90 {q[3]:.1f}, max {q[4]:.1f} dB; SSIM min {min(ssims):.3f}, median {np.median(ssims):.3f}; "
         f"tasks with a frame under 30 dB: {below}/{len(tasks)}"
     )
+    print("\n" + summary)
+    if args.write:
+        from benchmarks.perf.report import write_report
+
+        body = "Full and fast scenes stepped with the same seeded random actions, agentview " \
+            f"{args.size}², compared after settling and after 40 and 80 steps.\n\n{summary}\n\n" + "\n".join(rows)
+        write_report("fidelity", "Fast-render fidelity against full, per task", body)
 
 
 if __name__ == "__main__":
