@@ -1,0 +1,280 @@
+"""openpi's policy-server protocol, both ways, over loopback: ``agents.remote`` (client) and ``agents.serve`` (server).
+
+The client side is the real ``openpi_client`` package; no openpi model is run (none is installed).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+from agents.base import ChunkedAgent
+from agents.registry import make_agent
+from agents.remote import CONNECT_DEPRECATION, OpenpiAgent, flip, openpi_state, to_openpi_frame
+from agents.serve import serve
+
+pytest.importorskip("openpi_client")
+
+from openpi_client import image_tools  # noqa: E402
+from openpi_client.websocket_client_policy import WebsocketClientPolicy  # noqa: E402
+
+OPENPI_KEYS = {"observation/image", "observation/wrist_image", "observation/state", "prompt"}
+
+
+class StubAgent(ChunkedAgent):
+    """One of our agents, reduced to what the server reads: name, env_kwargs, predict_action_chunk."""
+
+    name = "stub"
+
+    def __init__(self, env_kwargs: dict):
+        super().__init__()
+        self.env_kwargs = env_kwargs
+        self.seen: list[tuple[dict, str]] = []
+
+    def predict_action_chunk(self, obs, language):
+        """A constant chunk (4, 7)."""
+        self.seen.append((obs, language))
+        return np.full((4, 7), 0.5, np.float32)
+
+
+class ReplyPolicy:
+    """An openpi-style policy (``infer``) answering a fixed reply and recording what it got."""
+
+    def __init__(self, reply):
+        self.reply = reply
+        self.seen: list[dict] = []
+
+    def infer(self, obs):
+        """The fixed reply."""
+        self.seen.append(obs)
+        return self.reply
+
+
+def _client(port: int) -> WebsocketClientPolicy:
+    """The real openpi client, connected to ``port`` (without websockets' deprecation warning about how it connects)."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", CONNECT_DEPRECATION, DeprecationWarning)
+        return WebsocketClientPolicy("127.0.0.1", port)
+
+
+def _frame(rng, size=32):
+    return rng.integers(0, 256, (size, size, 3), dtype=np.uint8)
+
+
+def _proprio(angle=0.5):
+    quat = [0.0, 0.0, math.sin(angle / 2), math.cos(angle / 2)]  # xyzw: `angle` about z
+    return np.array([*range(7), 0.03, -0.03, 0.1, 0.2, 0.3, *quat], np.float32)
+
+
+def test_the_runner_does_not_take_an_openpi_spec_for_a_plugin():
+    from benchmarks.run import _is_plugin
+
+    for spec in ("openpi:localhost:8000", "openpi:127.0.0.1:8000", "openpi:gpu-box.lan:9000"):
+        assert not _is_plugin(spec), spec
+    assert _is_plugin("mypkg.policies:make") and _is_plugin("agents.remote:OpenpiAgent")  # the form taking options
+
+
+def test_registry_builds_the_client_lazily():
+    agent = make_agent("openpi:localhost:8123")
+    assert isinstance(agent, OpenpiAgent) and (agent.host, agent.port, agent.execute_steps) == ("localhost", 8123, 5)
+    assert agent.env_kwargs == {"obs_mode": "rgb", "cameras": ["agentview", "eye_in_hand"],
+                                "image_flip": "horizontal", "camera_size": 256}  # fmt: skip
+    from benchmarks.evaluate import AgentFactory
+
+    plugin = AgentFactory("agents.remote:OpenpiAgent", {"host": "gpu-box", "port": 9000, "privileged": True})()
+    assert (plugin.address, plugin.env_kwargs["obs_mode"]) == ("gpu-box:9000", "rgb+state")
+    for bad in ("openpi:localhost", "openpi:host:port", "openpi::8000"):
+        with pytest.raises(ValueError, match="openpi:HOST:PORT"):
+            make_agent(bad)
+
+
+def test_frames_and_state_are_openpis_libero_observation():
+    rng = np.random.default_rng(0)
+    raw = _frame(rng, 256)  # robosuite's raw, upside-down frame
+    upright = raw[::-1]
+    expected = image_tools.resize_with_pad(np.ascontiguousarray(raw[::-1, ::-1]), 224, 224)  # openpi's client
+    for image_flip in ("none", "vertical", "horizontal"):
+        sent = to_openpi_frame(flip(upright, image_flip), image_flip, 224)
+        assert sent.dtype == np.uint8 and sent.shape == (224, 224, 3)
+        np.testing.assert_array_equal(sent, expected, err_msg=image_flip)
+    np.testing.assert_array_equal(flip(upright, "horizontal"), raw[::-1, ::-1])  # the env's "horizontal" is openpi's
+    state = openpi_state(_proprio(0.5))
+    np.testing.assert_allclose(state, [0.1, 0.2, 0.3, 0.0, 0.0, 0.5, 0.03, -0.03], atol=1e-6)
+    assert state.dtype == np.float32
+
+
+def test_the_agent_reads_the_orientation_of_the_env_it_is_reset_with():
+    from types import SimpleNamespace
+
+    agent = OpenpiAgent()
+    rng = np.random.default_rng(6)
+    upright = _frame(rng, 224)
+    obs = {"agentview_rgb": upright, "eye_in_hand_rgb": upright, "proprio": _proprio()}
+    agent.reset(SimpleNamespace(unwrapped=SimpleNamespace(image_flip="none")))
+    np.testing.assert_array_equal(agent.observation(obs, "go")["observation/image"], upright[:, ::-1])
+    agent.reset(SimpleNamespace(unwrapped=SimpleNamespace(image_flip="horizontal")))
+    np.testing.assert_array_equal(agent.observation(obs, "go")["observation/image"], upright)
+
+
+def test_the_server_maps_openpi_observations_back_to_ours():
+    rng = np.random.default_rng(1)
+    agent = StubAgent({"obs_mode": "rgb", "cameras": ["agentview", "eye_in_hand"], "camera_size": 32})
+    with serve(agent, port=0) as server:
+        client = _client(server.port)
+        meta = client.get_server_metadata()
+        assert meta["agent"] == "stub" and meta["env_kwargs"] == agent.env_kwargs
+        assert meta["observation_keys"] == ["observation/image", "observation/wrist_image", "prompt"]
+        image, wrist = _frame(rng), _frame(rng)
+        reply = client.infer({"observation/image": image, "observation/wrist_image": wrist,
+                              "observation/state": np.zeros(8, np.float32), "prompt": "pick it up"})  # fmt: skip
+        np.testing.assert_array_equal(reply["actions"], np.full((4, 7), 0.5, np.float32))
+        obs, language = agent.seen[-1]
+        assert language == "pick it up" and set(obs) == {"agentview_rgb", "eye_in_hand_rgb"}
+        np.testing.assert_array_equal(obs["agentview_rgb"], image[:, ::-1])  # openpi's frame, upright again
+        np.testing.assert_array_equal(obs["eye_in_hand_rgb"], wrist[:, ::-1])
+        client.infer({"observation/image": _frame(rng, 224), "observation/wrist_image": _frame(rng, 224),
+                      "prompt": "x"})  # fmt: skip
+        assert agent.seen[-1][0]["agentview_rgb"].shape == (32, 32, 3)  # resized to the checkpoint's camera size
+
+
+def test_a_state_checkpoint_needs_the_extra_keys_and_says_so():
+    rng = np.random.default_rng(2)
+    agent = StubAgent({"obs_mode": "state"})
+    with serve(agent, port=0) as server:
+        client = _client(server.port)
+        openpi_only = {"observation/image": _frame(rng, 224), "observation/wrist_image": _frame(rng, 224),
+                       "observation/state": np.zeros(8, np.float32), "prompt": "go"}  # fmt: skip
+        reply = client.infer(openpi_only)
+        assert "actions" not in reply and "observation/mugil_state" in reply["error"]
+        assert not agent.seen
+        # the connection stays open; our client sends the extra keys when privileged
+        ours = OpenpiAgent("127.0.0.1", server.port, privileged=True, image_flip="none")
+        assert ours.env_kwargs["obs_mode"] == "rgb+state"
+        obs = {"agentview_rgb": _frame(rng), "eye_in_hand_rgb": _frame(rng), "proprio": _proprio(),
+               "state": rng.standard_normal(78).astype(np.float32)}  # fmt: skip
+        assert ours.predict_action_chunk(obs, "go").shape == (4, 7)
+        seen, language = agent.seen[-1]
+        np.testing.assert_array_equal(seen["proprio"], obs["proprio"])
+        np.testing.assert_array_equal(seen["state"], obs["state"])
+        assert language == "go" and "error" not in client.infer({**openpi_only, **{
+            "observation/mugil_state": obs["state"], "observation/mugil_proprio": obs["proprio"]}})  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("reply", "match"),
+    [
+        ({"oops": 1}, "no 'actions'"),
+        ({"error": "no such camera"}, "the server says: no such camera"),
+        ({"actions": np.zeros((10, 6), np.float32)}, r"shape \(H, 7\), got \(10, 6\)"),
+        ({"actions": np.zeros(7, np.float32)}, r"shape \(H, 7\), got \(7,\)"),
+        ({"actions": np.zeros((0, 7), np.float32)}, r"got \(0, 7\)"),
+        ({"actions": "left"}, "not a numeric array"),
+    ],
+)
+def test_a_bad_reply_is_a_clear_value_error(reply, match):
+    rng = np.random.default_rng(3)
+    obs = {"agentview_rgb": _frame(rng), "eye_in_hand_rgb": _frame(rng), "proprio": _proprio()}
+    with serve(ReplyPolicy(reply), port=0) as server:
+        agent = OpenpiAgent("127.0.0.1", server.port)
+        with pytest.raises(ValueError, match=match):
+            agent.predict_action_chunk(obs, "go")
+        with pytest.raises(ValueError, match="lacks"):
+            agent.predict_action_chunk({"proprio": _proprio()}, "go")
+
+
+def test_no_server_is_a_connection_error():
+    with serve(ReplyPolicy({}), port=0) as server:
+        port = server.port
+    agent = OpenpiAgent("127.0.0.1", port, connect_timeout=0)
+    rng = np.random.default_rng(4)
+    with pytest.raises(ConnectionError, match="no policy server"):
+        agent.predict_action_chunk({"agentview_rgb": _frame(rng), "eye_in_hand_rgb": _frame(rng),
+                                    "proprio": _proprio()}, "go")  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def smoke_checkpoint(annotated_demos, language_cache, tmp_path_factory):
+    """A tiny image MDT: the ``smoke`` preset (both 32 px cameras), 2 optimiser steps on the shared demos."""
+    from agents.train import train
+
+    out = tmp_path_factory.mktemp("openpi_smoke")
+    return train("mdt", annotated_demos, out, preset="smoke", cache_dir=language_cache, progress=False,
+                 overrides={"epochs": 1, "steps_per_epoch": 2, "batch_size": 4})  # fmt: skip
+
+
+@pytest.mark.sim
+def test_the_openpi_client_drives_a_served_checkpoint(smoke_checkpoint):
+    from agents.checkpoint import load_agent
+    from mugil_envs.tasks.suites import get_task
+
+    prompt = get_task("LIBERO-Object", 0).language
+    rng = np.random.default_rng(5)
+    image, wrist = _frame(rng), _frame(rng)  # upright, at the checkpoint's 32 px
+    local = load_agent(smoke_checkpoint, seed=3)
+    expected = local.predict_action_chunk({"agentview_rgb": image, "eye_in_hand_rgb": wrist}, prompt)
+    with serve(load_agent(smoke_checkpoint, seed=3), port=0) as server:
+        client = _client(server.port)
+        meta = client.get_server_metadata()
+        assert (meta["agent"], meta["action_horizon"]) == ("mdt", 10) and meta["env_kwargs"] == local.env_kwargs
+        reply = client.infer({"observation/image": np.ascontiguousarray(image[:, ::-1]),
+                              "observation/wrist_image": np.ascontiguousarray(wrist[:, ::-1]),
+                              "observation/state": np.zeros(8, np.float32), "prompt": prompt})  # fmt: skip
+        assert reply["actions"].shape == (10, 7) and reply["actions"].dtype == np.float32
+        np.testing.assert_array_equal(reply["actions"], expected)
+        big = client.infer({"observation/image": _frame(rng, 224), "observation/wrist_image": _frame(rng, 224),
+                            "prompt": prompt})  # fmt: skip
+        assert big["actions"].shape == (10, 7)
+
+
+class RecordingPolicy:
+    """A deterministic openpi-style policy: a 10-step chunk of small pushes, gripper open; records every query."""
+
+    def __init__(self):
+        self.seen: list[dict] = []
+
+    def infer(self, obs):
+        """The same chunk every time."""
+        self.seen.append(obs)
+        actions = np.zeros((10, 7), np.float32)
+        actions[:, 2], actions[:, 6] = 0.1, -1.0
+        return {"actions": actions}
+
+
+@pytest.mark.sim
+def test_the_evaluator_runs_an_openpi_agent_against_a_server(tmp_path):
+    import gymnasium as gym
+
+    import mugil_envs  # noqa: F401
+    from benchmarks.evaluate import AgentFactory, EvalSpec, evaluate
+    from mugil_envs.tasks.suites import get_task
+
+    policy = RecordingPolicy()
+    with serve(policy, port=0) as server:
+        factory = AgentFactory("agents.registry:make_agent", {"spec": f"openpi:127.0.0.1:{server.port}"})
+        spec = EvalSpec(agent=factory, suites=("LIBERO-Object",), task_ids=(0,), rollouts=1, max_steps=10,
+                        env_kwargs={"render_quality": "fast"}, preset="test")  # fmt: skip
+        result = evaluate(spec, tmp_path, workers=0)
+    assert [e.steps for e in result.episodes] == [10]
+    assert result.env["image_flip"] == "horizontal" and result.env["camera_size"] == 256
+    assert len(policy.seen) == 2  # 10 steps, 5 executed of each chunk
+    for obs in policy.seen:
+        assert set(obs) == OPENPI_KEYS
+        for key in ("observation/image", "observation/wrist_image"):
+            assert obs[key].shape == (224, 224, 3) and obs[key].dtype == np.uint8
+        assert obs["observation/state"].shape == (8,)
+        assert obs["prompt"] == get_task("LIBERO-Object", 0).language
+    # the first query is the first observation of the episode, rendered as openpi's LIBERO client renders it
+    episode = spec.episodes()[0]
+    env = gym.make("MuGIL/LIBERO-Object", task_id=0, render_quality="fast", obs_mode="rgb",
+                   cameras=("agentview", "eye_in_hand"), camera_size=256, image_flip="horizontal")  # fmt: skip
+    try:
+        obs, _ = env.reset(seed=episode.seed, options={"task_id": 0, "init_state": episode.init_state})
+    finally:
+        env.close()
+    first = policy.seen[0]
+    expected = image_tools.resize_with_pad(obs["agentview_rgb"], 224, 224)
+    np.testing.assert_array_equal(first["observation/image"], expected)
+    np.testing.assert_allclose(first["observation/state"], openpi_state(obs["proprio"]), atol=1e-6)
