@@ -238,7 +238,8 @@ def _is_plugin(agent: str) -> bool:
     """``package.module:factory`` (the gymnasium entry-point form), not a built-in name or ``sb3:PATH``."""
     import re
 
-    return not agent.startswith("sb3:") and re.fullmatch(r"[A-Za-z_][\w.]*:[A-Za-z_][\w.]*", agent) is not None
+    builtin = agent.startswith(("sb3:", "openpi:"))
+    return not builtin and re.fullmatch(r"[A-Za-z_][\w.]*:[A-Za-z_][\w.]*", agent) is not None
 
 
 def parser() -> argparse.ArgumentParser:

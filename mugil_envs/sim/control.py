@@ -74,7 +74,7 @@ class ExactStep:
 
     def __init__(self, base):
         self.base = base
-        self._model = None
+        self._model = self.controller = self._observables_of = None
 
     def _bind(self) -> None:
         """Resolve indices and limits for the current compiled model (a hard reset builds a new one)."""
@@ -99,6 +99,7 @@ class ExactStep:
         nv = self._model.nv
         self._jacp, self._jacr = np.zeros((3, nv)), np.zeros((3, nv))
         self._full_m = np.ndarray(shape=(nv, nv), dtype=np.float64, order="C")
+        self._observables_of = base._observables
         self._observables = [o for o in base._observables.values() if o._enabled]
         period = self._observables[0] if self._observables else None
         self._period = period._sampling_timestep if period is not None else np.inf
@@ -106,8 +107,10 @@ class ExactStep:
     def step(self, action: np.ndarray) -> bool:
         """One control step with ``action`` (7,); returns LIBERO's success check after it."""
         base = self.base
-        if base.sim.model._model is not self._model:
-            self._bind()
+        robot = base.robots[0]
+        if base.sim.model._model is not self._model or robot.controller is not self.controller \
+                or base._observables is not self._observables_of:  # fmt: skip
+            self._bind()  # a reset rebuilds the controller (and a hard reset the model and observables)
         if base.done:
             raise ValueError("executing action in terminated episode")
         base.timestep += 1

@@ -2,8 +2,9 @@
 
 For each of the 40 tasks: LIBERO's ``ControlEnv`` (no renderer, no camera observations, its soft
 reset) and our scene start from the same fixture placement and fixed init state 0, then take the
-same 300 seeded random actions; ``[time, qpos, qvel]`` must be equal bit for bit after every step,
-and the success checks must agree. Any difference in a single MuJoCo call or float operation shows
+same 300 seeded random actions, then both reset to init state 1 and take 100 more (a reset must leave
+nothing stale); ``[time, qpos, qvel]`` must be equal bit for bit after every step, and the success
+checks must agree. Any difference in a single MuJoCo call or float operation shows
 at once: the trajectories are chaotic.
 
 LIBERO's env resets hard by default (it rebuilds the model). Its soft reset and ours leave the same
@@ -45,17 +46,22 @@ def _first_divergence(
                           has_offscreen_renderer=False, use_camera_obs=False, ignore_done=True,
                           hard_reset=False)  # fmt: skip
     try:
-        ours.reset(0, placement_seed=0)
-        np.random.seed(0)  # the fixture placement our scene draws from placement_seed 0
-        upstream.reset()
-        upstream.set_init_state(ours.init_states[0])
-        actions = np.random.default_rng([task_id, 7]).uniform(-1, 1, (steps, 7))
-        for t, action in enumerate(actions):
-            ours.step(action)
-            _, _, done, _ = upstream.step(action)
-            state = np.asarray(upstream.env.sim.get_state().flatten(), np.float64)
-            if not np.array_equal(ours.flat_state(), state) or ours.is_success() != bool(done):
-                return suite, task_id, t
+        offset = 0
+        for episode, (init_state, n) in enumerate(((0, steps), (1, steps // 3))):  # a second episode: nothing stale
+            ours.reset(init_state, placement_seed=episode)
+            np.random.seed(episode)  # the fixture placement our scene draws from placement_seed
+            upstream.reset()
+            for robot in upstream.env.robots:  # robosuite's soft reset keeps the gripper's command ramp; ours zeroes it
+                robot.gripper.current_action = np.zeros(robot.gripper.dof)
+            upstream.set_init_state(ours.init_states[init_state])
+            actions = np.random.default_rng([task_id, 7, episode]).uniform(-1, 1, (n, 7))
+            for t, action in enumerate(actions):
+                ours.step(action)
+                _, _, done, _ = upstream.step(action)
+                state = np.asarray(upstream.env.sim.get_state().flatten(), np.float64)
+                if not np.array_equal(ours.flat_state(), state) or ours.is_success() != bool(done):
+                    return suite, task_id, offset + t
+            offset += n
         return suite, task_id, None
     finally:
         ours.close()
