@@ -6,6 +6,7 @@
 
 from gymnasium.envs.registration import register, registry
 
+from mugil_envs.quiet import silence_macro_warning
 from mugil_envs.sim.gl import configure_headless_gl
 from mugil_envs.tasks.suites import SUITE_MAX_STEPS, SUITES
 
@@ -13,6 +14,7 @@ __all__ = ["ENV_IDS", "env_id"]
 __version__ = "0.1.0"
 
 configure_headless_gl()
+silence_macro_warning()
 
 
 def env_id(suite: str) -> str:
