@@ -139,7 +139,7 @@ def _result(spec: EvalSpec, agent: dict, env: dict, started: str, episodes: list
         env=env,
         seeds={
             "seed": spec.seed,
-            "episode_seed": "SeedSequence([seed, SUITES.index(suite), task_id, episode]).generate_state(1)[0]",
+            "episode_seed": "SeedSequence([seed, suite_number(suite), task_id, episode]).generate_state(1)[0]",
         },
         versions=capture_versions(),
         git=capture_git(),

@@ -12,7 +12,14 @@ from typing import Any
 import numpy as np
 
 from agents.base import Agent
-from mugil_envs.tasks.suites import EVAL_SUITES, SUITE_MAX_STEPS, SUITES, check_index, check_suite, suite_tasks
+from mugil_envs.tasks.suites import (
+    EVAL_SUITES,
+    SUITE_MAX_STEPS,
+    check_index,
+    check_suite,
+    suite_number,
+    suite_tasks,
+)
 
 __all__ = ["ENV_KWARGS", "LANGUAGES", "AgentFactory", "EpisodeSpec", "EvalSpec", "check_env_kwargs", "episode_seed"]
 
@@ -189,8 +196,11 @@ class EvalSpec:
 
 
 def episode_seed(run_seed: int, suite: str, task_id: int, episode: int) -> int:
-    """The ``reset`` seed of one episode of a run: ``SeedSequence([run_seed, suite index, task_id, episode])``."""
-    return int(np.random.SeedSequence([run_seed, SUITES.index(suite), task_id, episode]).generate_state(1)[0])
+    """The ``reset`` seed of one episode of a run: ``SeedSequence([run_seed, suite number, task_id, episode])``.
+
+    The suite number is :func:`mugil_envs.tasks.suites.suite_number`: LIBERO's suites keep 0-4.
+    """
+    return int(np.random.SeedSequence([run_seed, suite_number(suite), task_id, episode]).generate_state(1)[0])
 
 
 def _check_positive(name: str, value: Any, allow_none: bool = False) -> None:

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from mugil_envs.files import atomic_write, write_text_atomic
-from mugil_envs.tasks.suites import SUITES, TaskSpec, resolve_suites, select_tasks
+from mugil_envs.tasks.suites import TaskSpec, resolve_suites, select_tasks, suite_number
 
 __all__ = ["DEMO_SEED_NAMESPACE", "demo_path", "demo_seed", "generate_task", "generate_tasks", "main"]
 
@@ -45,7 +45,7 @@ def demo_path(out: str | os.PathLike, task: TaskSpec) -> Path:
 
 def demo_seed(task: TaskSpec, attempt: int) -> int:
     """The ``reset`` seed of demo attempt ``attempt`` of ``task`` (see the module docstring)."""
-    entropy = [DEMO_SEED_NAMESPACE, SUITES.index(task.suite), task.index, attempt]
+    entropy = [DEMO_SEED_NAMESPACE, suite_number(task.suite), task.index, attempt]
     return int(np.random.SeedSequence(entropy).generate_state(1)[0])
 
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from mugil_envs.demos.schema import DEMO_ATTRS, DEMO_DATASETS, FILE_ATTRS, LABEL_GROUP, OBS_DATASETS
 from mugil_envs.files import atomic_write
-from mugil_envs.tasks.suites import SUITES, TaskSpec, suite_tasks
+from mugil_envs.tasks.suites import ALL_SUITES, TaskSpec, suite_tasks
 
 __all__ = ["DEMO_FILE_PATTERN", "DemoFile", "DemoFileError", "arrays", "find_demo_files", "load", "write_demo_file"]
 
@@ -206,7 +206,7 @@ def _task_of(path: Path, attrs) -> TaskSpec:
     """The task a file's ``bddl_file_name`` / ``problem_info`` names."""
     bddl = str(attrs["bddl_file_name"]).replace("\\", "/")
     tail = "/".join(bddl.split("/")[-2:])
-    for suite in SUITES:
+    for suite in ALL_SUITES:  # LIBERO's suites first: their files win over a variant's copy
         for task in suite_tasks(suite):
             if task.bddl_file.endswith(tail):
                 return task

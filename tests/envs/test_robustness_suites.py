@@ -1,0 +1,86 @@
+"""LIBERO-PRO's perturbed suites as registered envs: discovered from the package's folders, same API as their base."""
+
+import json
+from pathlib import Path
+
+import gymnasium as gym
+import pytest
+
+import mugil_envs
+from mugil_envs.tasks.export import export
+from mugil_envs.tasks.stages import plan_for
+from mugil_envs.tasks.suites import (
+    EVAL_SUITES,
+    ROBUSTNESS_SUITES,
+    SUITE_MAX_STEPS,
+    base_suite,
+    check_suite,
+    get_task,
+    suite_number,
+    suite_tasks,
+)
+
+SNAPSHOT = Path(__file__).with_name("snapshots") / "robustness_plans.json"
+
+
+def test_the_variants_are_the_folders_with_bddl_and_init_files():
+    kinds = {b: sorted(s[len(b) + 1 :] for s in ROBUSTNESS_SUITES if base_suite(s) == b) for b in EVAL_SUITES}
+    for base in EVAL_SUITES:
+        assert {"swap", "object", "lan", "task"} <= set(kinds[base])
+    distractors = {base: sum(k.startswith("with_") for k in kinds[base]) for base in EVAL_SUITES}
+    # LIBERO-10's with_milk has two empty init files: left out
+    assert distractors == {"LIBERO-Goal": 9, "LIBERO-Object": 6, "LIBERO-Spatial": 8, "LIBERO-10": 5}
+    shifts = [k for k in kinds["LIBERO-Object"] if k.startswith("temp_")]
+    assert shifts == [f"temp_{axis}0.{d}" for axis in "xy" for d in range(1, 6)][:-1]  # temp_y0.5: an empty init file
+    assert not any("trigger" in s or "episode" in s for s in ROBUSTNESS_SUITES)  # backdoor folders stay out
+    assert len(ROBUSTNESS_SUITES) == 53 and len(mugil_envs.ROBUSTNESS_ENV_IDS) == 53
+
+
+def test_each_variant_has_its_base_suites_ids_step_limit_and_registration():
+    for suite in ROBUSTNESS_SUITES:
+        tasks, base = suite_tasks(suite), base_suite(suite)
+        assert [t.index for t in tasks] == list(range(len(suite_tasks(base))))
+        spec = gym.spec(mugil_envs.env_id(suite))
+        assert spec.max_episode_steps == SUITE_MAX_STEPS[base] == SUITE_MAX_STEPS[suite]
+        assert spec.entry_point == "mugil_envs.env:LiberoEnv" and spec.kwargs == {"suite": suite}
+        assert all(t.num_init_states >= 10 and t.libero_suite in t.bddl_file for t in tasks)
+    assert [suite_number(s) for s in ("LIBERO-Goal", "LIBERO-Object", "LIBERO-Spatial", "LIBERO-10", "LIBERO-90")] == [
+        0, 1, 2, 3, 4]  # fmt: skip  (the seeds of LIBERO's suites do not move)
+    assert len({suite_number(s) for s in ROBUSTNESS_SUITES}) == 53
+
+
+def test_reworded_instructions_are_the_coarse_language():
+    for suite in ROBUSTNESS_SUITES:
+        kind = suite.rsplit("-", 1)[1]
+        for task in suite_tasks(suite):
+            if kind in ("lan", "task"):
+                assert task.language == task.bddl_language
+    lan, base = get_task("LIBERO-10-lan", 0), get_task("LIBERO-10", 0)
+    assert lan.language == "place alphabet soup and tomato sauce into basket" != base.language
+    swap = get_task("LIBERO-Goal-swap", 0)
+    assert swap.language == get_task("LIBERO-Goal", swap.index).language  # the same task, objects moved
+
+
+def test_every_perturbed_task_has_a_plan_matching_the_reviewed_snapshot():
+    # Regenerate after a reviewed change: python -m mugil_envs.tasks --suite robustness --format json > <SNAPSHOT>
+    assert export(ROBUSTNESS_SUITES) == json.loads(SNAPSHOT.read_text())
+    for suite in ROBUSTNESS_SUITES:
+        assert all(plan_for(t).num_stages >= 2 for t in suite_tasks(suite))
+
+
+def test_unknown_variants_are_a_clear_error():
+    with pytest.raises(ValueError, match="robustness variant such as"):
+        check_suite("LIBERO-Goal-upside_down")
+
+
+@pytest.mark.sim
+def test_a_variant_env_resets_and_steps_like_its_base():
+    env = gym.make("MuGIL/LIBERO-Goal-swap", task_id=0, obs_mode="state")
+    try:
+        obs, info = env.reset(seed=0, options={"init_state": 3})
+        assert info["suite"] == "LIBERO-Goal-swap" and info["init_state"] == 3 and info["num_stages"] >= 2
+        assert info["language"] == get_task("LIBERO-Goal-swap", 0).language
+        obs, *_, info = env.step(env.action_space.sample())
+        assert obs["state"].shape == (78,) and "stages_reached" in info
+    finally:
+        env.close()
