@@ -13,9 +13,7 @@ import numpy as np
 
 from agents.base import ChunkedAgent
 from benchmarks.evaluate.spec import EpisodeSpec, EvalSpec
-from benchmarks.results import (
-    EpisodeRecord,
-)
+from benchmarks.results import EpisodeRecord
 from mugil_envs import env_id
 from mugil_envs.annotate.assign import first_segment_of_class
 
@@ -35,7 +33,7 @@ RecorderFactory = Callable[[EpisodeSpec, Any], EpisodeRecorder]
 """Picklable ``(episode, env) -> EpisodeRecorder``, called in the worker after ``env.reset``."""
 
 
-# --- worker side ---------------------------------------------------------------------------
+# --- worker side ----------------------------------------------------------------------------
 
 
 MAX_CHUNK = 256

@@ -101,6 +101,7 @@ class ExactStep:
         self._full_m = np.ndarray(shape=(nv, nv), dtype=np.float64, order="C")
         self._observables_of = base._observables
         self._observables = [o for o in base._observables.values() if o._enabled]
+        self._observed = [(name, o) for name, o in base._observables.items() if o.is_enabled() and o.is_active()]
         period = self._observables[0] if self._observables else None
         self._period = period._sampling_timestep if period is not None else np.inf
 
@@ -150,6 +151,13 @@ class ExactStep:
         if any(not math.isclose(elem, 0.0) for elem in scaled_delta[3:]):
             c.goal_ori = set_goal_orientation(scaled_delta[3:], c.ee_ori_mat, orientation_limit=c.orientation_limits)
         c.goal_pos = set_goal_position(scaled_delta[:3], c.ee_pos, position_limit=c.position_limits)
+
+    def observations(self) -> dict[str, np.ndarray]:
+        """Robosuite's ``_get_observations`` less the per-modality concatenations.
+
+        The enabled, active observables are resolved once per binding, not per step.
+        """
+        return {name: o.obs for name, o in self._observed}
 
     def _run_controller(self, c) -> None:
         """``OperationalSpaceController.run_controller`` (fixed impedance, no interpolators), then the clip."""

@@ -164,9 +164,7 @@ class LiberoScene:
             self._success = bool(done)
             return
         self._success = self._exact.step(action)
-        self._obs = {
-            name: o.obs for name, o in self.base._observables.items() if o.is_enabled() and o.is_active()
-        }  # robosuite's _get_observations, less the per-modality concatenations
+        self._obs = self._exact.observations()
 
     def is_success(self) -> bool:
         """Whether the task's BDDL goal holds in the current state."""

@@ -131,17 +131,22 @@ def _table() -> dict[str, tuple[TaskSpec, ...]]:
     return {suite: tuple(sorted(tasks, key=lambda t: t.index)) for suite, tasks in table.items()}
 
 
+def _base_of(name: str) -> str:
+    """``LIBERO-Goal-swap`` -> ``LIBERO-Goal`` from the name alone (a base suite's name is its own)."""
+    return next(s for s in sorted(SUITES, key=len, reverse=True) if name == s or name.startswith(s + "-"))
+
+
 ROBUSTNESS_SUITES: tuple[str, ...] = tuple(s for s in _table() if s not in SUITES)
 """The perturbed variants of the evaluation suites, in table order (base suite, then kind)."""
 ALL_SUITES: tuple[str, ...] = SUITES + ROBUSTNESS_SUITES
 """Every registered suite; a suite's position here numbers it in seeds (:func:`suite_number`)."""
 for _variant in ROBUSTNESS_SUITES:
-    SUITE_MAX_STEPS[_variant] = SUITE_MAX_STEPS[_variant.rsplit("-", 1)[0]]
+    SUITE_MAX_STEPS[_variant] = SUITE_MAX_STEPS[_base_of(_variant)]
 
 
 def base_suite(suite: str) -> str:
     """The suite a robustness variant perturbs (``LIBERO-Goal-swap`` -> ``LIBERO-Goal``); a base suite itself."""
-    return check_suite(suite) if suite in SUITES else check_suite(suite).rsplit("-", 1)[0]
+    return _base_of(check_suite(suite))
 
 
 def suite_number(suite: str) -> int:
@@ -272,12 +277,8 @@ def _variant_rows(base_rows: list[dict]) -> list[dict]:
                     init_states_file=init, num_init_states=count,
                     max_episode_steps=SUITE_MAX_STEPS[suite],
                 )))  # fmt: skip
-    return sorted(rows, key=lambda r: (EVAL_SUITES.index(base_suite_of(r["suite"])), r["suite"], r["index"]))
+    return sorted(rows, key=lambda r: (EVAL_SUITES.index(_base_of(r["suite"])), r["suite"], r["index"]))
 
-
-def base_suite_of(name: str) -> str:
-    """``LIBERO-Goal-swap`` -> ``LIBERO-Goal`` from the name alone (the table need not be loaded)."""
-    return next(s for s in sorted(SUITES, key=len, reverse=True) if name == s or name.startswith(s + "-"))
 
 
 def main(argv: list[str] | None = None) -> None:
