@@ -24,6 +24,7 @@ live here too.
 
 from __future__ import annotations
 
+import functools
 import time
 import warnings
 from typing import Any
@@ -47,6 +48,7 @@ __all__ = [
     "from_openpi_frame",
     "openpi_state",
     "parse_spec",
+    "timed_client",
     "to_openpi_frame",
 ]
 
@@ -121,6 +123,11 @@ def check_chunk(reply: Any, where: str) -> np.ndarray:
         raise ValueError(f"{where}: 'actions' is not a numeric array: {e}") from e
     if chunk.ndim != 2 or chunk.shape[1] != C.ACTION_DIM or len(chunk) == 0:
         raise ValueError(f"{where}: expected 'actions' of shape (H, {C.ACTION_DIM}), got {chunk.shape}")
+    bad = ~np.isfinite(chunk)
+    if bad.any():
+        rows = sorted({int(r) for r in np.nonzero(bad)[0]})
+        raise ValueError(f"{where}: expected finite 'actions', got {int(bad.sum())} NaN or inf values "
+                         f"(chunk rows {rows})")  # fmt: skip
     return chunk
 
 
@@ -131,6 +138,46 @@ def parse_spec(spec: str) -> tuple[str, int]:
     if prefix != "openpi" or not host or not port.isdigit() or not 0 < int(port) < 65536:
         raise ValueError(f"expected openpi:HOST:PORT (e.g. openpi:localhost:8000), got {spec!r}")
     return host, int(port)
+
+
+@functools.cache
+def _timed_client_class() -> type:
+    from openpi_client.websocket_client_policy import WebsocketClientPolicy
+
+    class TimedClientPolicy(WebsocketClientPolicy):
+        """openpi-client's ``WebsocketClientPolicy`` whose ``infer`` waits at most ``timeout`` seconds for a reply.
+
+        The protocol is the parent's (``infer``: pack, send, receive, unpack; a text frame is the
+        server's traceback); only the receive is bounded (websockets' ``recv(timeout)``), which the
+        parent does not offer. Written against openpi-client 0.1.2, whose ``infer`` it mirrors.
+        """
+
+        def __init__(self, host: str, port: int | None = None, timeout: float | None = None):
+            super().__init__(host, port)
+            self.timeout = timeout
+
+        def infer(self, obs: dict) -> dict:
+            from openpi_client import msgpack_numpy
+
+            self._ws.send(self._packer.pack(obs))
+            response = self._ws.recv(timeout=self.timeout)  # TimeoutError when none comes in time
+            if isinstance(response, str):
+                raise RuntimeError(f"Error in inference server:\n{response}")
+            return msgpack_numpy.unpackb(response)
+
+        def close(self) -> None:
+            """Close the websocket."""
+            self._ws.close()
+
+    return TimedClientPolicy
+
+
+def timed_client(host: str, port: int | None = None, timeout: float | None = None):
+    """A connected ``TimedClientPolicy``: openpi-client's ``WebsocketClientPolicy`` with a reply timeout.
+
+    The class is built on first use, as openpi-client is an optional dependency.
+    """
+    return _timed_client_class()(host, port, timeout)
 
 
 class OpenpiAgent(ChunkedAgent):
@@ -154,13 +201,16 @@ class OpenpiAgent(ChunkedAgent):
             :data:`MUGIL_STATE_KEY`; the env then renders ``obs_mode="rgb+state"``), for a state
             checkpoint behind :mod:`agents.serve`. openpi's own servers ignore extra keys.
         connect_timeout: seconds to keep retrying a refused connection (a server still starting).
+        request_timeout: seconds to wait for each reply (``None``: forever). A server that does not
+            answer in time, or that closes the connection, is a ``ConnectionError`` naming its address;
+            the evaluator's journal keeps the episodes finished before it, so a rerun resumes.
     """
 
     name = "openpi"
 
     def __init__(self, host: str = "localhost", port: int = 8000, execute_steps: int = 5, image_size: int = 224,
                  camera_size: int = 256, image_flip: str = OPENPI_FLIP, privileged: bool = False,
-                 connect_timeout: float = 30.0):  # fmt: skip
+                 connect_timeout: float = 30.0, request_timeout: float | None = 120.0):  # fmt: skip
         super().__init__(execute_steps)
         if image_flip not in C.IMAGE_FLIPS:
             raise ValueError(f"image_flip must be one of {C.IMAGE_FLIPS}, got {image_flip!r}")
@@ -169,6 +219,9 @@ class OpenpiAgent(ChunkedAgent):
         self.image_flip = image_flip
         self.privileged = bool(privileged)
         self.connect_timeout = float(connect_timeout)
+        if request_timeout is not None and not float(request_timeout) > 0:
+            raise ValueError(f"request_timeout must be > 0 seconds or None, got {request_timeout!r}")
+        self.request_timeout = None if request_timeout is None else float(request_timeout)
         self.env_kwargs = {"obs_mode": "rgb+state" if privileged else "rgb", "cameras": ["agentview", "eye_in_hand"],
                            "image_flip": image_flip, "camera_size": int(camera_size)}  # fmt: skip
         self.server_metadata: dict[str, Any] | None = None
@@ -189,14 +242,12 @@ class OpenpiAgent(ChunkedAgent):
     def connect(self):
         """The ``WebsocketClientPolicy`` (connected on first use; retries a refused connection for a while)."""
         if self._client is None:
-            from openpi_client.websocket_client_policy import WebsocketClientPolicy
-
             deadline = time.monotonic() + self.connect_timeout
             while True:
                 try:
                     with warnings.catch_warnings():  # openpi_client 0.1.2 connects as websockets >= 14 deprecates
                         warnings.filterwarnings("ignore", CONNECT_DEPRECATION, DeprecationWarning)
-                        self._client = WebsocketClientPolicy(self.host, self.port)
+                        self._client = timed_client(self.host, self.port, timeout=self.request_timeout)
                     break
                 except OSError as e:
                     if time.monotonic() >= deadline:
@@ -229,5 +280,27 @@ class OpenpiAgent(ChunkedAgent):
 
     def predict_action_chunk(self, obs: dict[str, np.ndarray], language: str) -> np.ndarray:
         """The server's chunk for this observation, float32 ``(H, 7)`` (:class:`ChunkedAgent` clips it)."""
+        from websockets.exceptions import ConnectionClosed
+
         element = self.observation(obs, language)
-        return check_chunk(self.connect().infer(element), f"{self.name} server at {self.address}")
+        client = self.connect()
+        try:
+            reply = client.infer(element)
+        except TimeoutError as e:
+            self.close()
+            raise ConnectionError(f"{self.name}: the policy server at {self.address} sent no reply within "
+                                  f"{self.request_timeout:g} s (request_timeout)") from e  # fmt: skip
+        except ConnectionClosed as e:
+            self._client = None
+            raise ConnectionError(f"{self.name}: the policy server at {self.address} closed the connection "
+                                  f"({e}); is it still running?") from e  # fmt: skip
+        except RuntimeError as e:  # openpi's convention: the server's traceback as a text frame
+            self._client = None
+            raise RuntimeError(f"{self.name}: the policy server at {self.address} failed: {e}") from e
+        return check_chunk(reply, f"{self.name} server at {self.address}")
+
+    def close(self) -> None:
+        """Close the connection (the next chunk reconnects)."""
+        if self._client is not None:
+            self._client.close()
+            self._client = None

@@ -5,7 +5,10 @@ The client side is the real ``openpi_client`` package; no openpi model is run (n
 
 from __future__ import annotations
 
+import json
 import math
+import threading
+import time
 import warnings
 
 import numpy as np
@@ -172,6 +175,10 @@ def test_a_state_checkpoint_needs_the_extra_keys_and_says_so():
         ({"actions": np.zeros(7, np.float32)}, r"shape \(H, 7\), got \(7,\)"),
         ({"actions": np.zeros((0, 7), np.float32)}, r"got \(0, 7\)"),
         ({"actions": "left"}, "not a numeric array"),
+        ({"actions": np.array([[0.0] * 6 + [np.nan]] * 3, np.float32)},
+         r"3 NaN or inf values \(chunk rows \[0, 1, 2\]\)"),
+        ({"actions": np.array([[0.0] * 7, [np.inf] + [0.0] * 6], np.float32)},
+         r"1 NaN or inf values \(chunk rows \[1\]\)"),
     ],
 )
 def test_a_bad_reply_is_a_clear_value_error(reply, match):
@@ -278,3 +285,143 @@ def test_the_evaluator_runs_an_openpi_agent_against_a_server(tmp_path):
     expected = image_tools.resize_with_pad(obs["agentview_rgb"], 224, 224)
     np.testing.assert_array_equal(first["observation/image"], expected)
     np.testing.assert_allclose(first["observation/state"], openpi_state(obs["proprio"]), atol=1e-6)
+
+
+class SlowPolicy(RecordingPolicy):
+    """Answers after ``delay`` seconds."""
+
+    def __init__(self, delay: float):
+        super().__init__()
+        self.delay = delay
+
+    def infer(self, obs):
+        """The chunk, late."""
+        time.sleep(self.delay)
+        return super().infer(obs)
+
+
+def test_a_server_that_does_not_answer_in_time_is_a_connection_error_naming_it():
+    rng = np.random.default_rng(6)
+    obs = {"agentview_rgb": _frame(rng), "eye_in_hand_rgb": _frame(rng), "proprio": _proprio()}
+    with pytest.raises(ValueError, match="request_timeout must be > 0"):
+        OpenpiAgent("127.0.0.1", 1, request_timeout=0)
+    with serve(SlowPolicy(1.5), port=0) as server:
+        agent = OpenpiAgent("127.0.0.1", server.port, request_timeout=0.3)
+        start = time.monotonic()
+        with pytest.raises(ConnectionError, match=rf"127\.0\.0\.1:{server.port} sent no reply within 0\.3 s"):
+            agent.predict_action_chunk(obs, "go")
+        assert time.monotonic() - start < 1.4  # it did not wait for the reply
+        patient = OpenpiAgent("127.0.0.1", server.port, request_timeout=5)
+        assert patient.predict_action_chunk(obs, "go").shape == (10, 7)
+
+
+class DyingPolicy(RecordingPolicy):
+    """Stops its own server when asked for chunk number ``calls + 1``, before answering."""
+
+    def __init__(self, calls: int):
+        super().__init__()
+        self.calls = calls
+        self.server = None
+
+    def infer(self, obs):
+        """The chunk; or the server goes away."""
+        if len(self.seen) == self.calls:
+            stopper = threading.Thread(target=self.server.stop)
+            stopper.start()
+            stopper.join(timeout=10)
+        return super().infer(obs)
+
+
+@pytest.mark.sim
+def test_a_server_dying_mid_evaluation_names_it_and_loses_no_finished_episode(tmp_path):
+    from benchmarks.evaluate import AgentFactory, EvalSpec, evaluate
+
+    dying = DyingPolicy(calls=2)  # episode 0 takes chunks 1-2 (10 steps, 5 of each chunk), episode 1 dies at once
+    with serve(dying, port=0) as server:
+        dying.server = server
+        port = server.port
+        spec = EvalSpec(agent=AgentFactory("agents.registry:make_agent", {"spec": f"openpi:127.0.0.1:{port}"}),
+                        suites=("LIBERO-Object",), task_ids=(0,), rollouts=2, max_steps=10,
+                        env_kwargs={"render_quality": "fast", "camera_size": 64}, preset="test")  # fmt: skip
+        with pytest.raises(RuntimeError, match=rf"policy server at 127\.0\.0\.1:{port} closed the connection"):
+            evaluate(spec, tmp_path, workers=0)
+    (journal,) = tmp_path.glob("*.episodes.jsonl")
+    lines = [json.loads(line) for line in journal.read_text().splitlines()]
+    assert [r["episode"] for r in lines[1:]] == [0]  # a header, then the one finished episode
+    assert not list(tmp_path.glob("*.json"))  # no result file from a broken run
+    # a server back on the same address: the rerun resumes, asking only for the episode that was lost
+    again = RecordingPolicy()
+    with serve(again, port=port):
+        result = evaluate(spec, tmp_path, workers=0)
+    assert [e.episode for e in result.episodes] == [0, 1] and len(again.seen) == 2
+
+
+class ActionLog:
+    """A recorder keeping every action and the final proprio of each episode."""
+
+    def __init__(self):
+        self.episodes: list[dict] = []
+
+    def __call__(self, episode, env):
+        """A new episode: this log is its recorder."""
+        self.episodes.append({"actions": [], "final": None})
+        return self
+
+    def step(self, t, obs, info, language, action):
+        """Keep the action."""
+        self.episodes[-1]["actions"].append(np.array(action))
+
+    def finish(self, obs, info, record):
+        """Keep the final joint state."""
+        self.episodes[-1]["final"] = np.array(obs["proprio"])
+
+
+@pytest.fixture(scope="module")
+def state_checkpoint(annotated_demos, language_cache, tmp_path_factory):
+    """A tiny state MDT (2 optimiser steps on the shared demos)."""
+    from agents.train import train
+
+    out = tmp_path_factory.mktemp("openpi_state")
+    return train("mdt", annotated_demos, out, preset="smoke", cache_dir=language_cache, progress=False,
+                 overrides={"obs_mode": "state", "mgf_weight": 0.0, "epochs": 1, "steps_per_epoch": 2,
+                            "batch_size": 4})  # fmt: skip
+
+
+@pytest.mark.sim
+def test_a_served_checkpoint_gives_the_in_process_agents_episodes(state_checkpoint, tmp_path):
+    """The runner against our server (privileged state over the wire) == the runner with the agent in process."""
+    from agents.checkpoint import load_agent
+    from benchmarks.evaluate import AgentFactory, EvalSpec, evaluate
+
+    common = {"suites": ("LIBERO-Object",), "task_ids": (0,), "rollouts": 2, "max_steps": 12, "preset": "test"}
+    local_log, served_log = ActionLog(), ActionLog()
+    local = evaluate(EvalSpec(agent=AgentFactory("agents.registry:make_agent",
+                                                 {"spec": "mdt", "checkpoint": str(state_checkpoint)}), **common),
+                     tmp_path / "local", workers=0, recorder=local_log)  # fmt: skip
+    # the server samples from torch's global generator, which the evaluator seeds per episode in this process
+    with serve(load_agent(state_checkpoint), port=0) as server:
+        execute = server.metadata["execute_steps"]
+        factory = AgentFactory("agents.remote:OpenpiAgent", {"host": "127.0.0.1", "port": server.port,
+                               "privileged": True, "camera_size": 32, "execute_steps": execute})  # fmt: skip
+        served = evaluate(EvalSpec(agent=factory, **common), tmp_path / "served", workers=0, recorder=served_log)
+    assert served.env["obs_mode"] == "rgb+state" and local.env["obs_mode"] == "state"
+    for a, b in zip(local.episodes, served.episodes, strict=True):
+        assert (a.steps, a.success, a.stages_reached, a.stage_first_step) == (b.steps, b.success, b.stages_reached,
+                                                                           b.stage_first_step)  # fmt: skip
+    for a, b in zip(local_log.episodes, served_log.episodes, strict=True):
+        assert len(a["actions"]) == len(b["actions"]) == 12
+        np.testing.assert_array_equal(np.stack(a["actions"]), np.stack(b["actions"]))
+        np.testing.assert_array_equal(a["final"], b["final"])
+    assert np.ptp(np.stack(local_log.episodes[0]["actions"]), axis=0).max() > 0  # the actions do vary
+
+
+@pytest.mark.sim
+def test_the_serving_benchmark_times_the_protocol_and_each_checkpoint_both_ways(smoke_checkpoint):
+    from benchmarks.perf.serve_speed import measure, table
+
+    rows = measure([str(smoke_checkpoint)], requests=2, warmup=1)
+    assert [r["label"].rsplit(", ", 1)[-1] for r in rows] == ["protocol only (fixed 10-step chunk)", "in process",
+                                                              "served"]  # fmt: skip
+    assert all(r["ms"] > 0 and r["per_s"] > 0 for r in rows)
+    assert rows[2]["baseline_ms"] == rows[1]["ms"]
+    assert "served / in process" in table(rows, 2) and "x (+" in table(rows, 2)
