@@ -32,6 +32,7 @@ from torch.utils.data import Dataset, Sampler
 
 from agents.language import Vocabulary
 from mugil_envs import constants as C
+from mugil_envs.frames import flip
 from mugil_envs.demos import DemoFileError, find_demo_files, load
 from mugil_envs.demos.schema import OBJECT_STATE
 from mugil_envs.tasks.instructions import both_instruction, non_semantic_instruction
@@ -55,8 +56,6 @@ FINE_KINDS = ("semantic", "non_semantic")
 """Fine instructions: the annotated sentences, or the paper's ablation "Task k. Step j"."""
 FUTURE, GOAL = "future_", "goal_"
 """Key prefixes of the MGF target and of the CLA goal observation."""
-_UNFLIP = {"none": (), "vertical": (1,), "horizontal": (2,)}
-"""A file's ``image_flip`` attr -> axes of ``(T, H, W, 3)`` to flip back to upright (the flips are involutions)."""
 _LABEL_KEYS = ("segment", "stage_label", "fine_instructions", "num_stage_classes")
 
 
@@ -159,7 +158,7 @@ class DemoDataset(Dataset):
             ours = demos.attrs.get("source") == "mugil_envs.expert"
             drawn = demos.attrs.get("initial_states")
             self.initial_states.add(drawn["source"] if isinstance(drawn, dict) else "fixed" if ours else "official")
-            unflip = _UNFLIP[demos.attrs.get("image_flip", "vertical")]  # official files: robosuite's OpenGL order
+            stored = demos.attrs.get("image_flip", "vertical")  # official files: robosuite's OpenGL order
             coarse = self._text(task.language)
             for i in range(demos.num_demos):
                 group = demos.demo(i)
@@ -177,7 +176,7 @@ class DemoDataset(Dataset):
                     add(C.OBS_STATE, group["obs"][OBJECT_STATE][()].astype(np.float32))
                 for camera in self.cameras:
                     frames = group["obs"][C.CAMERA_KEYS[camera]][()]
-                    add(C.CAMERA_KEYS[camera], np.ascontiguousarray(np.flip(frames, unflip) if unflip else frames))
+                    add(C.CAMERA_KEYS[camera], np.ascontiguousarray(flip(frames, stored)))
                 add("coarse", np.full(t, coarse, np.int64))
                 if self.need_labels:
                     self._add_labels(path, i, demos.labels(i) if demos.has_labels() else {}, task, coarse, t, add)

@@ -33,6 +33,7 @@ import numpy as np
 
 from agents.base import ChunkedAgent
 from mugil_envs import constants as C
+from mugil_envs.frames import flip
 
 __all__ = [
     "CONNECT_DEPRECATION",
@@ -44,7 +45,6 @@ __all__ = [
     "STATE_KEY",
     "WRIST_KEY",
     "check_chunk",
-    "flip",
     "from_openpi_frame",
     "openpi_state",
     "parse_spec",
@@ -64,17 +64,6 @@ CONNECT_DEPRECATION = r"connect\(\) must be used as a context manager"
 """websockets' warning about how ``openpi_client`` 0.1.2 connects (harmless: the connection works)."""
 OPENPI_FLIP = "horizontal"
 """openpi's frames (raw robosuite rotated 180 degrees) as an ``image_flip`` of our upright frames."""
-
-
-def flip(frame: np.ndarray, image_flip: str) -> np.ndarray:
-    """``frame`` flipped as ``image_flip`` says; each flip is its own inverse, so this also undoes it."""
-    if image_flip == "none":
-        return frame
-    if image_flip == "vertical":
-        return frame[::-1]
-    if image_flip == "horizontal":
-        return frame[:, ::-1]
-    raise ValueError(f"image_flip must be one of {C.IMAGE_FLIPS}, got {image_flip!r}")
 
 
 def to_openpi_frame(frame: np.ndarray, image_flip: str, size: int) -> np.ndarray:

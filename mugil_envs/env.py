@@ -9,6 +9,7 @@ import numpy as np
 from gymnasium import spaces
 
 from mugil_envs import constants as C
+from mugil_envs.frames import flip
 from mugil_envs.tasks.bddl import load_problem
 from mugil_envs.tasks.premises import failing_premises
 from mugil_envs.tasks.stages import plan_for
@@ -278,12 +279,8 @@ class LiberoEnv(gym.Env):
         return obs
 
     def flip_frame(self, frame: np.ndarray) -> np.ndarray:
-        """An upright frame flipped as the env's ``image_flip`` says (as every returned frame is)."""
-        if self.image_flip == "vertical":
-            return np.ascontiguousarray(frame[::-1])
-        if self.image_flip == "horizontal":
-            return np.ascontiguousarray(frame[:, ::-1])
-        return frame
+        """An upright frame flipped as the env's ``image_flip`` says (as every returned frame is), and back."""
+        return frame if self.image_flip == "none" else np.ascontiguousarray(flip(frame, self.image_flip))
 
     def _info(self) -> dict[str, Any]:
         task = self.task

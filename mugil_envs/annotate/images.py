@@ -7,6 +7,8 @@ import os
 
 import numpy as np
 
+from mugil_envs.frames import flip
+
 __all__ = ["png_bytes", "upright", "write_png"]
 
 
@@ -21,14 +23,7 @@ def upright(frames: np.ndarray, image_flip: str | None) -> np.ndarray:
     Returns:
         The frames upright (a view).
     """
-    flip = image_flip or "vertical"
-    if flip == "vertical":
-        return frames[..., ::-1, :, :]
-    if flip == "horizontal":  # OpenVLA's 180-degree rotation
-        return frames[..., ::-1, ::-1, :]
-    if flip == "none":
-        return frames
-    raise ValueError(f"image_flip must be 'none', 'vertical' or 'horizontal', got {image_flip!r}")
+    return flip(frames, image_flip or "vertical")
 
 
 def png_bytes(frame: np.ndarray) -> bytes:

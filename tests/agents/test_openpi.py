@@ -16,8 +16,9 @@ import pytest
 
 from agents.base import ChunkedAgent
 from agents.registry import make_agent
-from agents.remote import CONNECT_DEPRECATION, OpenpiAgent, flip, openpi_state, to_openpi_frame
+from agents.remote import CONNECT_DEPRECATION, OpenpiAgent, openpi_state, to_openpi_frame
 from agents.serve import serve
+from mugil_envs.frames import flip
 
 pytest.importorskip("openpi_client")
 
