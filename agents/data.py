@@ -32,9 +32,9 @@ from torch.utils.data import Dataset, Sampler
 
 from agents.language import Vocabulary
 from mugil_envs import constants as C
-from mugil_envs.frames import flip
 from mugil_envs.demos import DemoFileError, find_demo_files, load
 from mugil_envs.demos.schema import OBJECT_STATE
+from mugil_envs.frames import flip
 from mugil_envs.tasks.instructions import both_instruction, non_semantic_instruction
 from mugil_envs.tasks.suites import TaskSpec
 
