@@ -1,4 +1,4 @@
-"""Training samples from LIBERO-layout demo files, preloaded into memory.
+"""Training samples from LIBERO-layout demo files (or a LeRobotDataset v3 of LIBERO), preloaded into memory.
 
 A sample at step t of a demo (our files pair o_t with a_t, "pre-action"):
 
@@ -33,6 +33,7 @@ from torch.utils.data import Dataset, Sampler
 from agents.language import Vocabulary
 from mugil_envs import constants as C
 from mugil_envs.demos import DemoFileError, find_demo_files, load
+from mugil_envs.demos.lerobot import is_lerobot_dataset, open_lerobot
 from mugil_envs.demos.schema import OBJECT_STATE
 from mugil_envs.frames import flip
 from mugil_envs.tasks.instructions import both_instruction, non_semantic_instruction
@@ -111,7 +112,12 @@ class DemoDataset(Dataset):
         self.language_ratios, self.fine_kind = probs, fine_kind
         self.need_labels = need_labels or bool(probs[1:].sum() > 0)
         self.generator = torch.Generator().manual_seed(seed)
-        self.files = find_demo_files(data_dir)
+        if is_lerobot_dataset(data_dir):  # a LeRobotDataset v3: one source per task, DemoFile's interface
+            self.files = [Path(data_dir)]
+            sources = open_lerobot(data_dir)
+        else:
+            self.files = find_demo_files(data_dir)
+            sources = (load(path) for path in self.files)  # opened one at a time
         self.texts: list[str] = []
         self._text_index: dict[str, int] = {}
         self.tasks: list[TaskSpec] = []
@@ -122,8 +128,8 @@ class DemoDataset(Dataset):
         self.num_stage_classes: int | None = None
         columns: dict[str, list[np.ndarray]] = {}
         lengths: list[int] = []
-        for path in self.files:
-            self._load_file(path, columns, lengths)
+        for source in sources:
+            self._load_demos(source, columns, lengths)
         frame_shapes = {a.shape[1:] for c in self.cameras for a in columns[C.CAMERA_KEYS[c]]}
         if len(frame_shapes) > 1:
             raise ValueError(f"{data_dir}: all camera frames must have one shape, got {sorted(frame_shapes)}")
@@ -143,11 +149,14 @@ class DemoDataset(Dataset):
             self.texts.append(text)
         return self._text_index[text]
 
-    def _load_file(self, path: Path, columns: dict[str, list[np.ndarray]], lengths: list[int]) -> None:
+    def _load_demos(self, demos, columns: dict[str, list[np.ndarray]], lengths: list[int]) -> None:
+        """Every demo of one source: a :class:`~mugil_envs.demos.DemoFile` or a LeRobot task (same interface)."""
+
         def add(key: str, value: np.ndarray) -> None:
             columns.setdefault(key, []).append(value)
 
-        with load(path) as demos:
+        path = demos.path
+        with demos:
             task = demos.task
             if task not in self.tasks:
                 self.tasks.append(task)

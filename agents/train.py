@@ -343,7 +343,7 @@ def main(argv: list[str] | None = None) -> int:
     """The command line (see the module docstring)."""
     parser = argparse.ArgumentParser(prog="python -m agents.train", description=__doc__.splitlines()[0])
     parser.add_argument("--agent", required=True, choices=("mdt", "mugil"))
-    parser.add_argument("--data", required=True, help="folder of *_demo.hdf5 files (LIBERO layout)")
+    parser.add_argument("--data", required=True, help="folder of *_demo.hdf5 files (LIBERO layout) or LeRobotDataset")
     parser.add_argument("--preset", choices=sorted(PRESETS), default=None, help="default: quick")
     parser.add_argument("--out", required=True, help="run folder (checkpoint, config, loss curves)")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")

@@ -1,5 +1,5 @@
-"""``python -m mugil_envs.demos generate ...``."""
+"""``python -m mugil_envs.demos generate|export ...`` (:mod:`mugil_envs.demos.cli`)."""
 
-from mugil_envs.demos.generate import main
+from mugil_envs.demos.cli import main
 
 main()

@@ -18,7 +18,6 @@ training needs none, and it is several times faster).
 
 from __future__ import annotations
 
-import argparse
 import json
 import multiprocessing as mp
 import os
@@ -27,9 +26,9 @@ from pathlib import Path
 import numpy as np
 
 from mugil_envs.files import atomic_write, write_text_atomic
-from mugil_envs.tasks.suites import TaskSpec, resolve_suites, select_tasks, suite_number
+from mugil_envs.tasks.suites import TaskSpec, suite_number
 
-__all__ = ["DEMO_SEED_NAMESPACE", "demo_path", "demo_seed", "generate_task", "generate_tasks", "main"]
+__all__ = ["DEMO_SEED_NAMESPACE", "demo_path", "demo_seed", "generate_task", "generate_tasks", "parse_cameras"]
 
 DEMO_SEED_NAMESPACE = 0x6D75_6465  # "mude": the first entropy word of every demo seed, never a run seed
 """Seed namespace of demo generation (evaluation seeds start with the run seed, a small int)."""
@@ -180,37 +179,3 @@ def parse_cameras(text: str) -> tuple[str, ...]:
     if unknown or not cameras:
         raise ValueError(f"cameras must be 'none' or a comma list of {list(CAMERA_KEYS)}, got {text!r}")
     return cameras
-
-
-def main(argv: list[str] | None = None) -> None:
-    """The ``generate`` command."""
-    parser = argparse.ArgumentParser(prog="python -m mugil_envs.demos")
-    sub = parser.add_subparsers(dest="command", required=True)
-    gen = sub.add_parser("generate", help="scripted-expert demos in LIBERO's HDF5 layout (resumable)")
-    gen.add_argument("--suite", default="LIBERO-Object", help="a suite, or 'all' for the four evaluation suites")
-    gen.add_argument("--tasks", type=int, nargs="*", help="task ids (default: all of the suite)")
-    gen.add_argument("--demos-per-task", type=int, default=20)
-    gen.add_argument("--out", required=True)
-    gen.add_argument("--workers", type=int, default=1)
-    gen.add_argument("--size", type=int, default=128)
-    gen.add_argument("--render-quality", default="fast", choices=("full", "fast"))
-    gen.add_argument("--cameras", default=",".join(DEFAULT_CAMERAS),
-                     help="comma list of cameras to record, or 'none' for state-only demos")  # fmt: skip
-    args = parser.parse_args(argv)
-    if args.demos_per_task <= 0 or args.workers <= 0 or args.size <= 0:
-        parser.error("--demos-per-task, --workers and --size must be positive")
-    try:
-        cameras = parse_cameras(args.cameras)
-    except ValueError as error:
-        parser.error(str(error))
-    tasks = select_tasks(resolve_suites(args.suite), args.tasks)
-    results = generate_tasks(tasks, args.out, args.demos_per_task, args.size, args.render_quality, args.workers,
-                             cameras)  # fmt: skip
-    print("| suite | task | demos | failed attempts | file |\n|---|---|---|---|---|")
-    for suite, index, r in results:
-        if "error" in r:
-            print(f"| {suite} | {index} | - | - | {r['error']} |")
-        else:
-            print(f"| {suite} | {index} | {r['written']} | {r['failed']} | {r['path']} |")
-    if any("error" in r for *_, r in results):
-        raise SystemExit(1)

@@ -1,0 +1,518 @@
+"""LeRobotDataset v3.0: our demos (or annotated official files) written as LeRobot stores them, and read back.
+
+``python -m mugil_envs.demos export --format lerobot --in ANNOTATED --out DIR`` writes
+(:func:`write_lerobot`) the layout of LeRobot's ``CODEBASE_VERSION = "v3.0"`` (lerobot 0.4 to
+0.6), with pyarrow only, since lerobot itself does not install beside this project's Python 3.11
+and CPU torch (docs/datasets.md says why)::
+
+    DIR/meta/info.json                       features, fps, totals, path templates
+    DIR/meta/tasks.parquet                   task (index) -> task_index: the coarse instructions
+    DIR/meta/subtasks.parquet                subtask (index) -> subtask_index: the fine instructions
+    DIR/meta/episodes/chunk-000/file-000.parquet   one row per episode: tasks, length, frame range, stats
+    DIR/meta/stats.json                      per-feature statistics over the dataset
+    DIR/meta/mugil.json                      ours: each episode's task, source file, fine instructions
+    DIR/data/chunk-000/file-NNN.parquet      one row per frame
+
+Per frame: ``observation.images.image`` and ``observation.images.wrist_image`` (PNG, LeRobot's
+LIBERO orientation: ``image_flip="horizontal"``), ``observation.state`` (8: end-effector position,
+axis-angle, gripper qpos, as ``lerobot/libero`` and openpi), ``observation.proprio`` (16: our
+``proprio``), ``observation.environment_state`` (78: our privileged ``state``, when the demos
+have it), ``action`` (7), and with labels ``subtask_index`` (into ``meta/subtasks.parquet``:
+the frame's fine instruction, the subtask table plus per-frame index that LeRobot documents) and
+``stage_label`` (the S-way class of the subtask-aware loss); then LeRobot's ``timestamp``,
+``frame_index``, ``episode_index``, ``index`` and ``task_index``. ``fps`` is LIBERO's control rate,
+20 Hz.
+
+:func:`open_lerobot` reads such a dataset back (ours, or ``lerobot/libero``-style ones with only
+frames, state, action and task) as one :class:`LeRobotTask` per task, with the interface of
+:class:`mugil_envs.demos.DemoFile`, so ``agents.train --data DIR`` trains on it.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import shutil
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mugil_envs.demos.io import DemoFileError, find_demo_files, load
+from mugil_envs.files import write_json_atomic
+from mugil_envs.frames import flip
+from mugil_envs.tasks.suites import ALL_SUITES, TaskSpec, suite_tasks
+
+__all__ = ["CODEBASE_VERSION", "FPS", "LeRobotTask", "is_lerobot_dataset", "open_lerobot", "write_lerobot"]
+
+CODEBASE_VERSION = "v3.0"
+FPS = 20
+"""LIBERO's control rate (``control_freq = 20``): the frames are 1/20 s apart."""
+LEROBOT_FLIP = "horizontal"
+"""The orientation of LeRobot's LIBERO frames (raw robosuite rotated 180 degrees)."""
+CAMERAS = {"agentview_rgb": "observation.images.image", "eye_in_hand_rgb": "observation.images.wrist_image"}
+"""Our demo files' frame datasets -> LeRobot's LIBERO feature names."""
+STATE_NAMES = ["eef_x", "eef_y", "eef_z", "eef_ax", "eef_ay", "eef_az", "gripper_left", "gripper_right"]
+PROPRIO_NAMES = [f"joint_{i}" for i in range(7)] + ["gripper_left", "gripper_right", "eef_x", "eef_y", "eef_z",
+                                                     "eef_qx", "eef_qy", "eef_qz", "eef_qw"]  # fmt: skip
+ACTION_NAMES = ["dx", "dy", "dz", "drx", "dry", "drz", "gripper"]
+INDEX_FEATURES = ("timestamp", "frame_index", "episode_index", "index", "task_index")
+"""The features LeRobot adds to every frame."""
+QUANTILES = (0.01, 0.10, 0.50, 0.90, 0.99)
+DATA_FILE_MB = 100
+"""A data file is closed once it holds about this much (LeRobot's ``data_files_size_in_mb``)."""
+DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
+EPISODES_PATH = "meta/episodes/chunk-000/file-000.parquet"
+FILE_ATTRS = ("render_quality", "source", "initial_states")
+"""Demo-file attrs the export keeps (in ``meta/mugil.json``) for the training reader; one value per dataset."""
+
+
+def is_lerobot_dataset(root: str | os.PathLike) -> bool:
+    """Whether ``root`` is a folder holding a LeRobotDataset v3 (``meta/info.json`` of a v3 codebase)."""
+    info = Path(root) / "meta" / "info.json"
+    if not info.is_file():
+        return False
+    return str(json.loads(info.read_text()).get("codebase_version", "")).startswith("v3")
+
+
+# --- writing ----------------------------------------------------------------------------------------
+
+
+def png(frame: np.ndarray) -> bytes:
+    """One (H, W, 3) uint8 frame as PNG bytes (RGB, as LeRobot's image features decode)."""
+    from PIL import Image
+
+    buffer = io.BytesIO()
+    Image.fromarray(np.ascontiguousarray(frame)).save(buffer, format="PNG", compress_level=1)
+    return buffer.getvalue()
+
+
+def unpng(data: bytes) -> np.ndarray:
+    """PNG bytes as an (H, W, 3) uint8 frame."""
+    from PIL import Image
+
+    return np.asarray(Image.open(io.BytesIO(data)).convert("RGB"))
+
+
+@dataclass
+class _Episode:
+    """One demo as LeRobot's per-frame columns, plus what meta/ records of it."""
+
+    task: TaskSpec
+    source: str
+    columns: dict[str, np.ndarray]
+    frames: dict[str, np.ndarray] = field(default_factory=dict)  # LeRobot feature -> (T, H, W, 3) in its orientation
+    fine: list[str] | None = None
+    classes: int | None = None
+    attrs: dict[str, Any] = field(default_factory=dict)  # the source file's: render_quality, source, initial_states
+
+    @property
+    def length(self) -> int:
+        return len(self.columns["action"])
+
+
+def _episodes(files: list[Path]) -> Iterable[_Episode]:
+    for path in files:
+        with load(path) as demos:
+            stored = demos.attrs.get("image_flip", "vertical")
+            for i in range(demos.num_demos):
+                group = demos.demo(i)
+                obs = group["obs"]
+                columns = {
+                    "action": group["actions"][()].astype(np.float32),
+                    "observation.state": np.concatenate([obs["ee_states"][()], obs["gripper_states"][()]],
+                                                        axis=1).astype(np.float32),  # fmt: skip
+                    "observation.proprio": np.concatenate([obs["joint_states"][()], group["robot_states"][()]],
+                                                          axis=1).astype(np.float32),  # fmt: skip
+                }
+                if "object_state" in obs:
+                    columns["observation.environment_state"] = obs["object_state"][()].astype(np.float32)
+                kept = {k: demos.attrs[k] for k in FILE_ATTRS if k in demos.attrs}
+                kept.setdefault("render_quality", "full")  # official files: LIBERO's own meshes
+                episode = _Episode(demos.task, f"{path.name}:{demos.demo_keys[i]}", columns, attrs=kept)
+                for ours, theirs in CAMERAS.items():
+                    if ours in obs:
+                        episode.frames[theirs] = flip(flip(obs[ours][()], stored), LEROBOT_FLIP)
+                labels = demos.labels(i) if demos.has_labels() else {}
+                if "segment" in labels and "fine_instructions" in labels:
+                    episode.fine = [str(f) for f in labels["fine_instructions"]]
+                    episode.classes = int(labels["num_stage_classes"])
+                    columns["segment"] = np.asarray(labels["segment"], np.int64)
+                    columns["stage_label"] = np.asarray(labels["stage_label"], np.int64)
+                yield episode
+
+
+def _feature(dtype: str, shape: tuple[int, ...], names: list[str] | None) -> dict[str, Any]:
+    return {"dtype": dtype, "shape": list(shape), "names": names}
+
+
+def _stats(values: np.ndarray) -> dict[str, np.ndarray]:
+    """LeRobot's per-feature statistics of ``(T, ...)`` values over axis 0 (images: per channel, in [0, 1])."""
+    values = np.asarray(values, np.float64)
+    if values.ndim == 4:  # (T, H, W, C) frames -> per channel, shaped (C, 1, 1) as LeRobot keeps them
+        values = values.reshape(-1, values.shape[-1]) / 255.0
+        shape = (values.shape[-1], 1, 1)
+    else:
+        values = values.reshape(len(values), -1)
+        shape = (values.shape[1],)
+    out = {"min": values.min(0), "max": values.max(0), "mean": values.mean(0), "std": values.std(0)}
+    for q, level in zip(("q01", "q10", "q50", "q90", "q99"), QUANTILES, strict=True):
+        out[q] = np.quantile(values, level, axis=0)
+    out = {k: v.reshape(shape) for k, v in out.items()}
+    out["count"] = np.array([len(values)], np.int64)
+    return out
+
+
+def _aggregate(per_episode: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """Dataset statistics from episode statistics: exact min/max/mean/std; quantiles weighted by frames (LeRobot's)."""
+    counts = np.array([int(s["count"][0]) for s in per_episode], np.float64)
+    w = counts / counts.sum()
+    means = np.stack([s["mean"] for s in per_episode])
+    mean = np.tensordot(w, means, 1)
+    var = np.tensordot(w, np.stack([s["std"] ** 2 for s in per_episode]) + (means - mean) ** 2, 1)
+    out = {"min": np.min([s["min"] for s in per_episode], 0), "max": np.max([s["max"] for s in per_episode], 0),
+           "mean": mean, "std": np.sqrt(var), "count": np.array([int(counts.sum())], np.int64)}  # fmt: skip
+    for q in ("q01", "q10", "q50", "q90", "q99"):
+        out[q] = np.tensordot(w, np.stack([s[q] for s in per_episode]), 1)
+    return out
+
+
+def _pandas_indexed(table, index: str):
+    """``table`` with the pandas metadata that makes ``pd.read_parquet`` restore ``index`` as its index."""
+    import pyarrow as pa
+
+    columns = [{"name": n, "field_name": n, "pandas_type": "unicode" if pa.types.is_string(t) else "int64",
+                "numpy_type": "object" if pa.types.is_string(t) else "int64", "metadata": None}
+               for n, t in zip(table.column_names, table.schema.types, strict=True)]  # fmt: skip
+    meta = {"index_columns": [index], "column_indexes": [{"name": None, "field_name": None, "pandas_type": "unicode",
+            "numpy_type": "object", "metadata": {"encoding": "UTF-8"}}], "columns": columns, "attributes": {},
+            "creator": {"library": "pyarrow", "version": pa.__version__}, "pandas_version": "2.2.3"}  # fmt: skip
+    return table.replace_schema_metadata({b"pandas": json.dumps(meta).encode()})
+
+
+def _hf_features(features: dict[str, dict[str, Any]]) -> bytes:
+    """The ``huggingface`` schema metadata (datasets' feature types) LeRobot's data files carry."""
+    out: dict[str, Any] = {}
+    for name, spec in features.items():
+        if spec["dtype"] == "image":
+            out[name] = {"_type": "Image"}
+        elif spec["shape"] == [1]:
+            out[name] = {"dtype": spec["dtype"], "_type": "Value"}
+        else:
+            out[name] = {"feature": {"dtype": spec["dtype"], "_type": "Value"}, "length": spec["shape"][0],
+                         "_type": "List"}  # fmt: skip
+    return json.dumps({"info": {"features": out}}).encode()
+
+
+def write_lerobot(src: str | os.PathLike, out: str | os.PathLike, repo_id: str = "mugil/libero",
+                  progress: bool = True) -> Path:  # fmt: skip
+    """Write the demos under ``src`` (LIBERO-layout HDF5, ours or annotated official) as a LeRobotDataset v3.0.
+
+    The dataset is written to a temporary sibling of ``out`` and renamed into place when complete.
+    Every episode must carry the same features: all with frames or none, all annotated or none.
+
+    Returns:
+        ``out``.
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    from tqdm import tqdm
+
+    files = find_demo_files(src)
+    out = Path(out)
+    if out.exists():
+        raise FileExistsError(f"{out} exists; LeRobot datasets are written whole: remove it or pick another --out")
+    tmp = out.with_name(f".{out.name}.partial")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tasks: dict[str, int] = {}
+    subtasks: dict[str, int] = {}
+    features: dict[str, dict[str, Any]] | None = None
+    signature: tuple | None = None
+    episodes: list[dict[str, Any]] = []
+    mugil: list[dict[str, Any]] = []
+    episode_stats: list[dict[str, dict[str, np.ndarray]]] = []
+    dataset_attrs: dict[str, Any] = {}
+    writer = None
+    file_index, file_bytes, index = 0, 0, 0
+    bar = tqdm(total=len(files), desc="export lerobot", unit="file", disable=not progress)
+    seen_files: set[str] = set()
+    try:
+        for ep, episode in enumerate(_episodes(files)):
+            this = (tuple(sorted(episode.columns)), tuple(sorted(episode.frames)),
+                    tuple((k, v.shape[1:]) for k, v in sorted(episode.frames.items())))  # fmt: skip
+            if signature is None:
+                signature = this
+            elif this != signature:
+                raise DemoFileError(f"{episode.source}: its features {this[:2]} differ from the first episode's "
+                                    f"{signature[:2]}; export files of one kind (all annotated or none, all with "
+                                    "frames or none, one frame size)")  # fmt: skip
+            for key, value in episode.attrs.items():
+                if dataset_attrs.setdefault(key, value) != value and key == "render_quality":
+                    raise DemoFileError(f"{episode.source}: render_quality {value!r}, earlier files "
+                                        f"{dataset_attrs[key]!r}; export files of one rendering")  # fmt: skip
+            t = episode.length
+            task_index = tasks.setdefault(episode.task.language, len(tasks))
+            columns: dict[str, np.ndarray] = {}
+            for name, values in episode.columns.items():
+                if name == "segment":
+                    ids = np.array([subtasks.setdefault(f, len(subtasks)) for f in episode.fine], np.int64)
+                    columns["subtask_index"] = ids[values]
+                else:
+                    columns[name] = values
+            columns["timestamp"] = (np.arange(t) / FPS).astype(np.float32)
+            columns["frame_index"] = np.arange(t, dtype=np.int64)
+            columns["episode_index"] = np.full(t, ep, np.int64)
+            columns["index"] = np.arange(index, index + t, dtype=np.int64)
+            columns["task_index"] = np.full(t, task_index, np.int64)
+            if features is None:
+                features = {}
+                for name, frames in episode.frames.items():
+                    features[name] = _feature("image", frames.shape[1:], ["height", "width", "channels"])
+                names = {"observation.state": STATE_NAMES, "observation.proprio": PROPRIO_NAMES, "action": ACTION_NAMES}
+                for name, values in columns.items():
+                    dtype = "float32" if values.dtype == np.float32 else "int64"
+                    shape = values.shape[1:] or (1,)
+                    features[name] = _feature(dtype, shape, names.get(name))
+            arrays, fields = [], []
+            for name, spec in features.items():
+                if spec["dtype"] == "image":
+                    data = [{"bytes": png(f), "path": None} for f in episode.frames[name]]
+                    arrays.append(pa.array(data, pa.struct([("bytes", pa.binary()), ("path", pa.string())])))
+                elif spec["shape"] == [1]:
+                    arrays.append(pa.array(columns[name]))
+                else:
+                    flat = pa.array(columns[name].reshape(-1))
+                    arrays.append(pa.FixedSizeListArray.from_arrays(flat, spec["shape"][0]))
+                fields.append(pa.field(name, arrays[-1].type))
+            schema = pa.schema(fields, metadata={b"huggingface": _hf_features(features)})
+            table = pa.Table.from_arrays(arrays, schema=schema)
+            if writer is not None and file_bytes > DATA_FILE_MB * 2**20:
+                writer.close()
+                writer, file_index, file_bytes = None, file_index + 1, 0
+            if writer is None:
+                path = tmp / DATA_PATH.format(chunk_index=0, file_index=file_index)
+                path.parent.mkdir(parents=True, exist_ok=True)
+                writer = pq.ParquetWriter(path, schema)
+            writer.write_table(table)
+            file_bytes += table.nbytes
+            stats = {name: _stats(episode.frames[name] if spec["dtype"] == "image" else columns[name])
+                     for name, spec in features.items()}  # fmt: skip
+            episode_stats.append(stats)
+            episodes.append({"episode_index": ep, "tasks": [episode.task.language], "length": t,
+                             "data/chunk_index": 0, "data/file_index": file_index, "dataset_from_index": index,
+                             "dataset_to_index": index + t})  # fmt: skip
+            mugil.append({"episode_index": ep, "suite": episode.task.suite, "task_id": episode.task.index,
+                          "task_name": episode.task.name, "source": episode.source, "fine_instructions": episode.fine,
+                          "num_stage_classes": episode.classes})  # fmt: skip
+            index += t
+            name = episode.source.split(":")[0]
+            if name not in seen_files:
+                seen_files.add(name)
+                bar.update(1)
+        if writer is not None:
+            writer.close()
+        if features is None:
+            raise DemoFileError(f"{src}: no demos to export")
+        provenance = {**dataset_attrs, "subtasks": list(subtasks), "episodes": mugil}
+        _write_meta(tmp, repo_id, features, tasks, subtasks, episodes, episode_stats, provenance, index)
+        tmp.rename(out)
+    except BaseException:
+        if writer is not None:
+            writer.close()
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    finally:
+        bar.close()
+    return out
+
+
+def _write_meta(root: Path, repo_id: str, features, tasks, subtasks, episodes, episode_stats, mugil, frames) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    meta = root / "meta"
+    (meta / "episodes" / "chunk-000").mkdir(parents=True, exist_ok=True)
+    for name, table in (("tasks", tasks), ("subtasks", subtasks)):
+        if name == "subtasks" and not table:
+            continue
+        index = name[:-1]
+        t = pa.table({f"{index}_index": pa.array(list(table.values()), pa.int64()), index: list(table)})
+        pq.write_table(_pandas_indexed(t, index), meta / f"{name}.parquet")
+    rows = {k: [e[k] for e in episodes] for k in episodes[0]}
+    for name in features:
+        for stat in ("min", "max", "mean", "std", "count", "q01", "q10", "q50", "q90", "q99"):
+            rows[f"stats/{name}/{stat}"] = [s[name][stat].tolist() for s in episode_stats]
+    rows["meta/episodes/chunk_index"] = [0] * len(episodes)
+    rows["meta/episodes/file_index"] = [0] * len(episodes)
+    pq.write_table(pa.table(rows), root / EPISODES_PATH)
+    total = {name: _aggregate([s[name] for s in episode_stats]) for name in features}
+    write_json_atomic(meta / "stats.json", {n: {k: v.tolist() for k, v in s.items()} for n, s in total.items()})
+    info = {
+        "codebase_version": CODEBASE_VERSION,
+        "robot_type": "panda",
+        "total_episodes": len(episodes),
+        "total_frames": frames,
+        "total_tasks": len(tasks),
+        "chunks_size": 1000,
+        "data_files_size_in_mb": DATA_FILE_MB,
+        "video_files_size_in_mb": 200,
+        "fps": FPS,
+        "splits": {"train": f"0:{len(episodes)}"},
+        "data_path": DATA_PATH,
+        "video_path": None,
+        "features": features,
+    }
+    write_json_atomic(meta / "info.json", info)
+    write_json_atomic(meta / "mugil.json", {"repo_id": repo_id, "image_flip": LEROBOT_FLIP, **mugil})
+
+
+# --- reading ----------------------------------------------------------------------------------------
+
+
+class _Group(dict):
+    """A demo's arrays with h5py's ``group["obs/x"][()]`` access, so readers of DemoFile need no change."""
+
+    def __getitem__(self, key: str):
+        head, _, rest = key.partition("/")
+        value = super().__getitem__(head)
+        return value[rest] if rest else value
+
+
+def _task_for(language: str, hint: dict[str, Any] | None) -> TaskSpec:
+    if hint is not None:
+        for task in suite_tasks(hint["suite"]):
+            if task.index == hint["task_id"]:
+                return task
+    found = [t for s in ALL_SUITES for t in suite_tasks(s) if t.language.strip().lower() == language.strip().lower()]
+    if not found:
+        raise DemoFileError(f"task {language!r} is not the instruction of a LIBERO task this benchmark knows")
+    return found[0]  # LIBERO's own suites come first in ALL_SUITES
+
+
+def _numpy(column) -> np.ndarray:
+    """A parquet column as an array: ``(T,)`` for scalars, ``(T, D)`` for fixed-size lists."""
+    import pyarrow as pa
+
+    array = column.combine_chunks()
+    if pa.types.is_fixed_size_list(array.type):
+        return array.flatten().to_numpy().reshape(len(array), array.type.list_size)
+    if pa.types.is_list(array.type):
+        return np.stack([np.asarray(v) for v in array.to_pylist()])
+    return array.to_numpy(zero_copy_only=False)
+
+
+class LeRobotTask:
+    """The episodes of one task of a LeRobotDataset, with the interface of :class:`mugil_envs.demos.DemoFile`."""
+
+    def __init__(self, root: Path, task: TaskSpec, episodes: list[dict[str, Any]], attrs: dict[str, Any]):
+        self.path = root
+        self.task = task
+        self.attrs = attrs
+        self._episodes = episodes  # each: {"columns": {...}, "labels": {...}}
+        self.demo_keys = [f"demo_{e['episode_index']}" for e in episodes]
+
+    @property
+    def num_demos(self) -> int:
+        """Number of episodes."""
+        return len(self._episodes)
+
+    def demo(self, i: int) -> _Group:
+        """Episode ``i`` as LIBERO-layout arrays: ``actions``, ``robot_states``, ``obs/<name>``."""
+        return self._episodes[i]["group"]
+
+    def has_labels(self) -> bool:
+        """Whether every episode carries subtask labels."""
+        return all(e["labels"] for e in self._episodes)
+
+    def labels(self, i: int) -> dict[str, Any]:
+        """``segment``, ``stage_label``, ``fine_instructions``, ``num_stage_classes`` of episode ``i``."""
+        labels = self._episodes[i]["labels"]
+        if not labels:
+            raise DemoFileError(f"{self.path}: episode {self._episodes[i]['episode_index']} has no subtask_index "
+                                "and stage_label columns (MuGIL needs them; MDT trains without)")  # fmt: skip
+        return labels
+
+    def close(self) -> None:
+        """Nothing to close (the arrays are in memory)."""
+
+    def __enter__(self) -> LeRobotTask:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def open_lerobot(root: str | os.PathLike) -> list[LeRobotTask]:
+    """A LeRobotDataset v3 in ``root`` (ours or ``lerobot/libero``-like) as one :class:`LeRobotTask` per task.
+
+    Frames come back in the file's orientation, which ``attrs["image_flip"]`` names (``horizontal``),
+    as demo files record theirs.
+    """
+    import pyarrow.parquet as pq
+
+    root = Path(root)
+    if not is_lerobot_dataset(root):
+        raise DemoFileError(f"{root}: expected a LeRobotDataset v3 (meta/info.json with codebase_version v3.x)")
+    info = json.loads((root / "meta" / "info.json").read_text())
+    features = info["features"]
+    ours = json.loads((root / "meta" / "mugil.json").read_text()) if (root / "meta" / "mugil.json").exists() else {}
+    hints = {e["episode_index"]: e for e in ours.get("episodes", [])}
+    task_names = pq.read_table(root / "meta" / "tasks.parquet").to_pydict()
+    tasks = dict(zip(task_names["task_index"], task_names["task"], strict=True))
+    subtasks: dict[int, str] = {}
+    if (root / "meta" / "subtasks.parquet").exists():
+        table = pq.read_table(root / "meta" / "subtasks.parquet").to_pydict()
+        subtasks = dict(zip(table["subtask_index"], table["subtask"], strict=True))
+    state_key = next((k for k in ("observation.state", "state") if k in features), None)
+    if "action" not in features or state_key is None:
+        raise DemoFileError(f"{root}: expected 'action' and 'observation.state' features, got {sorted(features)}")
+    videos = [k for k, v in features.items() if v.get("dtype") == "video"]
+    if videos:
+        raise DemoFileError(f"{root}: the features {videos} are videos; this reader decodes image features only "
+                            "(re-encode them as images with LeRobot; our export stores PNG frames)")  # fmt: skip
+    images = {ours_key: theirs for ours_key, theirs in CAMERAS.items() if theirs in features}
+    by_task: dict[int, list[dict[str, Any]]] = {}
+    for path in sorted((root / "data").rglob("*.parquet")):
+        table = pq.read_table(path)
+        episode_column = table.column("episode_index").to_numpy()
+        for ep in np.unique(episode_column):
+            rows = table.filter(episode_column == ep)
+            rows = rows.take(np.argsort(rows.column("frame_index").to_numpy()))
+            arr = {name: _numpy(rows.column(name)) for name in rows.column_names
+                   if features.get(name, {}).get("dtype") != "image"}  # fmt: skip
+            state = arr[state_key].astype(np.float32)
+            obs = _Group(ee_states=state[:, :6], gripper_states=state[:, 6:8])
+            group = _Group(actions=arr["action"].astype(np.float32), obs=obs)
+            if "observation.proprio" in arr:
+                proprio = arr["observation.proprio"].astype(np.float32)
+                obs["joint_states"], group["robot_states"] = proprio[:, :7], proprio[:, 7:]
+            if "observation.environment_state" in arr:
+                obs["object_state"] = arr["observation.environment_state"].astype(np.float32)
+            for ours_key, theirs in images.items():
+                obs[ours_key] = np.stack([unpng(cell["bytes"]) for cell in rows.column(theirs).to_pylist()])
+            hint = hints.get(int(ep))
+            labels: dict[str, Any] = {}
+            if "subtask_index" in arr and "stage_label" in arr and subtasks:
+                ids = arr["subtask_index"].astype(np.int64)
+                fine = list(dict.fromkeys(ids.tolist()))  # the episode's subtasks in order of first appearance
+                position = {s: j for j, s in enumerate(fine)}
+                classes = (hint or {}).get("num_stage_classes") or int(arr["stage_label"].max()) + 1
+                labels = {"segment": np.array([position[i] for i in ids.tolist()], np.int64),
+                          "stage_label": arr["stage_label"].astype(np.int64),
+                          "fine_instructions": [subtasks[i] for i in fine],
+                          "num_stage_classes": int(classes)}  # fmt: skip
+            by_task.setdefault(int(arr["task_index"][0]), []).append(
+                {"episode_index": int(ep), "group": group, "labels": labels, "hint": hint})
+    out = []
+    attrs = {"image_flip": ours.get("image_flip", LEROBOT_FLIP), "render_quality": ours.get("render_quality", "full"),
+             "source": ours.get("source", "lerobot"), "fps": info.get("fps")}  # fmt: skip
+    if "initial_states" in ours:
+        attrs["initial_states"] = ours["initial_states"]
+    for task_index in sorted(by_task):
+        episodes = sorted(by_task[task_index], key=lambda e: e["episode_index"])
+        task = _task_for(tasks[task_index], episodes[0]["hint"])
+        out.append(LeRobotTask(root, task, episodes, attrs))
+    return out
