@@ -64,14 +64,17 @@ def openpi_observation() -> dict[str, Any]:
     return client.observation(first_observation(client.env_kwargs), get_task("LIBERO-Object", 0).language)
 
 
-def _timed(call, requests: int, warmup: int) -> list[float]:
+def _interleaved(calls, requests: int, warmup: int) -> tuple[list[float], ...]:
+    """Time ``calls`` alternately, request by request, so that a load change on the machine hits all of them."""
     for _ in range(warmup):
-        call()
-    times = []
+        for call in calls:
+            call()
+    times: tuple[list[float], ...] = tuple([] for _ in calls)
     for _ in range(requests):
-        start = time.perf_counter()
-        call()
-        times.append(time.perf_counter() - start)
+        for call, out in zip(calls, times, strict=True):
+            start = time.perf_counter()
+            call()
+            out.append(time.perf_counter() - start)
     return times
 
 
@@ -94,16 +97,16 @@ def measure(checkpoints: list[str], requests: int = 50, warmup: int = 3) -> list
     element = openpi_observation()
     with serve(FixedPolicy(), port=0) as server:
         client = _client(server.port)
-        times = _timed(lambda: client.infer(element), requests, warmup)
+        (times,) = _interleaved((lambda: client.infer(element),), requests, warmup)
     rows.append({"label": "protocol only (fixed 10-step chunk)", "ms": 1e3 * statistics.median(times),
                  "per_s": 1 / statistics.mean(times), "baseline_ms": None})  # fmt: skip
     for path in checkpoints:
         agent = load_agent(path, seed=0)
         ours, prompt = first_observation(agent.env_kwargs), element["prompt"]
-        local = _timed(lambda a=agent, o=ours, p=prompt: a.predict_action_chunk(o, p), requests, warmup)
         with serve(load_agent(path, seed=0), port=0) as server:
             client = _client(server.port)
-            served = _timed(lambda c=client, e=element: c.infer(e), requests, warmup)
+            calls = (lambda a=agent, o=ours, p=prompt: a.predict_action_chunk(o, p), lambda c=client: c.infer(element))
+            local, served = _interleaved(calls, requests, warmup)
         name = f"{agent.name} ({Path(path).parent.name}, {agent.env_kwargs.get('obs_mode', 'rgb')})"
         rows.append({"label": f"{name}, in process", "ms": 1e3 * statistics.median(local),
                      "per_s": 1 / statistics.mean(local), "baseline_ms": None})  # fmt: skip
@@ -115,10 +118,11 @@ def measure(checkpoints: list[str], requests: int = 50, warmup: int = 3) -> list
 def table(rows: list[dict[str, Any]], requests: int) -> str:
     """The Markdown table."""
     lines = [f"{requests} requests per row after 3 warm-up requests; median ms per request, requests/s from the mean; "
-             "one torch thread; client and server in one process on 127.0.0.1.", "",
+             "one torch thread; client and server in one process on 127.0.0.1; a checkpoint's two rows are timed "
+             "alternately, request by request.", "",
              "| path | ms / chunk | chunks / s | served / in process |", "|---|---|---|---|"]  # fmt: skip
     for row in rows:
-        ratio = f"{row['ms'] / row['baseline_ms']:.2f}x (+{row['ms'] - row['baseline_ms']:.1f} ms)" if row[
+        ratio = f"{row['ms'] / row['baseline_ms']:.2f}x ({row['ms'] - row['baseline_ms']:+.1f} ms)" if row[
             "baseline_ms"] else "-"  # fmt: skip
         lines.append(f"| {row['label']} | {row['ms']:.1f} | {row['per_s']:.1f} | {ratio} |")
     return "\n".join(lines) + "\n"
@@ -130,6 +134,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--checkpoint", action="append", default=[], help="an MDT or MuGIL checkpoint (repeatable)")
     p.add_argument("--requests", type=int, default=50)
     p.add_argument("--write", action="store_true", help="save the table as benchmarks/perf/results/serve_speed.md")
+    p.add_argument("--note", default="", help="a sentence for the table's header (e.g. what else ran)")
     args = p.parse_args(argv)
     if args.requests < 1:
         p.error(f"--requests must be >= 1, got {args.requests}")
@@ -139,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
     body = table(measure(args.checkpoint, args.requests), args.requests)
     print(body)
     if args.write:
-        print(write_report("serve_speed", "Serving over openpi's protocol", body))
+        print(write_report("serve_speed", "Serving over openpi's protocol", body, note=args.note))
     return 0
 
 

@@ -425,4 +425,4 @@ def test_the_serving_benchmark_times_the_protocol_and_each_checkpoint_both_ways(
                                                               "served"]  # fmt: skip
     assert all(r["ms"] > 0 and r["per_s"] > 0 for r in rows)
     assert rows[2]["baseline_ms"] == rows[1]["ms"]
-    assert "served / in process" in table(rows, 2) and "x (+" in table(rows, 2)
+    assert "served / in process" in table(rows, 2) and " ms)" in table(rows, 2)
