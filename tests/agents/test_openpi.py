@@ -426,3 +426,21 @@ def test_the_serving_benchmark_times_the_protocol_and_each_checkpoint_both_ways(
     assert all(r["ms"] > 0 and r["per_s"] > 0 for r in rows)
     assert rows[2]["baseline_ms"] == rows[1]["ms"]
     assert "served / in process" in table(rows, 2) and " ms)" in table(rows, 2)
+
+
+@pytest.mark.sim
+def test_benchmarks_run_evaluates_a_served_policy_onto_the_leaderboard(tmp_path):
+    from benchmarks.run import main
+
+    policy = RecordingPolicy()
+    with serve(policy, port=0) as server:
+        spec = f"openpi:127.0.0.1:{server.port}"
+        where = ["--results", str(tmp_path / "results"), "--leaderboard", str(tmp_path / "board"), "--out",
+                 str(tmp_path / "runs")]  # fmt: skip
+        assert main(["--agent", spec, "--suite", "LIBERO-Object", "--tasks", "0", "--rollouts", "1", "--workers", "0",
+                     *where]) == 0  # fmt: skip
+    (path,) = (tmp_path / "results").glob("*.json")
+    result = json.loads(path.read_text())
+    assert result["agent"]["name"] == "openpi" and result["env"]["image_flip"] == "horizontal"
+    assert [e["steps"] for e in result["episodes"]] == [280] and len(policy.seen) == 56  # 5 actions of each chunk
+    assert spec in (tmp_path / "board" / "README.md").read_text()
