@@ -16,7 +16,7 @@ from importlib.metadata import version
 from mugil_envs.env import LiberoEnv
 from mugil_envs.tasks.bddl import load_problem
 from mugil_envs.tasks.premises import ZONE_MARGIN, failing_premises
-from mugil_envs.tasks.suites import EVAL_SUITES, SUITES, get_task, suite_tasks
+from mugil_envs.tasks.suites import EVAL_SUITES, ROBUSTNESS_SUITES, SUITES, get_task, resolve_suites, suite_tasks
 
 __all__ = ["main"]
 
@@ -28,13 +28,18 @@ def _versions() -> str:
 def main(argv: list[str] | None = None) -> None:
     """CLI: the failure table of the suites' tasks over their first init states, as Markdown."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--suite", default="eval", help=f"one of {list(SUITES)}, 'eval' (the four) or 'all'")
+    parser.add_argument("--suite", default="eval", help=f"one of {list(SUITES)}, 'eval' (the four), 'all', a "
+                        "robustness variant, 'pro' (every variant) or 'pro:<suite>'")  # fmt: skip
     parser.add_argument("--tasks", type=int, nargs="*", help="task ids of every suite (default: all)")
     parser.add_argument("--init-states", type=int, default=50, help="init states 0..N-1 of every task")
     parser.add_argument("--strict", action="store_true", help="LIBERO's literal check of placement zones")
     parser.add_argument("--write", action="store_true", help="also write benchmarks/perf/results/premises.md")
     args = parser.parse_args(argv)
-    suites = {"eval": EVAL_SUITES, "all": SUITES}.get(args.suite, (args.suite,))
+    try:
+        suites = {"eval": EVAL_SUITES, "all": SUITES}.get(args.suite) or resolve_suites(args.suite)
+    except ValueError as error:
+        parser.error(str(error))
+    robustness = all(s in ROBUSTNESS_SUITES for s in suites)
     tasks = [get_task(suite, i) for suite in suites
              for i in (args.tasks if args.tasks is not None else range(len(suite_tasks(suite))))]  # fmt: skip
     if args.init_states <= 0:
@@ -78,7 +83,9 @@ def main(argv: list[str] | None = None) -> None:
     if args.write:
         from benchmarks.perf.report import write_report
 
-        write_report("premises", "Task premises after reset and settling", "\n".join(lines))
+        name, title = ("premises_robustness", "Robustness-suite premises") if robustness else ("premises",
+                                                                                             "Task premises")
+        write_report(name, f"{title} after reset and settling", "\n".join(lines))
 
 
 if __name__ == "__main__":

@@ -249,7 +249,8 @@ def parser() -> argparse.ArgumentParser:
                    help="mugil | mdt | scripted | random | sb3:PATH | package.module:factory (your own policy)")
     p.add_argument("--agent-arg", action="append", default=[], metavar="KEY=VALUE", type=_agent_arg,
                    help="a keyword argument for a plug-in agent's factory (JSON value, else a string); repeatable")
-    p.add_argument("--suite", default=None, help="LIBERO-Goal | LIBERO-Object | LIBERO-Spatial | LIBERO-10 | all")
+    p.add_argument("--suite", default=None, help="LIBERO-Goal | LIBERO-Object | LIBERO-Spatial | LIBERO-10 | all | "
+                   "a robustness variant (LIBERO-Goal-swap) | pro (every variant) | pro:<suite> (its variants)")
     p.add_argument("--preset", default="quick", choices=sorted(PRESETS))
     p.add_argument("--data", default=None, help="demo folder (official LIBERO or generated) instead of generating")
     p.add_argument("--checkpoint", default=None, help="evaluate this checkpoint instead of training")

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from functools import cache
 
 from bddl.parsing import scan_tokens
 
-from mugil_envs.tasks.suites import TaskSpec
+from mugil_envs.tasks.suites import TaskSpec, task_file
 
 __all__ = ["Problem", "load_problem"]
 
@@ -62,10 +61,7 @@ def _atoms(section: list) -> tuple[Predicate, ...]:
 @cache
 def load_problem(task: TaskSpec) -> Problem:
     """Parse ``task``'s BDDL file from the installed LIBERO package."""
-    from libero.libero import get_libero_path  # paths only: no robosuite import
-
-    root = get_libero_path("bddl_files")
-    sections = {s[0]: s for s in scan_tokens(os.path.join(root, task.bddl_file)) if isinstance(s, list) and s}
+    sections = {s[0]: s for s in scan_tokens(task_file(task, "bddl")) if isinstance(s, list) and s}
     return Problem(
         language=" ".join(sections[":language"][1:]),
         objects=_typed(sections.get(":objects", [":objects"])),
