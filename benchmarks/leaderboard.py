@@ -25,11 +25,12 @@ from typing import Any
 
 from benchmarks.reported import ABLATIONS, PAPER, ReportedRow, rows_for
 from benchmarks.results import RunResult, load_results
+from benchmarks.robustness_report import robustness_files, robustness_section
 from benchmarks.rows import Rate, Row, ablation_value, ratios, rows_from, stagewise, wilson_interval
 from benchmarks.study_report import study_files, study_section
 from benchmarks.tables import markdown_table, stage_plot
 from mugil_envs.files import write_bytes_atomic
-from mugil_envs.tasks.suites import EVAL_SUITES, SUITES
+from mugil_envs.tasks.suites import ALL_SUITES, EVAL_SUITES, SUITES
 
 __all__ = ["Rate", "Row", "build", "main", "rows_from", "stagewise", "wilson_interval", "write"]
 _GENERATED_PATTERNS = ("LIBERO-*.md", "stagewise-*.png", "study-*.png")
@@ -188,7 +189,7 @@ def build(results: Sequence[RunResult], results_link: str = "results") -> dict[s
         results_link: the results folder relative to the output folder, for links.
     """
     rows = rows_from(results)
-    suites = [s for s in SUITES if any(row.rate(s) for row in rows)]
+    suites = [s for s in ALL_SUITES if any(row.rate(s) for row in rows)]
     files: dict[str, str | bytes] = {}
     parts = [
         "# MuGIL Bench leaderboard",
@@ -209,6 +210,7 @@ def build(results: Sequence[RunResult], results_link: str = "results") -> dict[s
     if not rows:
         parts += ["No measured runs yet: `python -m benchmarks.run --agent ...` adds one.", ""]
     parts += study_section(rows)
+    parts += robustness_section(rows)
     if suites:
         parts += ["## Per suite", "", *(f"- [{s}]({s}.md): per-task success and stage-wise counts" for s in suites), ""]
         parts += ["## Stage-wise success", ""]
@@ -230,6 +232,7 @@ def build(results: Sequence[RunResult], results_link: str = "results") -> dict[s
         files[f"{suite}.md"] = _suite_page(suite, rows)
         files[f"stagewise-{suite}.png"] = _stage_plot(suite, [row for row in rows if row.rate(suite)])
     files.update(study_files(rows))
+    files.update(robustness_files(rows))
     return files
 
 

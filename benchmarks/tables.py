@@ -7,7 +7,7 @@ from collections.abc import Iterable, Sequence
 
 from benchmarks.rows import Row, stagewise
 
-__all__ = ["markdown_table", "stage_plot"]
+__all__ = ["episodes_stage_plot", "markdown_table", "stage_plot", "task_table"]
 
 
 def markdown_table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> str:
@@ -35,12 +35,17 @@ def task_table(episodes: Sequence) -> str:
 
 def stage_plot(suite: str, curves: Sequence[tuple[str, Row]], title: str) -> bytes:
     """PNG bytes: one stage-wise curve per ``(legend label, row)`` on ``suite`` (x = stage k, y = % reaching it)."""
+    return episodes_stage_plot([(label, row.suite_episodes(suite)) for label, row in curves], title)
+
+
+def episodes_stage_plot(curves: Sequence[tuple[str, Sequence]], title: str) -> bytes:
+    """PNG bytes: one stage-wise curve per ``(legend label, episodes)`` (x = stage k, y = % reaching it)."""
     from matplotlib.figure import Figure  # object API: no pyplot state, no display backend
 
     fig = Figure(figsize=(6, 4), dpi=100)
     ax = fig.subplots()
-    for label, row in curves:
-        counts = stagewise(row.suite_episodes(suite))
+    for label, episodes in curves:
+        counts = stagewise(episodes)
         x = list(range(1, len(counts) + 1))
         ax.plot(x, [100.0 * r / n for r, n in counts], marker="o", label=label)
         ax.set_xticks(x)

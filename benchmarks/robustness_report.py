@@ -1,0 +1,87 @@
+"""The leaderboard's robustness section: each measured row on LIBERO-PRO's perturbed suites against its base suite.
+
+For every row with episodes on a robustness variant (``MuGIL/LIBERO-Object-swap``, ...) and on the
+variant's base suite, one table line: the base and perturbed success (Wilson intervals), and the
+drop in points, base - perturbed, with a 95% bootstrap interval over tasks and episodes (task ``k``
+of a variant is paired with task ``k`` of its base suite: :func:`benchmarks.comparison.bootstrap_difference`).
+Per variant, one stage-wise plot puts each row's base and perturbed curves on the same axes, so the
+stage at which a perturbation breaks a policy is where its two curves part.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+
+from benchmarks.comparison import bootstrap_difference
+from benchmarks.results import EpisodeRecord
+from benchmarks.rows import Row
+from benchmarks.tables import episodes_stage_plot, markdown_table
+from mugil_envs.tasks.suites import ROBUSTNESS_SUITES, base_suite
+
+__all__ = ["robustness_files", "robustness_section", "variants_measured"]
+
+
+def variants_measured(rows: Sequence[Row]) -> list[str]:
+    """The robustness variants some row has episodes of, and of their base suite too, in table order."""
+    return [v for v in ROBUSTNESS_SUITES if any(r.rate(v) and r.rate(base_suite(v)) for r in rows)]
+
+
+def _as_base(episodes: Sequence[EpisodeRecord], base: str) -> list[EpisodeRecord]:
+    return [dataclasses.replace(e, suite=base) for e in episodes]
+
+
+def _cell(row: Row, suite: str) -> str:
+    rate = row.rate(suite)
+    lo, hi = rate.interval_pct
+    return f"{rate.pct:.1f} [{lo:.1f}, {hi:.1f}] n={rate.n}"
+
+
+def _drop(row: Row, variant: str) -> str:
+    base = base_suite(variant)
+    perturbed = _as_base(row.suite_episodes(variant), base)
+    try:
+        diff, lo, hi = bootstrap_difference(row.suite_episodes(base), perturbed)
+    except ValueError:  # the two cover different task ids: no paired interval
+        return f"{row.rate(base).pct - row.rate(variant).pct:+.1f} (tasks differ: no interval)"
+    return f"{diff:+.1f} [{lo:+.1f}, {hi:+.1f}]"
+
+
+def robustness_section(rows: Sequence[Row]) -> list[str]:
+    """Markdown lines of the README's robustness section (none when no row has variant episodes)."""
+    variants = variants_measured(rows)
+    if not variants:
+        return []
+    body = []
+    for variant in variants:
+        for row in rows:
+            if row.rate(variant) and row.rate(base_suite(variant)):
+                body.append([f"[{variant}]({variant}.md)", row.name, _cell(row, base_suite(variant)),
+                             _cell(row, variant), _drop(row, variant)])  # fmt: skip
+    return [
+        "## Robustness (LIBERO-PRO perturbations)",
+        "",
+        "Each row on a perturbed suite against its own episodes of the base suite: success (%) with its "
+        "95% Wilson interval, and the drop in points (base - perturbed) with a 95% bootstrap interval over "
+        "tasks and episodes (task k of a variant paired with task k of its base). The plots put each row's "
+        "base and perturbed stage-wise curves on the same axes.",
+        "",
+        markdown_table(["Variant", "Method", "Base suite", "Perturbed", "Drop (points)"], body),
+        "",
+        *(f"![stage-wise, {v} against {base_suite(v)}](robustness-stagewise-{v}.png)" for v in variants),
+        "",
+    ]
+
+
+def robustness_files(rows: Sequence[Row]) -> dict[str, bytes]:
+    """``robustness-stagewise-<variant>.png``: base and perturbed curves of every row, per measured variant."""
+    files = {}
+    for variant in variants_measured(rows):
+        base = base_suite(variant)
+        curves = []
+        for row in rows:
+            if row.rate(variant) and row.rate(base):
+                curves.append((f"{row.name}, {base}: {row.rate(base).pct:.1f}%", row.suite_episodes(base)))
+                curves.append((f"{row.name}, {variant}: {row.rate(variant).pct:.1f}%", row.suite_episodes(variant)))
+        files[f"robustness-stagewise-{variant}.png"] = episodes_stage_plot(curves, f"{variant} against {base}")
+    return files
