@@ -1,7 +1,7 @@
 """MuGIL Bench environments: LIBERO suites with multi-granularity instructions.
 
 ``import mugil_envs`` registers ``MuGIL/LIBERO-Goal``, ``-Object``, ``-Spatial``, ``-10`` and
-``-90`` with gymnasium, and the 53 robustness variants (``MuGIL/LIBERO-Goal-swap``, ...; see
+``-90`` with gymnasium, and the 34 robustness variants (``MuGIL/LIBERO-Goal-swap``, ...; see
 :mod:`mugil_envs.tasks.suites`), with string entry points; nothing heavy is imported here.
 """
 
