@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import pytest
+from run_builders import study_run
 
 from benchmarks import leaderboard as lb
 from benchmarks.results import EpisodeRecord, RunResult
 from benchmarks.robustness_report import variants_measured
 from mugil_envs.tasks.stages import plan_for
-from mugil_envs.tasks.suites import SUITE_MAX_STEPS, get_task
+from mugil_envs.tasks.suites import get_task
 
 
 def _episodes(suite: str, per_task: int, stage_fail: int | None = None) -> list[EpisodeRecord]:
@@ -29,26 +30,14 @@ def _episodes(suite: str, per_task: int, stage_fail: int | None = None) -> list[
     return out
 
 
-def _run(run_id: str, episodes: list[EpisodeRecord], suites: list[str]) -> RunResult:
-    return RunResult(
-        run_id=run_id, identity="x", preset="study", config={"arm": "mdt", "seed": 0},
-        agent={"label": "mdt", "name": "mdt", "target": "agents.registry:make_agent",
-               "kwargs": {"spec": "mdt", "checkpoint": "/runs/mdt.pt"}},
-        protocol={"rollouts_per_task": 20, "tasks": {s: list(range(10)) for s in suites}, "init_states": "i mod 50",
-                  "step_limits": {s: SUITE_MAX_STEPS[s] for s in suites}, "settle_steps": 10, "language": "coarse",
-                  "terminate_on_success": True},
-        env={"obs_mode": "state", "cameras": [], "camera_size": 128, "render_quality": "fast", "image_flip": "none",
-             "env_version": 0},
-        seeds={"seed": 0}, versions={}, git={"commit": "0" * 40, "dirty": False},
-        hardware={"cpu": "test", "cores": 2, "gpus": []}, started="2026-12-16T00:00:00+00:00",
-        finished="2026-12-16T01:00:00+00:00", episodes=episodes,
-    )  # fmt: skip
+def _run(run_id: str, episodes: list[EpisodeRecord]) -> RunResult:
+    return study_run(run_id, "mdt", episodes, {"arm": "mdt", "seed": 0})
 
 
 def test_a_checkpoint_on_a_variant_gets_its_drop_interval_page_and_overlaid_curves():
     results = [
-        _run("mdt-base", _episodes("LIBERO-Object", 16), ["LIBERO-Object"]),
-        _run("mdt-swap", _episodes("LIBERO-Object-swap", 4, stage_fail=0), ["LIBERO-Object-swap"]),
+        _run("mdt-base", _episodes("LIBERO-Object", 16)),
+        _run("mdt-swap", _episodes("LIBERO-Object-swap", 4, stage_fail=0)),
     ]
     rows = lb.rows_from(results)
     assert len(rows) == 1 and variants_measured(rows) == ["LIBERO-Object-swap"]  # one row: the same model
@@ -66,5 +55,5 @@ def test_a_checkpoint_on_a_variant_gets_its_drop_interval_page_and_overlaid_curv
 
 
 def test_no_variant_episodes_no_section():
-    files = lb.build([_run("mdt-base", _episodes("LIBERO-Object", 16), ["LIBERO-Object"])])
+    files = lb.build([_run("mdt-base", _episodes("LIBERO-Object", 16))])
     assert "Robustness" not in files["README.md"] and not any(f.startswith("robustness-") for f in files)

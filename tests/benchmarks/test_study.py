@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+from run_builders import study_run
 
 from benchmarks import leaderboard as lb
 from benchmarks.comparison import bootstrap_difference, seed_spread
@@ -62,19 +63,7 @@ def _run(label: str, seed: int, per_suite: dict[str, int], language: str = "coar
     config = {"arm": label, "seed": seed, "checkpoint_sha256": f"{label}{seed}", "data_digest": "d",
               "language_ratios": [1.0, 0.0, 0.0] if label == "mdt" else [0.6, 0.1, 0.3],
               "sal_weight": 0.0 if label == "mdt" else 0.2}  # fmt: skip
-    return RunResult(
-        run_id=f"{label}-study-{seed}{language}", identity="x", preset="study", config=config,
-        agent={"label": label, "name": label, "target": "agents.registry:make_agent",
-               "kwargs": {"spec": label, "checkpoint": f"/runs/{label}-{seed}.pt"}},
-        protocol={"rollouts_per_task": 20, "tasks": {s: list(range(10)) for s in per_suite}, "init_states": "i mod 50",
-                  "step_limits": {"LIBERO-Goal": 300, "LIBERO-Object": 280, "LIBERO-Spatial": 220, "LIBERO-10": 520},
-                  "settle_steps": 10, "language": language, "terminate_on_success": True},
-        env={"obs_mode": "state", "cameras": [], "camera_size": 128, "render_quality": "fast", "image_flip": "none",
-             "env_version": 0},
-        seeds={"seed": 0}, versions={}, git={"commit": "0" * 40, "dirty": False},
-        hardware={"cpu": "test", "cores": 2, "gpus": []}, started="2026-12-15T00:00:00+00:00",
-        finished="2026-12-15T01:00:00+00:00", episodes=eps,
-    )  # fmt: skip
+    return study_run(f"{label}-study-{seed}{language}", label, eps, config, language)
 
 
 def test_the_study_section_pools_seeds_and_gives_the_difference_with_its_interval():
