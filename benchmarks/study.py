@@ -25,6 +25,7 @@ Examples::
     python -m benchmarks.study                                   # everything (hours on 2 cores)
     python -m benchmarks.study --suite LIBERO-Object --arms mdt,mugil --seeds 0
     python -m benchmarks.study --list                            # the jobs and which are done
+    python -m benchmarks.study --suite LIBERO-Goal --arms mdt,mugil --seeds 0 --robustness   # + swap/object/lan
 """
 
 from __future__ import annotations
@@ -41,7 +42,8 @@ from typing import Any
 
 from mugil_envs.tasks.suites import EVAL_SUITES, check_suite, resolve_suites
 
-__all__ = ["ARMS", "DEMOS_PER_TASK", "PRESET", "ROLLOUTS", "Arm", "Job", "jobs", "main"]
+__all__ = ["ARMS", "DEMOS_PER_TASK", "PRESET", "ROBUSTNESS_KINDS", "ROLLOUTS", "Arm", "Job", "jobs", "main",
+           "robustness_variants"]
 
 PRESET = "study"
 """The result files' preset name."""
@@ -51,6 +53,10 @@ DEMOS_PER_TASK = 20
 ROLLOUTS = 20
 SEEDS = (0, 1, 2)
 EVAL_SEED = 0
+ROBUSTNESS_KINDS = ("swap", "object", "lan")
+"""With ``--robustness``, each checkpoint is also evaluated on these LIBERO-PRO variants of its suite."""
+ROBUSTNESS_ROLLOUTS = 10
+"""Rollouts per task on each variant (n = 100 per variant and checkpoint)."""
 """The evaluation run seed: every arm meets the same episodes (init state i mod 50, same reset seeds)."""
 _ALL = EVAL_SUITES
 _GOAL_10 = ("LIBERO-Goal", "LIBERO-10")
@@ -188,20 +194,31 @@ def data_digest(folder: Path) -> str:
 # --- one job ------------------------------------------------------------------------------------
 
 
-def _spec(job: Job, language: str, checkpoint: Path, extra: dict[str, Any]):
+def robustness_variants(suite: str) -> tuple[str, ...]:
+    """The variants of ``suite`` that ``--robustness`` evaluates (:data:`ROBUSTNESS_KINDS`)."""
+    from mugil_envs.tasks.suites import ROBUSTNESS_SUITES
+
+    return tuple(f"{suite}-{k}" for k in ROBUSTNESS_KINDS if f"{suite}-{k}" in ROBUSTNESS_SUITES)
+
+
+def _spec(job: Job, language: str, checkpoint: Path, extra: dict[str, Any], suite: str | None = None):
     from benchmarks.evaluate import AgentFactory, EvalSpec
 
     config = {"arm": job.arm.name, **extra}
     kwargs = {"spec": job.arm.agent, "checkpoint": str(checkpoint)}
+    suite = suite or job.suite
     return EvalSpec(
-        agent=AgentFactory("agents.registry:make_agent", kwargs, label=job.arm.name), suites=(job.suite,),
-        rollouts=ROLLOUTS, seed=EVAL_SEED, language=language, preset=PRESET, config=config,
-        env_kwargs={"render_quality": "fast"},
+        agent=AgentFactory("agents.registry:make_agent", kwargs, label=job.arm.name), suites=(suite,),
+        rollouts=ROLLOUTS if suite == job.suite else ROBUSTNESS_ROLLOUTS, seed=EVAL_SEED, language=language,
+        preset=PRESET, config=config, env_kwargs={"render_quality": "fast"},
     )  # fmt: skip
 
 
-def run_job(job: Job, data: Path, out: Path, results: Path) -> list[Path]:
-    """Train ``job`` (resuming a checkpoint) and evaluate it in this process; returns its result files."""
+def run_job(job: Job, data: Path, out: Path, results: Path, robustness: bool = False) -> list[Path]:
+    """Train ``job`` (resuming a checkpoint) and evaluate it in this process; returns its result files.
+
+    ``robustness``: also evaluate the checkpoint on :func:`robustness_variants` of its suite (coarse language).
+    """
     from agents.checkpoint import load_checkpoint
     from benchmarks.evaluate import evaluate
     from benchmarks.results import load_result
@@ -210,10 +227,12 @@ def run_job(job: Job, data: Path, out: Path, results: Path) -> list[Path]:
     checkpoint = train_or_reuse(job.arm.agent, TRAIN_PRESET, data, out / "train" / job.key, job.overrides(),
                                 progress=False)  # fmt: skip
     extra = {**checkpoint_config(checkpoint, load_checkpoint(checkpoint)), "data_digest": data_digest(data)}
+    specs = [_spec(job, language, checkpoint, extra) for language in job.arm.languages_for(job.suite)]
+    if robustness:
+        specs += [_spec(job, "coarse", checkpoint, extra, variant) for variant in robustness_variants(job.suite)]
     paths = []
-    for language in job.arm.languages_for(job.suite):
-        spec = _spec(job, language, checkpoint, extra)
-        evaluate(spec, results, workers=0)
+    for spec in specs:
+        evaluate(spec, results, workers=0)  # a finished run's file is found and kept, so a rerun resumes
         paths.append(results / f"{spec.run_id()}.json")
         load_result(paths[-1])
     return paths
@@ -231,9 +250,11 @@ def _finished(results: Path) -> set[tuple[str, str, int, str]]:
             for suite in run.protocol["tasks"]}  # fmt: skip
 
 
-def _done(job: Job, finished: set[tuple[str, str, int, str]]) -> bool:
+def _done(job: Job, finished: set[tuple[str, str, int, str]], robustness: bool = False) -> bool:
     """Whether every result of ``job`` is in ``finished`` (:func:`_finished`)."""
-    return all((job.arm.name, job.suite, job.seed, lang) in finished for lang in job.arm.languages_for(job.suite))
+    wanted = [(job.suite, lang) for lang in job.arm.languages_for(job.suite)]
+    wanted += [(variant, "coarse") for variant in robustness_variants(job.suite)] if robustness else []
+    return all((job.arm.name, suite, job.seed, lang) in finished for suite, lang in wanted)
 
 
 def _seed(text: str) -> int:
@@ -253,6 +274,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", default="runs/study", help="cache of demos, annotations and checkpoints")
     p.add_argument("--results", default="leaderboard/results")
     p.add_argument("--leaderboard", default="leaderboard")
+    p.add_argument("--robustness", action="store_true",
+                   help=f"also evaluate each checkpoint on its suite's {'/'.join(ROBUSTNESS_KINDS)} variants "
+                        f"({ROBUSTNESS_ROLLOUTS} rollouts per task)")
     p.add_argument("--list", action="store_true", help="list the jobs and whether each is done, then exit")
     p.add_argument("--job", default=None, help=argparse.SUPPRESS)  # internal: run one job in this process
     p.add_argument("--data", default=None, help=argparse.SUPPRESS)  # internal: the job's annotated demos
@@ -270,13 +294,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.job is not None:
         (job,) = [j for j in todo if j.key == args.job]
         data = Path(args.data) if args.data else suite_data(job.suite, out, 1, job.arm.frames)
-        for path in run_job(job, data, out, results):
+        for path in run_job(job, data, out, results, args.robustness):
             print(f"result: {path}", flush=True)
         return 0
     if args.list:
         finished = _finished(results)
         for job in todo:
-            print(f"{'done ' if _done(job, finished) else 'to do'}  {job.key}  ({job.arm.about})")
+            print(f"{'done ' if _done(job, finished, args.robustness) else 'to do'}  {job.key}  ({job.arm.about})")
         return 0
     return _drive(todo, suites, args, out, results)
 
@@ -294,7 +318,7 @@ def _drive(todo: list[Job], suites: tuple[str, ...], args, out: Path, results: P
     bar = tqdm(total=len(todo), desc="study jobs", unit="job", dynamic_ncols=True)
     for suite in suites:
         finished = _finished(results)
-        pending = [j for j in todo if j.suite == suite and not _done(j, finished)]
+        pending = [j for j in todo if j.suite == suite and not _done(j, finished, args.robustness)]
         bar.update(sum(1 for j in todo if j.suite == suite) - len(pending))
         if not pending:
             continue
@@ -305,7 +329,8 @@ def _drive(todo: list[Job], suites: tuple[str, ...], args, out: Path, results: P
                 job = pending.pop(0)
                 log = open(logs / f"{job.key}.log", "w")  # noqa: SIM115 - closed when the job ends
                 cmd = [sys.executable, "-m", "benchmarks.study", "--job", job.key, "--data", str(data[job.arm.frames]),
-                       "--suite", suite, "--out", str(out), "--results", str(results)]  # fmt: skip
+                       "--suite", suite, "--out", str(out), "--results", str(results),
+                       *(["--robustness"] if args.robustness else [])]  # fmt: skip
                 env = {**os.environ, "OMP_NUM_THREADS": "1"}
                 running[subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)] = (job, log)
             time.sleep(2)

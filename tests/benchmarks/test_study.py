@@ -107,3 +107,14 @@ def test_bad_arguments_are_usage_errors(argv, message, capsys):
     with pytest.raises(SystemExit) as raised:
         main([*argv, "--list"])
     assert raised.value.code == 2 and message in capsys.readouterr().err
+
+
+def test_robustness_adds_the_swap_object_and_lan_variants_to_a_jobs_results():
+    from benchmarks.study import _done, robustness_variants
+
+    assert robustness_variants("LIBERO-Goal") == ("LIBERO-Goal-swap", "LIBERO-Goal-object", "LIBERO-Goal-lan")
+    (job,) = jobs(("LIBERO-Goal",), arms=("mdt",), seeds=(0,))
+    base = {("mdt", "LIBERO-Goal", 0, "coarse")}
+    assert _done(job, base) and not _done(job, base, robustness=True)
+    every = base | {("mdt", v, 0, "coarse") for v in robustness_variants("LIBERO-Goal")}
+    assert _done(job, every, robustness=True)
