@@ -13,6 +13,7 @@ import sys
 import time
 from importlib.metadata import version
 
+from mugil_envs.constants import PHYSICS_MODES
 from mugil_envs.env import LiberoEnv
 from mugil_envs.tasks.bddl import load_problem
 from mugil_envs.tasks.premises import ZONE_MARGIN, failing_premises
@@ -33,6 +34,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--tasks", type=int, nargs="*", help="task ids of every suite (default: all)")
     parser.add_argument("--init-states", type=int, default=50, help="init states 0..N-1 of every task")
     parser.add_argument("--strict", action="store_true", help="LIBERO's literal check of placement zones")
+    parser.add_argument("--physics", default="exact", choices=PHYSICS_MODES, help="the env's physics mode")
     parser.add_argument("--write", action="store_true", help="also write benchmarks/perf/results/premises.md")
     args = parser.parse_args(argv)
     try:
@@ -47,7 +49,7 @@ def main(argv: list[str] | None = None) -> None:
     start = time.perf_counter()
     failures, per_task = [], []
     for task in tasks:
-        env = LiberoEnv(task.suite, task_id=task.index, obs_mode="state")
+        env = LiberoEnv(task.suite, task_id=task.index, obs_mode="state", physics=args.physics)
         problem, n, settle = load_problem(task), min(args.init_states, task.num_init_states), env.settle_steps
         try:
             for j in range(n):
@@ -66,7 +68,7 @@ def main(argv: list[str] | None = None) -> None:
     lines = [
         f"Premises of {len(tasks)} tasks x up to {args.init_states} init states "
         f"({'strict LIBERO check' if args.strict else f'placement-zone margin {ZONE_MARGIN} m'}); {_versions()}; "
-        f"settle steps {settle}; wall {wall:.0f} s in one process.",
+        f"settle steps {settle}; physics {args.physics}; wall {wall:.0f} s in one process.",
         "",
         f"**{len(failures)} of {total} (task, init state) pairs fail.**",
         "",
@@ -85,6 +87,8 @@ def main(argv: list[str] | None = None) -> None:
 
         name, title = ("premises_robustness", "Robustness-suite premises") if robustness else ("premises",
                                                                                              "Task premises")
+        if args.physics != "exact":
+            name, title = f"{name}_{args.physics}", f"{title} ({args.physics} physics)"
         write_report(name, f"{title} after reset and settling", "\n".join(lines))
 
 

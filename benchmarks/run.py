@@ -26,6 +26,7 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from mugil_envs.constants import PHYSICS_MODES
 from mugil_envs.tasks.suites import resolve_suites, select_tasks
 
 __all__ = ["PRESETS", "RunPreset", "checkpoint_config", "main", "run", "train_or_reuse"]
@@ -167,6 +168,8 @@ def run(args: argparse.Namespace) -> Path:
         raise ValueError(f"--agent-arg is for plug-in agents (--agent package.module:factory), got {args.agent}")
     config: dict[str, Any] = {}
     env_kwargs: dict[str, Any] = {"render_quality": preset.render_quality}
+    if args.physics != "exact":  # the default stays out of the run's identity, so earlier runs still resume
+        env_kwargs["physics"] = args.physics
     if args.agent in LEARNED:
         checkpoint = Path(args.checkpoint) if args.checkpoint else None
         if checkpoint is None:
@@ -260,6 +263,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=2, help="worker processes for demos and evaluation")
     p.add_argument("--ray", default=None, metavar="ADDRESS", help="'local' or a Ray cluster address")
     p.add_argument("--eval-language", default="coarse", choices=("coarse", "oracle-fine", "predicted"))
+    p.add_argument("--physics", default="exact", choices=PHYSICS_MODES,
+                   help="exact: LIBERO's trajectories bit for bit (comparable with published numbers); lean: faster, "
+                        "not bit-identical (docs/environments.md)")  # fmt: skip
     p.add_argument("--rerun", default=None, metavar="DIR", help="write one .rrd recording per episode here")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="runs", help="cache of demos, annotations and training runs")

@@ -1,0 +1,78 @@
+"""Validate a physics mode by its outcomes: per-task success of a run against a reference run, with intervals.
+
+``python -m benchmarks.perf.physics_check --reference EXACT.json --candidate LEAN.json [--write]``
+reads two result files of the same agent and episodes (for example the scripted expert over the 50
+init states of the 40 tasks, once with ``physics="exact"`` and once with ``--physics lean``) and
+prints, per task, both success counts with 95% Wilson intervals, whether the candidate's rate lies
+inside the reference's interval, and how many paired episodes (same task, init state and seed)
+changed outcome. Lean physics is not bit-identical to LIBERO's, so this is how it is validated: the
+trajectories may differ, the outcomes must not measurably.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections import defaultdict
+from pathlib import Path
+
+from benchmarks.results import load_result
+from benchmarks.rows import wilson_interval
+from benchmarks.tables import markdown_table
+
+__all__ = ["compare", "main"]
+
+
+def _by_task(run) -> dict[tuple[str, int], dict[int, bool]]:
+    out: dict[tuple[str, int], dict[int, bool]] = defaultdict(dict)
+    for e in run.episodes:
+        out[e.suite, e.task_id][e.episode] = bool(e.success)
+    return out
+
+
+def compare(reference, candidate) -> tuple[list[list[str]], int, int]:
+    """Table rows ``[suite, task, reference, candidate, inside, flipped]``, tasks inside, tasks compared."""
+    ref, cand = _by_task(reference), _by_task(candidate)
+    common = sorted(set(ref) & set(cand))
+    if not common:
+        raise ValueError("the two runs share no task: compare runs of the same suites and tasks")
+    rows, inside = [], 0
+    for key in common:
+        episodes = sorted(set(ref[key]) & set(cand[key]))
+        k_ref, k_cand, n = sum(ref[key][e] for e in episodes), sum(cand[key][e] for e in episodes), len(episodes)
+        lo, hi = wilson_interval(k_ref, n)
+        ok = lo <= k_cand / n <= hi
+        inside += ok
+        clo, chi = wilson_interval(k_cand, n)
+        flipped = sum(ref[key][e] != cand[key][e] for e in episodes)
+        rows.append([key[0], str(key[1]), f"{k_ref}/{n} [{100 * lo:.0f}, {100 * hi:.0f}]",
+                     f"{k_cand}/{n} [{100 * clo:.0f}, {100 * chi:.0f}]", "yes" if ok else "**no**",
+                     str(flipped)])  # fmt: skip
+    return rows, inside, len(common)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The command line (see the module docstring)."""
+    p = argparse.ArgumentParser(prog="python -m benchmarks.perf.physics_check", description=__doc__.splitlines()[0])
+    p.add_argument("--reference", required=True, help="a result file (e.g. physics exact)")
+    p.add_argument("--candidate", required=True, help="a result file of the same agent and episodes (e.g. lean)")
+    p.add_argument("--write", action="store_true", help="save as benchmarks/perf/results/physics_check.md")
+    args = p.parse_args(argv)
+    reference, candidate = load_result(Path(args.reference)), load_result(Path(args.candidate))
+    modes = [run.env.get("physics", "exact") for run in (reference, candidate)]
+    rows, inside, total = compare(reference, candidate)
+    body = (f"Reference `{reference.run_id}` (physics {modes[0]}), candidate `{candidate.run_id}` (physics "
+            f"{modes[1]}), agent {reference.agent['label']}. Success per task with 95% Wilson intervals; *inside*: "
+            "the candidate's rate lies in the reference's interval; *flipped*: paired episodes (same task, init "
+            f"state and seed) whose outcome differs.\n\n**{inside} of {total} tasks inside.**\n\n"
+            + markdown_table(["suite", "task", "reference", "candidate", "inside", "flipped"], rows)
+            + "\n")  # fmt: skip
+    print(body)
+    if args.write:
+        from benchmarks.perf.report import write_report
+
+        print(write_report("physics_check", f"Physics {modes[1]} against {modes[0]}: outcomes per task", body))
+    return 0 if inside == total else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
