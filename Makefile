@@ -31,6 +31,7 @@ bench: install
 	$(BIN)/python -m pytest tests/benchmarks --benchmark-enable
 	$(BIN)/python -m benchmarks.perf.env_speed
 	$(BIN)/python -m benchmarks.perf.fidelity
+	$(BIN)/python -m benchmarks.perf.eval_scaling --ray
 
 clean:
 	rm -rf $(VENV)

@@ -9,6 +9,9 @@ after 40 and after 80 steps. Prints one row per task and the distribution.
 from __future__ import annotations
 
 import argparse
+import time
+import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 from scipy.ndimage import gaussian_filter
@@ -40,8 +43,45 @@ def ssim(a: np.ndarray, b: np.ndarray) -> float:
     return float(value.mean())
 
 
-def compare_task(task, size: int = 128, seed: int = 0) -> list[tuple[float, float]]:
-    """(PSNR, SSIM) of fast against full at each of :data:`CHECKPOINTS` for one task."""
+TIMED_FRAMES = 20
+"""Frames timed per renderer and task (after one untimed frame)."""
+
+
+def _frame_ms(renderer, data) -> float:
+    renderer.render(data)
+    start = time.perf_counter()
+    for _ in range(TIMED_FRAMES):
+        renderer.render(data)
+    return 1e3 * (time.perf_counter() - start) / TIMED_FRAMES
+
+
+def frame_times(scene, size: int = 128) -> dict[str, float]:
+    """Ms per agentview frame of ``scene``'s state: ``full``, ``fast`` and ``fast`` with every visual mesh decimated.
+
+    The three renderers are timed in turn on the same state, in this process.
+    """
+    from mugil_envs.sim.fast_render import FastRenderModel
+    from mugil_envs.sim.render import SceneRenderer
+
+    xml, model, data = scene.base.model.get_xml(), scene.model, scene.data
+    twins = {"fast": FastRenderModel(xml, model), "fast, every mesh decimated": FastRenderModel(xml, model, whole=())}
+    out = {}
+    renderer = SceneRenderer(model, size, ("agentview",))
+    try:
+        out["full"] = _frame_ms(renderer, data)
+    finally:
+        renderer.close()
+    for name, twin in twins.items():
+        renderer = SceneRenderer(twin.model, size, ("agentview",))
+        try:
+            out[name] = _frame_ms(renderer, twin.sync(model, data))
+        finally:
+            renderer.close()
+    return out
+
+
+def compare_task(task, size: int = 128, seed: int = 0) -> tuple[list[tuple[float, float]], dict[str, float]]:
+    """(PSNR, SSIM) of fast against full at each of :data:`CHECKPOINTS` for one task, and :func:`frame_times`."""
     from mugil_envs.sim.scene import LiberoScene
 
     scenes = [LiberoScene(task, render_quality=q) for q in ("full", "fast")]
@@ -50,6 +90,7 @@ def compare_task(task, size: int = 128, seed: int = 0) -> list[tuple[float, floa
             scene.reset(init_state=0, placement_seed=seed)
             for _ in range(10):
                 scene.step(np.array([0, 0, 0, 0, 0, 0, -1.0]))
+        times = frame_times(scenes[0], size)
         actions = np.random.default_rng(seed).uniform(-1, 1, (CHECKPOINTS[-1], 7))
         scores, done = [], 0
         for checkpoint in CHECKPOINTS:
@@ -59,10 +100,77 @@ def compare_task(task, size: int = 128, seed: int = 0) -> list[tuple[float, floa
             done = checkpoint
             full, fast = (scene.render(("agentview",), size)["agentview"] for scene in scenes)
             scores.append((psnr(full, fast), ssim(full, fast)))
-        return scores
+        return scores, times
     finally:
         for scene in scenes:
             scene.close()
+
+
+def _settled_scene(task, seed: int = 0):
+    from mugil_envs.sim.scene import LiberoScene
+
+    scene = LiberoScene(task, render_quality="full")
+    scene.reset(init_state=0, placement_seed=seed)
+    for _ in range(10):
+        scene.step(np.array([0, 0, 0, 0, 0, 0, -1.0]))
+    return scene
+
+
+def fast_psnr(scene, full: np.ndarray, whole: set[str], size: int = 128) -> float:
+    """PSNR against ``full`` of ``scene``'s agentview drawn ``fast`` with the meshes ``whole`` (digests) drawn whole."""
+    from mugil_envs.sim.fast_render import FastRenderModel
+    from mugil_envs.sim.render import SceneRenderer
+
+    twin = FastRenderModel(scene.base.model.get_xml(), scene.model, whole=whole)
+    renderer = SceneRenderer(twin.model, size, ("agentview",))
+    try:
+        return psnr(full, renderer.render(twin.sync(scene.model, scene.data))["agentview"])
+    finally:
+        renderer.close()
+
+
+def choose_whole(tasks, size: int = 128, target: float = 31.0, chosen: dict | None = None) -> dict[str, dict]:
+    """The meshes ``fast`` should draw whole so that each task's first frame reaches ``target`` dB (greedy).
+
+    Per task below ``target`` with the meshes chosen so far: one sweep measures, for every other
+    decimated visual mesh of over ``DEFAULT_MAX_FACES`` faces, the PSNR gained by drawing it whole;
+    the meshes are then added in order of that gain until the frame reaches ``target``. Returns
+    digest -> ``{"file", "faces", "chosen_on", "gain_db"}`` (the task and gain where it was chosen).
+    """
+    import mujoco
+
+    from mugil_envs.sim.fast_render import DEFAULT_MAX_FACES, visual_only_meshes
+    from mugil_envs.sim.meshes import file_digest
+    from mugil_envs.sim.render import SceneRenderer
+
+    chosen = dict(chosen or {})
+    for task in tasks:
+        scene = _settled_scene(task)
+        try:
+            renderer = SceneRenderer(scene.model, size, ("agentview",))
+            full = renderer.render(scene.data)["agentview"]
+            renderer.close()
+            current = fast_psnr(scene, full, set(chosen), size)
+            if current >= target:
+                continue
+            model = scene.model
+            files = {m.get("name"): m.get("file") for m in ET.fromstring(scene.base.model.get_xml()).iter("mesh")}
+            faces = {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_MESH, i): int(model.mesh_facenum[i])
+                     for i in range(model.nmesh)}  # fmt: skip
+            candidates = {file_digest(files[m]): m for m in visual_only_meshes(model)
+                          if files.get(m) and faces[m] > DEFAULT_MAX_FACES}  # fmt: skip
+            gains = sorted(((fast_psnr(scene, full, {*chosen, d}, size) - current, d) for d in candidates
+                            if d not in chosen), reverse=True)  # fmt: skip
+            for gain, digest in gains:
+                if current >= target or gain <= 0:
+                    break
+                name = candidates[digest]
+                chosen[digest] = {"file": "/".join(Path(files[name]).parts[-3:]), "faces": faces[name],
+                                  "chosen_on": f"{task.suite} {task.index}", "gain_db": round(gain, 2)}  # fmt: skip
+                current = fast_psnr(scene, full, set(chosen), size)
+        finally:
+            scene.close()
+    return chosen
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -71,28 +179,49 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--suite", default="eval", help="a suite name, or 'eval' for the four evaluation suites")
     parser.add_argument("--size", type=int, default=128)
     parser.add_argument("--write", action="store_true", help="also write benchmarks/perf/results/fidelity.md")
+    parser.add_argument("--choose", action="store_true",
+                        help="choose the meshes fast draws whole (mugil_envs/sim/data/whole_meshes.json), then compare")
+    parser.add_argument("--target", type=float, default=31.0, help="--choose: first-frame PSNR each task must reach")
     args = parser.parse_args(argv)
     suites = EVAL_SUITES if args.suite == "eval" else (args.suite,)
     from tqdm import tqdm
 
     tasks = [t for s in suites for t in suite_tasks(check_suite(s))]
-    rows = ["| suite | task | PSNR dB start / 40 / 80 | SSIM start / 40 / 80 |", "|---|---|---|---|"]
+    if args.choose:
+        from mugil_envs.files import write_json_atomic
+        from mugil_envs.sim import fast_render
+
+        chosen = choose_whole(tqdm(tasks, desc="choose", leave=False), args.size, args.target)
+        write_json_atomic(fast_render.WHOLE_MESHES, {
+            "chosen_by": "python -m benchmarks.perf.fidelity --choose" + (f" --suite {args.suite}" if args.suite !=
+                                                                          "eval" else ""),
+            "date": time.strftime("%Y-%m-%d"), "target_db": args.target, "size": args.size,
+            "meshes": dict(sorted(chosen.items(), key=lambda kv: kv[1]["file"]))})  # fmt: skip
+        fast_render.whole_meshes.cache_clear()
+        print(f"{len(chosen)} meshes drawn whole: {fast_render.WHOLE_MESHES}")
+    rows = ["| suite | task | PSNR dB start / 40 / 80 | SSIM start / 40 / 80 | ms / frame: full, fast, fast with "
+            "every mesh decimated | fast / every mesh decimated |", "|---|---|---|---|---|---|"]  # fmt: skip
     print("\n".join(rows))
-    psnrs, ssims = [], []
+    psnrs, ssims, slower = [], [], []
     for task in tqdm(tasks, desc="tasks", leave=False):
-        scores = compare_task(task, args.size)
+        scores, times = compare_task(task, args.size)
         psnrs += [p for p, _ in scores]
         ssims += [s for _, s in scores]
         p = " / ".join(f"{p:.1f}" for p, _ in scores)
         s = " / ".join(f"{s:.3f}" for _, s in scores)
-        rows.append(f"| {task.suite} | {task.index} | {p} | {s} |")
+        ratio = times["fast"] / times["fast, every mesh decimated"]
+        if min(x for x, _ in scores) >= 30 and ratio > 2:
+            slower.append(f"{task.suite} {task.index} ({ratio:.2f}x)")
+        ms = ", ".join(f"{t:.1f}" for t in times.values())
+        rows.append(f"| {task.suite} | {task.index} | {p} | {s} | {ms} | {ratio:.2f} |")
         tqdm.write(rows[-1])
     below = sum(1 for t in range(len(tasks)) if min(psnrs[3 * t : 3 * t + 3]) < 30)
     q = np.percentile(psnrs, [0, 10, 50, 90, 100])
     summary = (
         f"PSNR over {len(psnrs)} frames: min {q[0]:.1f}, p10 {q[1]:.1f}, median {q[2]:.1f}, "
         f"p90 {q[3]:.1f}, max {q[4]:.1f} dB; SSIM min {min(ssims):.3f}, median {np.median(ssims):.3f}; "
-        f"tasks with a frame under 30 dB: {below}/{len(tasks)}"
+        f"tasks with a frame under 30 dB: {below}/{len(tasks)}; tasks that reach 30 dB only above twice the frame "
+        f"time of every mesh decimated: {', '.join(slower) or 'none'}"
     )
     print("\n" + summary)
     if args.write:

@@ -11,14 +11,19 @@ and the model fields LIBERO edits at run time (fixture placement writes ``body_p
 
 from __future__ import annotations
 
+import json
 import xml.etree.ElementTree as ET
+from collections.abc import Collection
+from functools import cache
+from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from mugil_envs.sim.meshes import decimated_file
+from mugil_envs.sim.meshes import decimated_file, file_digest
 
-__all__ = ["DEFAULT_MAX_FACES", "DEFAULT_MIN_FRACTION", "FastRenderModel"]
+__all__ = ["DEFAULT_MAX_FACES", "DEFAULT_MIN_FRACTION", "WHOLE_MESHES", "FastRenderModel", "visual_only_meshes",
+           "whole_meshes"]
 
 DEFAULT_MAX_FACES = 1000
 DEFAULT_MIN_FRACTION = 0.1
@@ -27,11 +32,27 @@ DEFAULT_MIN_FRACTION = 0.1
 The fraction keeps thin scanned shells (LIBERO's 66k-face basket) intact; both were chosen by
 ``python -m benchmarks.perf.fidelity`` and ``python -m benchmarks.perf.env_speed``."""
 
+WHOLE_MESHES = Path(__file__).parent / "data" / "whole_meshes.json"
+"""The visual meshes ``fast`` draws whole, chosen per mesh by ``python -m benchmarks.perf.fidelity --choose``:
+those whose decimation cost a task's agentview frame the most PSNR (a scene's background, a woven basket)."""
+
 _MIRRORED_FIELDS = ("body_pos", "body_quat", "geom_rgba", "site_rgba")
 
 
+@cache
+def whole_meshes() -> frozenset[str]:
+    """Digests of the mesh files in :data:`WHOLE_MESHES` (empty when the file is absent)."""
+    if not WHOLE_MESHES.exists():
+        return frozenset()
+    return frozenset(json.loads(WHOLE_MESHES.read_text())["meshes"])
+
+
 class FastRenderModel:
-    """Render-only twin of ``physics`` (compiled from ``xml``) with decimated visual meshes."""
+    """Render-only twin of ``physics`` (compiled from ``xml``) with decimated visual meshes.
+
+    ``whole``: digests (:func:`~mugil_envs.sim.meshes.file_digest`) of mesh files drawn whole;
+    default :func:`whole_meshes`, the measured table.
+    """
 
     def __init__(
         self,
@@ -39,15 +60,16 @@ class FastRenderModel:
         physics: mujoco.MjModel,
         max_faces: int = DEFAULT_MAX_FACES,
         min_fraction: float = DEFAULT_MIN_FRACTION,
+        whole: Collection[str] | None = None,
     ):
-        visual_only, textured = _visual_only_meshes(physics), _textured_meshes(physics)
+        whole = whole_meshes() if whole is None else frozenset(whole)
+        visual_only, textured = visual_only_meshes(physics), _textured_meshes(physics)
         root = ET.fromstring(xml)
         for mesh in root.iter("mesh"):
             name = mesh.get("name")
-            if name in visual_only and mesh.get("file"):
-                mesh.set(
-                    "file", str(decimated_file(mesh.get("file"), max_faces, min_fraction, texcoords=name in textured))
-                )
+            source = mesh.get("file")
+            if name in visual_only and source and file_digest(source) not in whole:
+                mesh.set("file", str(decimated_file(source, max_faces, min_fraction, texcoords=name in textured)))
         self.model = mujoco.MjModel.from_xml_string(ET.tostring(root, encoding="unicode"))
         if (self.model.nq, self.model.nbody, self.model.ngeom) != (physics.nq, physics.nbody, physics.ngeom):
             raise RuntimeError("the decimated render model does not mirror the physics model's structure")
@@ -79,7 +101,7 @@ def _textured_meshes(model: mujoco.MjModel) -> set[str]:
     }
 
 
-def _visual_only_meshes(model: mujoco.MjModel) -> set[str]:
+def visual_only_meshes(model: mujoco.MjModel) -> set[str]:
     """Names of meshes no collision geom (group 0) uses: the only ones safe to change."""
     used_by_collision = {
         int(model.geom_dataid[g])

@@ -13,6 +13,7 @@ Cache files are keyed by the SHA-256 of the source file, the face budget and
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import struct
@@ -23,7 +24,8 @@ import numpy as np
 
 from mugil_envs.files import atomic_write
 
-__all__ = ["ALGORITHM_VERSION", "Mesh", "cache_dir", "decimate", "decimated_file", "read_mesh", "write_msh"]
+__all__ = ["ALGORITHM_VERSION", "Mesh", "cache_dir", "decimate", "decimated_file", "file_digest", "read_mesh",
+           "write_msh"]
 
 ALGORITHM_VERSION = 1
 """Bump when the decimation changes: old cache entries are then ignored."""
@@ -39,6 +41,17 @@ class Mesh:
     vertices: np.ndarray
     faces: np.ndarray
     texcoords: np.ndarray | None = None
+
+
+def file_digest(path: str | os.PathLike) -> str:
+    """The first 32 hex digits of the SHA-256 of a mesh file (computed once per file version in a process)."""
+    stat = Path(path).stat()
+    return _digest(str(Path(path).resolve()), stat.st_mtime_ns, stat.st_size)
+
+
+@functools.lru_cache(maxsize=4096)
+def _digest(path: str, mtime_ns: int, size: int) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:32]
 
 
 def cache_dir() -> Path:
@@ -111,7 +124,7 @@ def decimated_file(
     their seams the mesh welds fully and simplifies far better.
     """
     source = Path(source)
-    digest = hashlib.sha256(source.read_bytes()).hexdigest()[:32]
+    digest = file_digest(source)
     target = cache_dir() / f"{digest}-f{max_faces}-r{min_fraction:g}-t{int(texcoords)}-v{ALGORITHM_VERSION}.msh"
     if target.exists():
         return target

@@ -85,6 +85,39 @@ def test_fast_frames_are_close_to_full_but_drawn_from_fewer_faces():
             env.close()
 
 
+@pytest.mark.sim
+def test_a_mesh_in_the_whole_table_is_drawn_whole_and_the_others_decimated():
+    import xml.etree.ElementTree as ET
+
+    import mujoco
+
+    from mugil_envs.sim.fast_render import FastRenderModel, visual_only_meshes
+    from mugil_envs.sim.meshes import file_digest
+
+    env = gym.make("MuGIL/LIBERO-Object", task_id=0, render_quality="fast")
+    try:
+        env.reset(seed=0, options={"init_state": 0})
+        scene = env.unwrapped.scene
+        model, xml = scene.model, scene.base.model.get_xml()
+        faces = {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_MESH, i): int(model.mesh_facenum[i])
+                 for i in range(model.nmesh)}  # fmt: skip
+        files = {m.get("name"): m.get("file") for m in ET.fromstring(xml).iter("mesh")}
+        biggest = max((m for m in visual_only_meshes(model) if files.get(m)), key=faces.get)
+        decimated = FastRenderModel(xml, model, whole=())
+        kept = FastRenderModel(xml, model, whole={file_digest(files[biggest])})
+
+        def twin_faces(twin):
+            return {mujoco.mj_id2name(twin.model, mujoco.mjtObj.mjOBJ_MESH, i): int(twin.model.mesh_facenum[i])
+                    for i in range(twin.model.nmesh)}  # fmt: skip
+
+        assert twin_faces(decimated)[biggest] < faces[biggest] == twin_faces(kept)[biggest]
+        others = [m for m in visual_only_meshes(model)
+                  if files.get(m) not in (None, files[biggest]) and faces[m] > 1000]  # fmt: skip
+        assert others and all(twin_faces(kept)[m] == twin_faces(decimated)[m] < faces[m] for m in others)
+    finally:
+        env.close()
+
+
 def test_render_quality_is_validated():
     with pytest.raises(ValueError, match="render_quality must be one of"):
         gym.make("MuGIL/LIBERO-Goal", render_quality="medium")
