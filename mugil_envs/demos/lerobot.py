@@ -217,8 +217,6 @@ def write_lerobot(src: str | os.PathLike, out: str | os.PathLike, repo_id: str =
     Returns:
         ``out``.
     """
-    import pyarrow as pa
-    import pyarrow.parquet as pq
     from tqdm import tqdm
 
     files = find_demo_files(src)
@@ -227,106 +225,139 @@ def write_lerobot(src: str | os.PathLike, out: str | os.PathLike, repo_id: str =
         raise FileExistsError(f"{out} exists; LeRobot datasets are written whole: remove it or pick another --out")
     tmp = out.with_name(f".{out.name}.partial")
     shutil.rmtree(tmp, ignore_errors=True)
-    tasks: dict[str, int] = {}
-    subtasks: dict[str, int] = {}
-    features: dict[str, dict[str, Any]] | None = None
-    signature: tuple | None = None
-    episodes: list[dict[str, Any]] = []
-    mugil: list[dict[str, Any]] = []
-    episode_stats: list[dict[str, dict[str, np.ndarray]]] = []
-    dataset_attrs: dict[str, Any] = {}
-    writer = None
-    file_index, file_bytes, index = 0, 0, 0
-    bar = tqdm(total=len(files), desc="export lerobot", unit="file", disable=not progress)
-    seen_files: set[str] = set()
+    writer = _DatasetWriter(tmp)
     try:
-        for ep, episode in enumerate(_episodes(files)):
-            this = (tuple(sorted(episode.columns)), tuple(sorted(episode.frames)),
-                    tuple((k, v.shape[1:]) for k, v in sorted(episode.frames.items())))  # fmt: skip
-            if signature is None:
-                signature = this
-            elif this != signature:
-                raise DemoFileError(f"{episode.source}: its features {this[:2]} differ from the first episode's "
-                                    f"{signature[:2]}; export files of one kind (all annotated or none, all with "
-                                    "frames or none, one frame size)")  # fmt: skip
-            for key, value in episode.attrs.items():
-                if dataset_attrs.setdefault(key, value) != value and key == "render_quality":
-                    raise DemoFileError(f"{episode.source}: render_quality {value!r}, earlier files "
-                                        f"{dataset_attrs[key]!r}; export files of one rendering")  # fmt: skip
-            t = episode.length
-            task_index = tasks.setdefault(episode.task.language, len(tasks))
-            columns: dict[str, np.ndarray] = {}
-            for name, values in episode.columns.items():
-                if name == "segment":
-                    ids = np.array([subtasks.setdefault(f, len(subtasks)) for f in episode.fine], np.int64)
-                    columns["subtask_index"] = ids[values]
-                else:
-                    columns[name] = values
-            columns["timestamp"] = (np.arange(t) / FPS).astype(np.float32)
-            columns["frame_index"] = np.arange(t, dtype=np.int64)
-            columns["episode_index"] = np.full(t, ep, np.int64)
-            columns["index"] = np.arange(index, index + t, dtype=np.int64)
-            columns["task_index"] = np.full(t, task_index, np.int64)
-            if features is None:
-                features = {}
-                for name, frames in episode.frames.items():
-                    features[name] = _feature("image", frames.shape[1:], ["height", "width", "channels"])
-                names = {"observation.state": STATE_NAMES, "observation.proprio": PROPRIO_NAMES, "action": ACTION_NAMES}
-                for name, values in columns.items():
-                    dtype = "float32" if values.dtype == np.float32 else "int64"
-                    shape = values.shape[1:] or (1,)
-                    features[name] = _feature(dtype, shape, names.get(name))
-            arrays, fields = [], []
-            for name, spec in features.items():
-                if spec["dtype"] == "image":
-                    data = [{"bytes": png(f), "path": None} for f in episode.frames[name]]
-                    arrays.append(pa.array(data, pa.struct([("bytes", pa.binary()), ("path", pa.string())])))
-                elif spec["shape"] == [1]:
-                    arrays.append(pa.array(columns[name]))
-                else:
-                    flat = pa.array(columns[name].reshape(-1))
-                    arrays.append(pa.FixedSizeListArray.from_arrays(flat, spec["shape"][0]))
-                fields.append(pa.field(name, arrays[-1].type))
-            schema = pa.schema(fields, metadata={b"huggingface": _hf_features(features)})
-            table = pa.Table.from_arrays(arrays, schema=schema)
-            if writer is not None and file_bytes > DATA_FILE_MB * 2**20:
-                writer.close()
-                writer, file_index, file_bytes = None, file_index + 1, 0
-            if writer is None:
-                path = tmp / DATA_PATH.format(chunk_index=0, file_index=file_index)
-                path.parent.mkdir(parents=True, exist_ok=True)
-                writer = pq.ParquetWriter(path, schema)
-            writer.write_table(table)
-            file_bytes += table.nbytes
-            stats = {name: _stats(episode.frames[name] if spec["dtype"] == "image" else columns[name])
-                     for name, spec in features.items()}  # fmt: skip
-            episode_stats.append(stats)
-            episodes.append({"episode_index": ep, "tasks": [episode.task.language], "length": t,
-                             "data/chunk_index": 0, "data/file_index": file_index, "dataset_from_index": index,
-                             "dataset_to_index": index + t})  # fmt: skip
-            mugil.append({"episode_index": ep, "suite": episode.task.suite, "task_id": episode.task.index,
-                          "task_name": episode.task.name, "source": episode.source, "fine_instructions": episode.fine,
-                          "num_stage_classes": episode.classes})  # fmt: skip
-            index += t
-            name = episode.source.split(":")[0]
-            if name not in seen_files:
-                seen_files.add(name)
-                bar.update(1)
-        if writer is not None:
-            writer.close()
-        if features is None:
-            raise DemoFileError(f"{src}: no demos to export")
-        provenance = {**dataset_attrs, "subtasks": list(subtasks), "episodes": mugil}
-        _write_meta(tmp, repo_id, features, tasks, subtasks, episodes, episode_stats, provenance, index)
+        with tqdm(total=len(files), desc="export lerobot", unit="file", disable=not progress) as bar:
+            done = set()
+            for episode in _episodes(files):
+                writer.add(episode)
+                done.add(episode.source.split(":")[0])
+                bar.n = len(done)
+                bar.refresh()
+        writer.close(repo_id, src)
         tmp.rename(out)
     except BaseException:
-        if writer is not None:
-            writer.close()
+        writer.abort()
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    finally:
-        bar.close()
     return out
+
+
+class _DatasetWriter:
+    """Episodes into ``root``'s data files (rotated at :data:`DATA_FILE_MB`), then ``meta/`` on :meth:`close`."""
+
+    def __init__(self, root: Path):
+        self.root = root
+        self.tasks: dict[str, int] = {}
+        self.subtasks: dict[str, int] = {}
+        self.features: dict[str, dict[str, Any]] | None = None
+        self.signature: tuple | None = None
+        self.episodes: list[dict[str, Any]] = []
+        self.stats: list[dict[str, dict[str, np.ndarray]]] = []
+        self.provenance: list[dict[str, Any]] = []
+        self.attrs: dict[str, Any] = {}
+        self.frames = 0
+        self._file, self._file_index, self._file_bytes = None, 0, 0
+
+    def _check(self, episode: _Episode) -> None:
+        this = (tuple(sorted(episode.columns)), tuple(sorted(episode.frames)),
+                tuple((k, v.shape[1:]) for k, v in sorted(episode.frames.items())))  # fmt: skip
+        self.signature = self.signature or this
+        if this != self.signature:
+            raise DemoFileError(f"{episode.source}: its features {this[:2]} differ from the first episode's "
+                                f"{self.signature[:2]}; export files of one kind (all annotated or none, all with "
+                                "frames or none, one frame size)")  # fmt: skip
+        for key, value in episode.attrs.items():
+            if self.attrs.setdefault(key, value) != value and key == "render_quality":
+                raise DemoFileError(f"{episode.source}: render_quality {value!r}, earlier files "
+                                    f"{self.attrs[key]!r}; export files of one rendering")  # fmt: skip
+
+    def _columns(self, episode: _Episode) -> dict[str, np.ndarray]:
+        """LeRobot's per-frame columns of ``episode``: its own, the subtask index, then the index features."""
+        t, ep = episode.length, len(self.episodes)
+        columns: dict[str, np.ndarray] = {}
+        for name, values in episode.columns.items():
+            if name == "segment":  # the frame's fine instruction, as an index into meta/subtasks.parquet
+                ids = np.array([self.subtasks.setdefault(f, len(self.subtasks)) for f in episode.fine], np.int64)
+                columns["subtask_index"] = ids[values]
+            else:
+                columns[name] = values
+        columns["timestamp"] = (np.arange(t) / FPS).astype(np.float32)
+        columns["frame_index"] = np.arange(t, dtype=np.int64)
+        columns["episode_index"] = np.full(t, ep, np.int64)
+        columns["index"] = np.arange(self.frames, self.frames + t, dtype=np.int64)
+        columns["task_index"] = np.full(t, self.tasks.setdefault(episode.task.language, len(self.tasks)), np.int64)
+        return columns
+
+    def _declare(self, episode: _Episode, columns: dict[str, np.ndarray]) -> dict[str, dict[str, Any]]:
+        features = {name: _feature("image", frames.shape[1:], ["height", "width", "channels"])
+                    for name, frames in episode.frames.items()}  # fmt: skip
+        names = {"observation.state": STATE_NAMES, "observation.proprio": PROPRIO_NAMES, "action": ACTION_NAMES}
+        for name, values in columns.items():
+            features[name] = _feature("float32" if values.dtype == np.float32 else "int64", values.shape[1:] or (1,),
+                                      names.get(name))  # fmt: skip
+        return features
+
+    def _table(self, episode: _Episode, columns: dict[str, np.ndarray]):
+        import pyarrow as pa
+
+        arrays = []
+        for name, spec in self.features.items():
+            if spec["dtype"] == "image":
+                data = [{"bytes": png(f), "path": None} for f in episode.frames[name]]
+                arrays.append(pa.array(data, pa.struct([("bytes", pa.binary()), ("path", pa.string())])))
+            elif spec["shape"] == [1]:
+                arrays.append(pa.array(columns[name]))
+            else:
+                arrays.append(pa.FixedSizeListArray.from_arrays(pa.array(columns[name].reshape(-1)), spec["shape"][0]))
+        fields = [pa.field(name, array.type) for name, array in zip(self.features, arrays, strict=True)]
+        return pa.Table.from_arrays(arrays, schema=pa.schema(fields, metadata={b"huggingface": _hf_features(
+            self.features)}))  # fmt: skip
+
+    def _write(self, table) -> None:
+        import pyarrow.parquet as pq
+
+        if self._file is not None and self._file_bytes > DATA_FILE_MB * 2**20:
+            self._file.close()
+            self._file, self._file_index, self._file_bytes = None, self._file_index + 1, 0
+        if self._file is None:
+            path = self.root / DATA_PATH.format(chunk_index=0, file_index=self._file_index)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            self._file = pq.ParquetWriter(path, table.schema)
+        self._file.write_table(table)
+        self._file_bytes += table.nbytes
+
+    def add(self, episode: _Episode) -> None:
+        """Append one episode."""
+        self._check(episode)
+        columns = self._columns(episode)
+        self.features = self.features or self._declare(episode, columns)
+        self._write(self._table(episode, columns))
+        ep, t = len(self.episodes), episode.length
+        self.stats.append({name: _stats(episode.frames[name] if spec["dtype"] == "image" else columns[name])
+                           for name, spec in self.features.items()})  # fmt: skip
+        self.episodes.append({"episode_index": ep, "tasks": [episode.task.language], "length": t,
+                              "data/chunk_index": 0, "data/file_index": self._file_index,
+                              "dataset_from_index": self.frames, "dataset_to_index": self.frames + t})  # fmt: skip
+        self.provenance.append({"episode_index": ep, "suite": episode.task.suite, "task_id": episode.task.index,
+                                "task_name": episode.task.name, "source": episode.source,
+                                "fine_instructions": episode.fine, "num_stage_classes": episode.classes})  # fmt: skip
+        self.frames += t
+
+    def close(self, repo_id: str, src) -> None:
+        """Close the data file and write ``meta/``."""
+        self.abort()
+        if self.features is None:
+            raise DemoFileError(f"{src}: no demos to export")
+        provenance = {**self.attrs, "subtasks": list(self.subtasks), "episodes": self.provenance}
+        _write_meta(self.root, repo_id, self.features, self.tasks, self.subtasks, self.episodes, self.stats,
+                    provenance, self.frames)  # fmt: skip
+
+    def abort(self) -> None:
+        """Close the open data file, if any."""
+        if self._file is not None:
+            self._file.close()
+            self._file = None
 
 
 def _write_meta(root: Path, repo_id: str, features, tasks, subtasks, episodes, episode_stats, mugil, frames) -> None:
