@@ -182,6 +182,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--choose", action="store_true",
                         help="choose the meshes fast draws whole (mugil_envs/sim/data/whole_meshes.json), then compare")
     parser.add_argument("--target", type=float, default=31.0, help="--choose: first-frame PSNR each task must reach")
+    parser.add_argument("--note", default="", help="a sentence for the report's header (e.g. what else ran)")
     args = parser.parse_args(argv)
     suites = EVAL_SUITES if args.suite == "eval" else (args.suite,)
     from tqdm import tqdm
@@ -229,7 +230,7 @@ def main(argv: list[str] | None = None) -> None:
 
         body = "Full and fast scenes stepped with the same seeded random actions, agentview " \
             f"{args.size}², compared after settling and after 40 and 80 steps.\n\n{summary}\n\n" + "\n".join(rows)
-        write_report("fidelity", "Fast-render fidelity against full, per task", body)
+        write_report("fidelity", "Fast-render fidelity against full, per task", body, note=args.note)
 
 
 if __name__ == "__main__":
