@@ -42,7 +42,11 @@ def _method_cell(row: Row | None, suites: Sequence[str]) -> str:
     seed_means = [sum(r[i].pct for r in per_seed) / len(suites) for i in range(k)]
     mean, sd = seed_spread(seed_means)
     spread = f"{mean:.1f} ± {sd:.1f} ({k} seeds)" if sd is not None else f"{mean:.1f} (1 seed)"
-    pooled = Rate(sum(row.rate(s).successes for s in suites), sum(row.rate(s).n for s in suites))
+    rates = [row.rate(s) for s in suites]
+    if len({r.n for r in rates}) > 1:  # pooling would weight the suites by their episodes: give their mean instead
+        mean_pct = sum(r.pct for r in rates) / len(rates)
+        return f"{spread} · {mean_pct:.1f} (mean of the suites' pooled rates, n = {'/'.join(str(r.n) for r in rates)})"
+    pooled = Rate(sum(r.successes for r in rates), sum(r.n for r in rates))
     lo, hi = pooled.interval_pct
     return f"{spread} · {pooled.pct:.1f} [{lo:.1f}, {hi:.1f}] n={pooled.n}"
 

@@ -118,3 +118,12 @@ def test_robustness_adds_the_swap_object_and_lan_variants_to_a_jobs_results():
     assert _done(job, base) and not _done(job, base, robustness=True)
     every = base | {("mdt", v, 0, "coarse") for v in robustness_variants("LIBERO-Goal")}
     assert _done(job, every, robustness=True)
+
+
+def test_the_average_over_suites_with_unequal_episodes_is_their_mean_not_a_weighted_pool():
+    everywhere = dict.fromkeys(EVAL_SUITES, 10)  # 50% on every suite at seed 0
+    results = [_run("mdt", 0, {**everywhere, "LIBERO-Object": 18}), _run("mdt", 1, {"LIBERO-Object": 18})]
+    line = next(ln for ln in lb.build(results)["README.md"].splitlines() if ln.startswith("| Avg. (4 suites) |"))
+    mdt = line.strip("|").split("|")[1].strip()
+    # seed 0: (50 + 90 + 50 + 50) / 4 = 60; the suites' pooled rates 50, 90, 50, 50 -> mean 60 (a pool would say 66.0)
+    assert mdt == "60.0 (1 seed) · 60.0 (mean of the suites' pooled rates, n = 200/400/200/200)"
