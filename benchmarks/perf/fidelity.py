@@ -43,41 +43,36 @@ def ssim(a: np.ndarray, b: np.ndarray) -> float:
     return float(value.mean())
 
 
-TIMED_FRAMES = 20
-"""Frames timed per renderer and task (after one untimed frame)."""
-
-
-def _frame_ms(renderer, data) -> float:
-    renderer.render(data)
-    start = time.perf_counter()
-    for _ in range(TIMED_FRAMES):
-        renderer.render(data)
-    return 1e3 * (time.perf_counter() - start) / TIMED_FRAMES
+TIMED_FRAMES = 30
+"""Frames timed per renderer and task, after one untimed frame each."""
 
 
 def frame_times(scene, size: int = 128) -> dict[str, float]:
-    """Ms per agentview frame of ``scene``'s state: ``full``, ``fast`` and ``fast`` with every visual mesh decimated.
+    """Median ms per agentview frame of ``scene``'s state: ``full``, ``fast``, and ``fast`` with every mesh decimated.
 
-    The three renderers are timed in turn on the same state, in this process.
+    The three renderers draw in turn, frame by frame, so that a change of load on the machine hits all three.
     """
+    import statistics
+
     from mugil_envs.sim.fast_render import FastRenderModel
     from mugil_envs.sim.render import SceneRenderer
 
     xml, model, data = scene.base.model.get_xml(), scene.model, scene.data
     twins = {"fast": FastRenderModel(xml, model), "fast, every mesh decimated": FastRenderModel(xml, model, whole=())}
-    out = {}
-    renderer = SceneRenderer(model, size, ("agentview",))
+    targets = {"full": (model, data), **{name: (t.model, t.sync(model, data)) for name, t in twins.items()}}
+    renderers = {name: SceneRenderer(m, size, ("agentview",)) for name, (m, _) in targets.items()}
     try:
-        out["full"] = _frame_ms(renderer, data)
+        times: dict[str, list[float]] = {name: [] for name in targets}
+        for frame in range(TIMED_FRAMES + 1):
+            for name, renderer in renderers.items():
+                start = time.perf_counter()
+                renderer.render(targets[name][1])
+                if frame:  # the first frame of each is not timed
+                    times[name].append(time.perf_counter() - start)
+        return {name: 1e3 * statistics.median(t) for name, t in times.items()}
     finally:
-        renderer.close()
-    for name, twin in twins.items():
-        renderer = SceneRenderer(twin.model, size, ("agentview",))
-        try:
-            out[name] = _frame_ms(renderer, twin.sync(model, data))
-        finally:
+        for renderer in renderers.values():
             renderer.close()
-    return out
 
 
 def compare_task(task, size: int = 128, seed: int = 0) -> tuple[list[tuple[float, float]], dict[str, float]]:
