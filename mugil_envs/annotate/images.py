@@ -1,13 +1,12 @@
-"""Frames as a person sees them: upright orientation and PNG bytes (thumbnails, chat requests)."""
+"""Frames as a person sees them: upright, and as PNG files (thumbnails) or bytes (chat requests)."""
 
 from __future__ import annotations
 
-import io
 import os
 
 import numpy as np
 
-from mugil_envs.frames import flip
+from mugil_envs.frames import flip, png_bytes
 
 __all__ = ["png_bytes", "upright", "write_png"]
 
@@ -24,18 +23,6 @@ def upright(frames: np.ndarray, image_flip: str | None) -> np.ndarray:
         The frames upright (a view).
     """
     return flip(frames, image_flip or "vertical")
-
-
-def png_bytes(frame: np.ndarray) -> bytes:
-    """PNG encoding of one (H, W, 3) uint8 frame (matplotlib's writer, no pyplot)."""
-    from matplotlib.image import imsave
-
-    frame = np.asarray(frame)
-    if frame.ndim != 3 or frame.shape[2] != 3 or frame.dtype != np.uint8:
-        raise ValueError(f"expected an (H, W, 3) uint8 frame, got {frame.shape} {frame.dtype}")
-    buffer = io.BytesIO()
-    imsave(buffer, frame, format="png")
-    return buffer.getvalue()
 
 
 def write_png(path: str | os.PathLike, frame: np.ndarray) -> None:

@@ -36,7 +36,7 @@ def main(argv: list[str] | None = None) -> None:
     exp.add_argument("--repo-id", default="mugil/libero", help="the dataset's name in meta/mugil.json")
     args = parser.parse_args(argv)
     if args.command == "export":
-        from mugil_envs.demos.lerobot import write_lerobot
+        from mugil_envs.demos.lerobot_export import write_lerobot
 
         try:
             out = write_lerobot(args.src, args.out, repo_id=args.repo_id)

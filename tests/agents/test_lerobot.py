@@ -18,7 +18,8 @@ import numpy as np
 import pytest
 
 from mugil_envs.demos import DemoFileError, find_demo_files, load
-from mugil_envs.demos.lerobot import CODEBASE_VERSION, FPS, is_lerobot_dataset, open_lerobot, write_lerobot
+from mugil_envs.demos.lerobot import CODEBASE_VERSION, FPS, is_lerobot_dataset, open_lerobot
+from mugil_envs.demos.lerobot_export import write_lerobot
 from mugil_envs.frames import flip
 
 pq = pytest.importorskip("pyarrow.parquet")

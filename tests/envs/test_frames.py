@@ -29,3 +29,13 @@ def test_the_flips_are_the_documented_orientations(frame):
     np.testing.assert_array_equal(upright(raw, None), frame)  # a file without the attr is an official one
     with pytest.raises(ValueError, match="image_flip must be one of"):
         flip(frame, "diagonal")
+
+
+def test_png_round_trips_a_frame_and_refuses_what_is_not_one(frame):
+    from mugil_envs.frames import from_png, png_bytes
+
+    data = png_bytes(frame[0])
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    np.testing.assert_array_equal(from_png(data), frame[0])
+    with pytest.raises(ValueError, match=r"expected an \(H, W, 3\) uint8 frame"):
+        png_bytes(frame[0].astype(np.float32))
