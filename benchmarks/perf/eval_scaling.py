@@ -17,7 +17,7 @@ import time
 from typing import Any
 
 from benchmarks.evaluate import AgentFactory, EvalSpec, evaluate
-from benchmarks.perf.report import write_report
+from benchmarks.perf.report import emit
 from benchmarks.tables import markdown_table
 
 __all__ = ["main", "measure"]
@@ -74,9 +74,7 @@ def main(argv: list[str] | None = None) -> int:
         configs.append(("Ray local, 2 actors", 2, "local"))
     body = table(measure(spec, configs), len(spec.episodes()))
     body = f"Agent {args.agent} on {args.suite} tasks {args.tasks}, {args.rollouts} rollouts each.\n\n" + body
-    print(body)
-    if args.write:
-        print(write_report("eval_scaling", "Evaluation throughput against workers", body, note=args.note))
+    emit("eval_scaling", "Evaluation throughput against workers", body, args.write, args.note)
     return 0
 
 

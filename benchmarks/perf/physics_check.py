@@ -15,6 +15,7 @@ import argparse
 from collections import defaultdict
 from pathlib import Path
 
+from benchmarks.perf.report import emit
 from benchmarks.results import load_result
 from benchmarks.rows import wilson_interval
 from benchmarks.tables import markdown_table
@@ -66,11 +67,7 @@ def main(argv: list[str] | None = None) -> int:
             f"state and seed) whose outcome differs.\n\n**{inside} of {total} tasks inside.**\n\n"
             + markdown_table(["suite", "task", "reference", "candidate", "inside", "flipped"], rows)
             + "\n")  # fmt: skip
-    print(body)
-    if args.write:
-        from benchmarks.perf.report import write_report
-
-        print(write_report("physics_check", f"Physics {modes[1]} against {modes[0]}: outcomes per task", body))
+    emit("physics_check", f"Physics {modes[1]} against {modes[0]}: outcomes per task", body, args.write)
     return 0 if inside == total else 1
 
 

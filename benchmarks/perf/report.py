@@ -14,7 +14,7 @@ from pathlib import Path
 
 from mugil_envs.files import write_text_atomic
 
-__all__ = ["RESULTS", "machine", "write_report"]
+__all__ = ["RESULTS", "emit", "machine", "write_report"]
 
 RESULTS = Path(__file__).parent / "results"
 
@@ -39,3 +39,10 @@ def write_report(name: str, title: str, body: str, note: str = "", argv: list[st
     header = [f"# {title}", "", f"Command: `{command}`.", f"Machine: {machine()}.",
               f"Date: {time.strftime('%Y-%m-%d')}." + (f" {note}" if note else ""), ""]  # fmt: skip
     return write_text_atomic(RESULTS / f"{name}.md", "\n".join(header) + body.rstrip() + "\n")
+
+
+def emit(name: str, title: str, body: str, write: bool, note: str = "") -> None:
+    """Print ``body``; with ``write`` also save it (:func:`write_report`) and print the path."""
+    print(body)
+    if write:
+        print(write_report(name, title, body, note=note))

@@ -27,7 +27,7 @@ import numpy as np
 
 from agents.remote import CONNECT_DEPRECATION, OpenpiAgent
 from agents.serve import serve
-from benchmarks.perf.report import write_report
+from benchmarks.perf.report import emit
 
 __all__ = ["FixedPolicy", "first_observation", "main", "measure", "openpi_observation", "table"]
 
@@ -142,9 +142,7 @@ def main(argv: list[str] | None = None) -> int:
     if missing:
         p.error(f"no checkpoint file at {', '.join(missing)}")
     body = table(measure(args.checkpoint, args.requests), args.requests)
-    print(body)
-    if args.write:
-        print(write_report("serve_speed", "Serving over openpi's protocol", body, note=args.note))
+    emit("serve_speed", "Serving over openpi's protocol", body, args.write, args.note)
     return 0
 
 
