@@ -37,10 +37,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--physics", default="exact", choices=PHYSICS_MODES, help="the env's physics mode")
     parser.add_argument("--write", action="store_true", help="also write benchmarks/perf/results/premises.md")
     args = parser.parse_args(argv)
-    try:
-        suites = {"eval": EVAL_SUITES, "all": SUITES}.get(args.suite) or resolve_suites(args.suite)
-    except ValueError as error:
-        parser.error(str(error))
+    suites = {"eval": EVAL_SUITES, "all": SUITES}.get(args.suite) or resolve_suites(args.suite)  # ValueError if unknown
     robustness = all(s in ROBUSTNESS_SUITES for s in suites)
     tasks = [get_task(suite, i) for suite in suites
              for i in (args.tasks if args.tasks is not None else range(len(suite_tasks(suite))))]  # fmt: skip
