@@ -39,7 +39,7 @@ import numpy as np
 
 from mugil_envs.demos.io import DemoFileError
 from mugil_envs.frames import from_png
-from mugil_envs.tasks.suites import ALL_SUITES, TaskSpec, suite_tasks
+from mugil_envs.tasks.suites import ALL_SUITES, TaskSpec, get_task, suite_tasks
 
 __all__ = ["CODEBASE_VERSION", "FPS", "LeRobotTask", "is_lerobot_dataset", "open_lerobot"]
 
@@ -87,9 +87,7 @@ class _Group(dict):
 
 def _task_for(language: str, hint: dict[str, Any] | None) -> TaskSpec:
     if hint is not None:
-        for task in suite_tasks(hint["suite"]):
-            if task.index == hint["task_id"]:
-                return task
+        return get_task(hint["suite"], hint["task_id"])
     found = [t for s in ALL_SUITES for t in suite_tasks(s) if t.language.strip().lower() == language.strip().lower()]
     if not found:
         raise DemoFileError(f"task {language!r} is not the instruction of a LIBERO task this benchmark knows")
