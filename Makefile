@@ -23,12 +23,13 @@ install: $(STAMP)
 run: install
 	$(BIN)/python -m benchmarks.run --agent mugil
 
+# Two pytest workers (one per core of the 2-core CI machine), a test module per worker; the slowest tests listed.
 test: install
 	$(BIN)/ruff check .
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n 2 --dist loadscope --durations=15
 
 bench: install
-	$(BIN)/python -m pytest tests/benchmarks --benchmark-enable
+	$(BIN)/python -m pytest tests/benchmarks --benchmark-enable -n 0
 	$(BIN)/python -m benchmarks.perf.env_speed
 	$(BIN)/python -m benchmarks.perf.fidelity
 	$(BIN)/python -m benchmarks.perf.eval_scaling --ray

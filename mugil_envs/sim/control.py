@@ -41,6 +41,8 @@ from robosuite.utils.control_utils import (
     set_goal_position,
 )
 
+from mugil_envs.sim.osc import osc_torques
+
 __all__ = ["ExactStep", "LeanStep", "supports"]
 
 
@@ -69,8 +71,6 @@ def supports(base) -> str | None:
 
 class ExactStep:
     """robosuite's ``env.step`` for one LIBERO problem env ``base``; :meth:`step` returns the success check."""
-
-    lean = False
 
     def __init__(self, base):
         self.base = base
@@ -115,34 +115,30 @@ class ExactStep:
         if base.done:
             raise ValueError("executing action in terminated episode")
         base.timestep += 1
-        model, data, dt = self._model, self._data, base.model_timestep
-        c = self.controller
-        arm, grip = action[: self._control_dim], action[self._control_dim :]
-        for i in range(self._substeps):
-            if self.lean:  # one pass: position and velocity stages, the controller on them, then the rest
-                mujoco.mj_step1(model, data)
-                self._read_state(c)
-                c.new_update = False
-                if i == 0:
-                    self._set_goal(c, arm)
-            else:
-                mujoco.mj_forward(model, data)
-                if i == 0:  # a policy step: the controller's new goal
-                    c.set_goal(arm)
-            self._run_controller(c)
-            g = self.gripper  # PandaGripper.format_action, then Manipulator.grip_action
-            g.current_action = np.clip(g.current_action + self._grip_step * np.sign(grip), -1.0, 1.0)
-            data.ctrl[self._grip_actuators] = self._grip_bias + self._grip_weight * g.current_action
-            data.ctrl[self._arm_actuators] = self.robot.torques
-            if self.lean:
-                mujoco.mj_step2(model, data)
-            else:
-                mujoco.mj_step(model, data)
-            self._observe(dt)
+        self._substeps_of(action[: self._control_dim], action[self._control_dim :])
         base.cur_time += base.control_timestep
         base.done = (base.timestep >= base.horizon) and not base.ignore_done
         base._post_process()
         return bool(base._check_success())
+
+    def _substeps_of(self, arm: np.ndarray, grip: np.ndarray) -> None:
+        """The control step's physics substeps, robosuite's calls in robosuite's order."""
+        model, data, dt, c = self._model, self._data, self.base.model_timestep, self.controller
+        for i in range(self._substeps):
+            mujoco.mj_forward(model, data)
+            if i == 0:  # a policy step: the controller's new goal
+                c.set_goal(arm)
+            self._run_controller(c)
+            self._grip(grip)
+            data.ctrl[self._arm_actuators] = self.robot.torques
+            mujoco.mj_step(model, data)
+            self._observe(dt)
+
+    def _grip(self, grip: np.ndarray) -> None:
+        """``PandaGripper.format_action``, then ``Manipulator.grip_action``."""
+        g = self.gripper
+        g.current_action = np.clip(g.current_action + self._grip_step * np.sign(grip), -1.0, 1.0)
+        self._data.ctrl[self._grip_actuators] = self._grip_bias + self._grip_weight * g.current_action
 
     @staticmethod
     def _set_goal(c, arm: np.ndarray) -> None:
@@ -234,11 +230,47 @@ class LeanStep(ExactStep):
     """One MuJoCo pipeline per substep (``physics="lean"``): not bit-identical to LIBERO, not comparable with it.
 
     ``mj_step1`` (positions, velocities, collisions, the mass matrix, the bias forces), the OSC torques
-    computed on exactly that state, then ``mj_step2`` (constraint forces and integration), in place of
-    robosuite's ``mj_forward``, ``mj_forward``, ``mj_step``. The physics is the same model and
-    integrator; the controller sees the state one solver warm start earlier and the constraint solve runs
-    once per substep, so trajectories part from exact mode's within a few steps and agree only
+    computed on exactly that state in one compiled call (:func:`mugil_envs.sim.osc.osc_torques`, the
+    same control law as robosuite's controller), then ``mj_step2`` (constraint forces and integration),
+    in place of robosuite's ``mj_forward``, ``mj_forward``, ``mj_step``. The physics is the same model
+    and integrator; the controller sees the state one solver warm start earlier and the constraint solve
+    runs once per substep, so trajectories part from exact mode's within a few steps and agree only
     statistically, which is how this mode is validated (``docs/environments.md``).
     """
 
-    lean = True
+    def _bind(self) -> None:
+        super()._bind()
+        c = self.controller
+        self._qpos_array = np.asarray(self._qpos_index, dtype=np.int64)
+        self._qvel_array = np.asarray(self._qvel_index, dtype=np.int64)
+        self._kp, self._kd = np.asarray(c.kp, dtype=np.float64), np.asarray(c.kd, dtype=np.float64)
+        self._initial_joint = np.asarray(c.initial_joint, dtype=np.float64)
+        self._low = np.asarray(self._torque_low, dtype=np.float64)
+        self._high = np.asarray(self._torque_high, dtype=np.float64)
+
+    def _substeps_of(self, arm: np.ndarray, grip: np.ndarray) -> None:
+        model, data, dt, c, site = self._model, self._data, self.base.model_timestep, self.controller, self._site
+        jacp, jacr, full_m = self._jacp, self._jacr, self._full_m
+        g = self.gripper  # the gripper's command ramp of the whole control step: monotone, so clipped once
+        start = np.broadcast_to(g.current_action, self._grip_step.shape)  # (1,) zeros until the first step
+        ramp = np.cumsum(np.vstack([start, np.tile(self._grip_step * np.sign(grip), (self._substeps, 1))]), axis=0)[1:]
+        ramp = np.clip(ramp, -1.0, 1.0)
+        grip_ctrl = self._grip_bias + self._grip_weight * ramp
+        g.current_action = ramp[-1]
+        for i in range(self._substeps):
+            mujoco.mj_step1(model, data)
+            if i == 0:  # the goal from the pose this control step starts in
+                c.ee_pos, c.ee_ori_mat = np.array(data.site_xpos[site]), data.site_xmat[site].reshape(3, 3).copy()
+                self._set_goal(c, arm)
+                goal_pos = np.asarray(c.goal_pos, dtype=np.float64)
+                goal_ori = np.ascontiguousarray(c.goal_ori, dtype=np.float64)
+            mujoco.mj_jacSite(model, data, jacp, jacr, site)
+            mujoco.mj_fullM(model, full_m, data.qM)
+            torques = osc_torques(jacp, jacr, full_m, data.qpos, data.qvel, data.qfrc_bias, data.site_xpos,
+                                  data.site_xmat, site, self._qpos_array, self._qvel_array, goal_pos, goal_ori,
+                                  self._kp, self._kd, self._initial_joint, self._low, self._high)  # fmt: skip
+            data.ctrl[self._grip_actuators] = grip_ctrl[i]
+            data.ctrl[self._arm_actuators] = torques
+            mujoco.mj_step2(model, data)
+            self._observe(dt)
+        self.robot.torques = c.torques = torques

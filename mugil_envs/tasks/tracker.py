@@ -30,7 +30,7 @@ class StageTracker:
     def __init__(self, plan: StagePlan, scene):
         self.plan = plan
         self.scene = scene
-        self._geoms = {s.obj: self._geoms_of(s) for s in plan.stages if s.kind in REACH_KINDS}
+        self._geoms = {s.obj: self._geom_shapes(self._geoms_of(s)) for s in plan.stages if s.kind in REACH_KINDS}
         self._grasp_cache: dict[str, bool] = {}
         self.reset()
 
@@ -96,18 +96,23 @@ class StageTracker:
         robot = self.scene.base.robots[0]
         return self.scene.sim.data.site_xpos[robot.eef_site_id]
 
+    def _geom_shapes(self, geoms: list[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(ids, is_box, half_sizes, bounding radii)`` of ``geoms``, read once per tracker."""
+        model = self.scene.model
+        ids = np.asarray(geoms, dtype=np.int64)
+        return ids, model.geom_type[ids] == 6, np.array(model.geom_size[ids]), np.array(model.geom_rbound[ids])  # BOX
+
     def _gripper_distance(self, obj: str) -> float:
         """Distance from the grip site to the nearest geom's box (boxes) or bounding sphere (others)."""
-        data, model = self.scene.data, self.scene.model
-        eef = self._eef()
-        best = np.inf
-        for g in self._geoms[obj]:
-            local = data.geom_xmat[g].reshape(3, 3).T @ (eef - data.geom_xpos[g])
-            if model.geom_type[g] == 6:  # mjGEOM_BOX
-                best = min(best, float(np.linalg.norm(np.maximum(np.abs(local) - model.geom_size[g], 0.0))))
-            else:
-                best = min(best, max(0.0, float(np.linalg.norm(local)) - float(model.geom_rbound[g])))
-        return best
+        data = self.scene.data
+        ids, is_box, size, rbound = self._geoms[obj]
+        if not len(ids):
+            return np.inf
+        offset = self._eef() - data.geom_xpos[ids]  # (k, 3), in each geom's frame below: R^T (eef - p)
+        local = np.einsum("kji,kj->ki", data.geom_xmat[ids].reshape(-1, 3, 3), offset)
+        box = np.linalg.norm(np.maximum(np.abs(local) - size, 0.0), axis=1)
+        sphere = np.maximum(np.linalg.norm(local, axis=1) - rbound, 0.0)
+        return float(np.min(np.where(is_box, box, sphere)))
 
     def _over(self, obj: str, target: str) -> bool:
         """Whether ``obj`` is above ``target``'s footprint (site box or object radius)."""

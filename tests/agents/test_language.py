@@ -18,7 +18,8 @@ TEXTS = [
 ]
 
 
-def test_minilm_embeds_offline_and_the_cache_answers_without_the_encoder(language_cache, monkeypatch):
+def test_minilm_embeds_offline_and_the_cache_answers_without_the_encoder(tmp_path, monkeypatch):
+    language_cache = tmp_path  # its own cache: the shared one holds other tests' entries
     vocabulary = build_vocabulary(TEXTS, "minilm", language_cache)
     emb = vocabulary.embeddings.numpy()
     assert emb.shape == (3, 384) and emb.dtype == np.float32
