@@ -14,7 +14,14 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from mugil_envs.demos.schema import DEMO_ATTRS, DEMO_DATASETS, FILE_ATTRS, LABEL_GROUP, OBS_DATASETS
+from mugil_envs.demos.schema import (
+    DEMO_ATTRS,
+    DEMO_DATASETS,
+    FILE_ATTRS,
+    IMAGE_DATASETS,
+    LABEL_GROUP,
+    OBS_DATASETS,
+)
 from mugil_envs.files import atomic_write
 from mugil_envs.tasks.suites import ALL_SUITES, TaskSpec, suite_tasks
 
@@ -169,16 +176,17 @@ def load(path: str | os.PathLike, expect_task: TaskSpec | None = None) -> DemoFi
             raise DemoFileError(f"{path}: 'data' holds no demo_i groups")
         if len(keys) != int(data.attrs["num_demos"]):
             raise DemoFileError(f"{path}: num_demos says {int(data.attrs['num_demos'])}, found {len(keys)} demo groups")
-        images = _maybe_json(data.attrs.get("cameras", "null")) != []  # ours may be state-only; official never
+        cameras = _maybe_json(data.attrs.get("cameras", "null"))  # ours: the cameras recorded; official: absent
+        frames = IMAGE_DATASETS if cameras is None else tuple(f"{c}_rgb" for c in cameras)
         for key in keys:
-            _check_demo(path, key, data[key], images)
+            _check_demo(path, key, data[key], frames)
         return DemoFile(path, task, f, {k: _maybe_json(v) for k, v in data.attrs.items()})
     except BaseException:
         f.close()
         raise
 
 
-def _check_demo(path: Path, key: str, group: h5py.Group, images: bool = True) -> None:
+def _check_demo(path: Path, key: str, group: h5py.Group, frames: tuple[str, ...] = IMAGE_DATASETS) -> None:
     where = f"{path}: data/{key}"
     for attr in DEMO_ATTRS:
         if attr not in group.attrs:
@@ -187,7 +195,8 @@ def _check_demo(path: Path, key: str, group: h5py.Group, images: bool = True) ->
     expected = [(name, shape, group) for name, shape in DEMO_DATASETS.items()]
     if "obs" not in group:
         raise DemoFileError(f"{where} lacks the 'obs' group")
-    expected += [(f"obs/{name}", shape, group) for name, shape in OBS_DATASETS.items() if images or shape is not None]
+    expected += [(f"obs/{name}", shape, group) for name, shape in OBS_DATASETS.items() if shape is not None]
+    expected += [(f"obs/{name}", None, group) for name in frames]
     for name, shape, parent in expected:
         if name not in parent:
             raise DemoFileError(f"{where} lacks the dataset '{name}'")

@@ -29,7 +29,12 @@ OBS_DATASETS = {
     "ee_pos": (3,),
     "ee_ori": (3,),
 }
-"""Required ``obs/`` datasets -> trailing shape (None: an image, checked as (H, W, 3))."""
+"""Required ``obs/`` datasets -> trailing shape (None: an image, checked as (H, W, 3)).
+
+Official files hold both image datasets; ours hold those of the cameras they record (file attribute
+``cameras``), possibly none."""
+IMAGE_DATASETS = tuple(name for name, shape in OBS_DATASETS.items() if shape is None)
+"""The image datasets of an official LIBERO file."""
 
 OBJECT_STATE = "object_state"
 """Optional ``obs/`` dataset in our files: the env's privileged ``state`` observation, float32

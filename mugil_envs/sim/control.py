@@ -247,10 +247,15 @@ class LeanStep(ExactStep):
         self._initial_joint = np.asarray(c.initial_joint, dtype=np.float64)
         self._low = np.asarray(self._torque_low, dtype=np.float64)
         self._high = np.asarray(self._torque_high, dtype=np.float64)
+        d = self._data  # views into the MjData, which lives as long as this binding's model
+        self._state_views = (d.qpos, d.qvel, d.qfrc_bias, d.site_xpos, d.site_xmat)
+        self._ctrl, self._qm = d.ctrl, d.qM
 
     def _substeps_of(self, arm: np.ndarray, grip: np.ndarray) -> None:
         model, data, dt, c, site = self._model, self._data, self.base.model_timestep, self.controller, self._site
-        jacp, jacr, full_m = self._jacp, self._jacr, self._full_m
+        jacp, jacr, full_m, ctrl, qm = self._jacp, self._jacr, self._full_m, self._ctrl, self._qm
+        qpos, qvel, bias, site_xpos, site_xmat = self._state_views
+        arm_act, grip_act = self._arm_actuators, self._grip_actuators
         g = self.gripper  # the gripper's command ramp of the whole control step: monotone, so clipped once
         start = np.broadcast_to(g.current_action, self._grip_step.shape)  # (1,) zeros until the first step
         ramp = np.cumsum(np.vstack([start, np.tile(self._grip_step * np.sign(grip), (self._substeps, 1))]), axis=0)[1:]
@@ -260,17 +265,17 @@ class LeanStep(ExactStep):
         for i in range(self._substeps):
             mujoco.mj_step1(model, data)
             if i == 0:  # the goal from the pose this control step starts in
-                c.ee_pos, c.ee_ori_mat = np.array(data.site_xpos[site]), data.site_xmat[site].reshape(3, 3).copy()
+                c.ee_pos, c.ee_ori_mat = site_xpos[site].copy(), site_xmat[site].reshape(3, 3).copy()
                 self._set_goal(c, arm)
                 goal_pos = np.asarray(c.goal_pos, dtype=np.float64)
                 goal_ori = np.ascontiguousarray(c.goal_ori, dtype=np.float64)
             mujoco.mj_jacSite(model, data, jacp, jacr, site)
-            mujoco.mj_fullM(model, full_m, data.qM)
-            torques = osc_torques(jacp, jacr, full_m, data.qpos, data.qvel, data.qfrc_bias, data.site_xpos,
-                                  data.site_xmat, site, self._qpos_array, self._qvel_array, goal_pos, goal_ori,
-                                  self._kp, self._kd, self._initial_joint, self._low, self._high)  # fmt: skip
-            data.ctrl[self._grip_actuators] = grip_ctrl[i]
-            data.ctrl[self._arm_actuators] = torques
+            mujoco.mj_fullM(model, full_m, qm)
+            torques = osc_torques(jacp, jacr, full_m, qpos, qvel, bias, site_xpos, site_xmat, site, self._qpos_array,
+                                  self._qvel_array, goal_pos, goal_ori, self._kp, self._kd, self._initial_joint,
+                                  self._low, self._high)  # fmt: skip
+            ctrl[grip_act] = grip_ctrl[i]
+            ctrl[arm_act] = torques
             mujoco.mj_step2(model, data)
             self._observe(dt)
         self.robot.torques = c.torques = torques

@@ -70,6 +70,7 @@ class LiberoScene:
         self._rendered_model = None
         self._fast: FastRenderModel | None = None
         self._exact: ExactStep | None = None
+        self._grasp_model, self._grasp_geoms = None, {}
         if physics in ("exact", "lean"):
             why = supports(self.base)
             if why is not None:
@@ -106,9 +107,32 @@ class LiberoScene:
         return bool(self.base._eval_predicate(list(atom)))
 
     def is_grasped(self, obj: str) -> bool:
-        """Whether the robot holds ``obj`` now, by robosuite's finger-pad contact check."""
-        base = self.base
-        return bool(base._check_grasp(gripper=base.robots[0].gripper, object_geoms=base.objects_dict[obj]))
+        """Whether the robot holds ``obj`` now, by robosuite's finger-pad contact check.
+
+        robosuite's ``_check_grasp``: each finger pad touches one of the object's contact geoms. The same
+        set test on geom ids over the contact arrays, in place of its loop of name lookups per contact.
+        """
+        model, data = self.model, self.data
+        if self._grasp_model is not model:  # a hard reset builds a new model
+            self._grasp_model, self._grasp_geoms = model, {}
+        if obj not in self._grasp_geoms:
+            pads = self.base.robots[0].gripper.important_geoms
+            self._grasp_geoms[obj] = (
+                [self._geom_ids(pads[side]) for side in ("left_fingerpad", "right_fingerpad")],
+                self._geom_ids(self.base.objects_dict[obj].contact_geoms),
+            )
+        pads, held = self._grasp_geoms[obj]
+        ncon = data.ncon
+        if not ncon:
+            return False
+        g1, g2 = data.contact.geom1[:ncon], data.contact.geom2[:ncon]
+        on1, on2 = np.isin(g1, held), np.isin(g2, held)
+        return all(bool(np.any((np.isin(g1, pad) & on2) | (np.isin(g2, pad) & on1))) for pad in pads)
+
+    def _geom_ids(self, names) -> np.ndarray:
+        """The ids of the named geoms that exist in :attr:`model` (robosuite matches by name; a missing one never)."""
+        ids = (mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in names)
+        return np.array([i for i in ids if i >= 0], dtype=np.int64)
 
     def collision_geoms(self, body: int, descendants: bool = True) -> list[int]:
         """The geoms of ``body`` (and, by default, of the bodies below it) that take part in contacts."""

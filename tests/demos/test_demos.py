@@ -138,3 +138,26 @@ def test_state_only_demos_record_no_frames_and_train_a_state_policy(tmp_path):
         assert obs["object_state"].shape == (t, STATE_DIM)
     data = DemoDataset(tmp_path, obs_mode="state", future_offset=None)
     assert len(data) == t and data.camera_size is None
+
+
+def test_one_camera_demos_hold_its_frames_only_and_annotate(tmp_path):
+    """The study's image variant records the agentview alone: the file is valid without a wrist camera."""
+    from agents.data import DemoDataset
+    from mugil_envs.annotate.pipeline import annotate_dir
+    from mugil_envs.annotate.template import TemplateGenerator
+
+    result = generate_task(TASK, tmp_path / "demos", num_demos=1, size=32, cameras=("agentview",))
+    with load(result["path"], expect_task=TASK) as f:
+        obs = f.demo(0)["obs"]
+        assert f.attrs["cameras"] == ["agentview"] and "eye_in_hand_rgb" not in obs
+        assert obs["agentview_rgb"].shape[1:] == (32, 32, 3)
+    with h5py.File(result["path"], "a") as f:  # a recorded camera's frames missing: refused by name
+        frames = f["data/demo_0/obs/agentview_rgb"][:]
+        del f["data/demo_0/obs/agentview_rgb"]
+    with pytest.raises(DemoFileError, match="lacks the dataset 'obs/agentview_rgb'"):
+        load(result["path"])
+    with h5py.File(result["path"], "a") as f:
+        f["data/demo_0/obs/agentview_rgb"] = frames
+    annotate_dir(tmp_path / "demos", tmp_path / "annotated", TemplateGenerator(), progress=False)
+    data = DemoDataset(tmp_path / "annotated", obs_mode="rgb", cameras=("agentview",), future_offset=None)
+    assert len(data) == len(frames) and data.camera_size == 32

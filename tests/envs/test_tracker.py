@@ -156,3 +156,23 @@ def test_push_reach_then_push():
         assert info["stage"] == 2 and info["is_success"]
     finally:
         env.close()
+
+
+def test_grasp_check_is_robosuites_on_every_step_of_expert_episodes():
+    """``LiberoScene.is_grasped`` (geom-id sets over the contact arrays) answers as robosuite's ``_check_grasp``."""
+    from mugil_envs.expert import run_episode
+
+    checked = held = 0
+    for suite, task_id in (("LIBERO-Object", 0), ("LIBERO-10", 3)):
+        env = gym.make(f"MuGIL/{suite}", task_id=task_id, obs_mode="state")
+        try:
+            for _ in run_episode(env, init_state=0):
+                scene = env.unwrapped.scene
+                base = scene.base
+                for name, obj in base.objects_dict.items():
+                    expected = bool(base._check_grasp(gripper=base.robots[0].gripper, object_geoms=obj))
+                    assert scene.is_grasped(name) == expected, (suite, name)
+                    checked, held = checked + 1, held + expected
+        finally:
+            env.close()
+    assert checked > 500 and held > 50  # the episodes grasp, and the check saw it
