@@ -159,7 +159,10 @@ def test_push_reach_then_push():
 
 
 def test_grasp_check_is_robosuites_on_every_step_of_expert_episodes():
-    """``LiberoScene.is_grasped`` (geom-id sets over the contact arrays) answers as robosuite's ``_check_grasp``."""
+    """``LiberoScene.is_grasped`` (geom-id sets over the contact arrays) answers as robosuite's grasp check.
+
+    robosuite's ``_check_grasp``: ``check_contact`` of each finger pad's geoms with the object's contact geoms.
+    """
     from mugil_envs.expert import run_episode
 
     checked = held = 0
@@ -169,8 +172,10 @@ def test_grasp_check_is_robosuites_on_every_step_of_expert_episodes():
             for _ in run_episode(env, init_state=0):
                 scene = env.unwrapped.scene
                 base = scene.base
+                pads = base.robots[0].gripper.important_geoms
                 for name, obj in base.objects_dict.items():
-                    expected = bool(base._check_grasp(gripper=base.robots[0].gripper, object_geoms=obj))
+                    expected = all(base.check_contact(pads[side], obj.contact_geoms)
+                                   for side in ("left_fingerpad", "right_fingerpad"))  # fmt: skip
                     assert scene.is_grasped(name) == expected, (suite, name)
                     checked, held = checked + 1, held + expected
         finally:
