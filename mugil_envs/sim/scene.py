@@ -115,24 +115,26 @@ class LiberoScene:
         model, data = self.model, self.data
         if self._grasp_model is not model:  # a hard reset builds a new model
             self._grasp_model, self._grasp_geoms = model, {}
-        if obj not in self._grasp_geoms:
+        if obj not in self._grasp_geoms:  # one boolean mask over the geom ids per finger pad, and the object's
             pads = self.base.robots[0].gripper.important_geoms
             self._grasp_geoms[obj] = (
-                [self._geom_ids(pads[side]) for side in ("left_fingerpad", "right_fingerpad")],
-                self._geom_ids(self.base.objects_dict[obj].contact_geoms),
+                [self._geom_mask(pads[side]) for side in ("left_fingerpad", "right_fingerpad")],
+                self._geom_mask(self.base.objects_dict[obj].contact_geoms),
             )
         pads, held = self._grasp_geoms[obj]
         ncon = data.ncon
         if not ncon:
             return False
         g1, g2 = data.contact.geom1[:ncon], data.contact.geom2[:ncon]
-        on1, on2 = np.isin(g1, held), np.isin(g2, held)
-        return all(bool(np.any((np.isin(g1, pad) & on2) | (np.isin(g2, pad) & on1))) for pad in pads)
+        on1, on2 = held[g1], held[g2]
+        return all(bool(np.any((pad[g1] & on2) | (pad[g2] & on1))) for pad in pads)
 
-    def _geom_ids(self, names) -> np.ndarray:
-        """The ids of the named geoms that exist in :attr:`model` (robosuite matches by name; a missing one never)."""
-        ids = (mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in names)
-        return np.array([i for i in ids if i >= 0], dtype=np.int64)
+    def _geom_mask(self, names) -> np.ndarray:
+        """A boolean mask over :attr:`model`'s geoms, true for the named ones (robosuite matches by name)."""
+        mask = np.zeros(self.model.ngeom, dtype=bool)
+        ids = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in names]
+        mask[[i for i in ids if i >= 0]] = True
+        return mask
 
     def collision_geoms(self, body: int, descendants: bool = True) -> list[int]:
         """The geoms of ``body`` (and, by default, of the bodies below it) that take part in contacts."""
