@@ -23,16 +23,20 @@ from benchmarks.tables import markdown_table
 __all__ = ["compare", "main"]
 
 
-def _by_task(run) -> dict[tuple[str, int], dict[int, bool]]:
+def _by_task(*runs) -> dict[tuple[str, int], dict[int, bool]]:
     out: dict[tuple[str, int], dict[int, bool]] = defaultdict(dict)
-    for e in run.episodes:
-        out[e.suite, e.task_id][e.episode] = bool(e.success)
+    for run in runs:
+        for e in run.episodes:
+            out[e.suite, e.task_id][e.episode] = bool(e.success)
     return out
 
 
-def compare(reference, candidate) -> tuple[list[list[str]], int, int]:
-    """Table rows ``[suite, task, reference, candidate, inside, flipped]``, tasks inside, tasks compared."""
-    ref, cand = _by_task(reference), _by_task(candidate)
+def compare(reference, *candidates) -> tuple[list[list[str]], int, int]:
+    """Table rows ``[suite, task, reference, candidate, inside, flipped]``, tasks inside, tasks compared.
+
+    ``candidates``: one run, or several that together cover the reference's tasks (one per suite, say).
+    """
+    ref, cand = _by_task(reference), _by_task(*candidates)
     common = sorted(set(ref) & set(cand))
     if not common:
         raise ValueError("the two runs share no task: compare runs of the same suites and tasks")
@@ -55,13 +59,17 @@ def main(argv: list[str] | None = None) -> int:
     """The command line (see the module docstring)."""
     p = argparse.ArgumentParser(prog="python -m benchmarks.perf.physics_check", description=__doc__.splitlines()[0])
     p.add_argument("--reference", required=True, help="a result file (e.g. physics exact)")
-    p.add_argument("--candidate", required=True, help="a result file of the same agent and episodes (e.g. lean)")
+    p.add_argument("--candidate", required=True, nargs="+",
+                   help="result files of the same agent and episodes (e.g. lean), one or one per suite")  # fmt: skip
     p.add_argument("--write", action="store_true", help="save as benchmarks/perf/results/physics_check.md")
     args = p.parse_args(argv)
-    reference, candidate = load_result(Path(args.reference)), load_result(Path(args.candidate))
-    modes = [run.env.get("physics", "exact") for run in (reference, candidate)]
-    rows, inside, total = compare(reference, candidate)
-    body = (f"Reference `{reference.run_id}` (physics {modes[0]}), candidate `{candidate.run_id}` (physics "
+    reference, candidates = load_result(Path(args.reference)), [load_result(Path(c)) for c in args.candidate]
+    modes = [run.env.get("physics", "exact") for run in (reference, *candidates)]
+    if len(set(modes[1:])) != 1:
+        raise SystemExit(f"the candidate runs mix physics modes {sorted(set(modes[1:]))}: compare one mode at a time")
+    rows, inside, total = compare(reference, *candidates)
+    names = ", ".join(f"`{c.run_id}`" for c in candidates)
+    body = (f"Reference `{reference.run_id}` (physics {modes[0]}), candidate {names} (physics "
             f"{modes[1]}), agent {reference.agent['label']}. Success per task with 95% Wilson intervals; *inside*: "
             "the candidate's rate lies in the reference's interval; *flipped*: paired episodes (same task, init "
             f"state and seed) whose outcome differs.\n\n**{inside} of {total} tasks inside.**\n\n"

@@ -30,3 +30,14 @@ def test_a_task_whose_rate_leaves_the_reference_interval_is_flagged_and_flips_ar
     other = study_run("x", "scripted", [dataclasses.replace(e, suite="LIBERO-Goal") for e in _episodes([1])], {})
     with pytest.raises(ValueError, match="share no task"):
         compare(reference, other)
+
+
+def test_candidates_split_by_suite_are_compared_as_one_run():
+    goal = [dataclasses.replace(e, suite="LIBERO-Goal") for e in _episodes([30, 50])]
+    reference = study_run("exact", "scripted", _episodes([50, 40]) + goal, {})
+    whole = compare(reference, study_run("lean", "scripted", _episodes([50, 41]) + goal, {}))
+    split = compare(reference, study_run("lean-object", "scripted", _episodes([50, 41]), {}),
+                    study_run("lean-goal", "scripted", goal, {}))  # fmt: skip
+    assert split == whole and whole[1:] == (4, 4)
+    assert [r[:2] for r in split[0]] == [["LIBERO-Goal", "0"], ["LIBERO-Goal", "1"], ["LIBERO-Object", "0"],
+                                         ["LIBERO-Object", "1"]]  # fmt: skip
