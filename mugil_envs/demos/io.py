@@ -176,8 +176,8 @@ def load(path: str | os.PathLike, expect_task: TaskSpec | None = None) -> DemoFi
             raise DemoFileError(f"{path}: 'data' holds no demo_i groups")
         if len(keys) != int(data.attrs["num_demos"]):
             raise DemoFileError(f"{path}: num_demos says {int(data.attrs['num_demos'])}, found {len(keys)} demo groups")
-        cameras = _maybe_json(data.attrs.get("cameras", "null"))  # ours: the cameras recorded; official: absent
-        frames = IMAGE_DATASETS if cameras is None else tuple(f"{c}_rgb" for c in cameras)
+        cameras = _maybe_json(data.attrs["cameras"]) if "cameras" in data.attrs else None  # official: absent
+        frames = IMAGE_DATASETS if not isinstance(cameras, list) else tuple(f"{c}_rgb" for c in cameras)
         for key in keys:
             _check_demo(path, key, data[key], frames)
         return DemoFile(path, task, f, {k: _maybe_json(v) for k, v in data.attrs.items()})
