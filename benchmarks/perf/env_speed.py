@@ -112,24 +112,17 @@ def measure_physics_interleaved(task, steps: int, repeats: int, modes: tuple[str
             bench.env.close()
 
 
-def measure_ours(
-    task, steps: int, rgb: bool, size: int, quality: str = "full", physics: str = "exact", chunk: int = 1
-) -> dict[str, float]:
-    """Steps/s, reset seconds (settle steps included; and renderer fps with ``rgb``) of ``MuGIL/<suite>``.
+def measure_ours_rgb(task, steps: int, size: int, quality: str, chunk: int = 1) -> dict[str, float]:
+    """Steps/s, reset seconds (settle steps included) and renderer fps of ``MuGIL/<suite>`` with one camera.
 
-    The first reset, which builds the scene (and for ``fast`` the decimated render model, from
-    the mesh cache once it is warm), is not timed.
+    ``chunk > 1`` steps open-loop chunks through :class:`mugil_envs.wrappers.ActionChunk`. The first
+    reset, which builds the scene (and for ``fast`` the decimated render model, from the mesh cache
+    once it is warm), is not timed.
     """
     import gymnasium as gym
 
-    env = gym.make(
-        f"MuGIL/{task.suite}",
-        task_id=task.index,
-        obs_mode="rgb" if rgb else "state",
-        camera_size=size,
-        render_quality=quality,
-        physics=physics,
-    )
+    env = gym.make(f"MuGIL/{task.suite}", task_id=task.index, obs_mode="rgb", camera_size=size,
+                   render_quality=quality)  # fmt: skip
     if chunk > 1:
         from mugil_envs.wrappers import ActionChunk
 
@@ -142,9 +135,8 @@ def measure_ours(
         for i in range(0, steps, chunk):
             env.step(actions[i : i + chunk] if chunk > 1 else actions[i])
         result = {"steps_per_s": steps / (time.perf_counter() - start), "reset_s": reset_s}
-        if rgb:
-            scene = env.unwrapped.scene
-            result["render_fps"] = 1 / _time(lambda: scene.render(("agentview",), size), 20)
+        scene = env.unwrapped.scene
+        result["render_fps"] = 1 / _time(lambda: scene.render(("agentview",), size), 20)
         return result
     finally:
         env.close()
@@ -169,9 +161,9 @@ def main(argv: list[str] | None = None) -> None:
         ("physics only, exact", physics[0], upstream),
         ("physics only, robosuite's loop", physics[1], upstream),
         ("physics only, lean (not bit-identical)", physics[2], upstream),
-        *((f"rgb {size}² agentview, {q}", measure_ours(task, n, True, size, q), upstream_rgb)
+        *((f"rgb {size}² agentview, {q}", measure_ours_rgb(task, n, size, q), upstream_rgb)
           for q in RENDER_QUALITIES),
-        *((f"rgb {size}² agentview, fast, chunks of {k}", measure_ours(task, n, True, size, "fast", chunk=k),
+        *((f"rgb {size}² agentview, fast, chunks of {k}", measure_ours_rgb(task, n, size, "fast", chunk=k),
            upstream_rgb) for k in (5, 10)),
     ]  # fmt: skip
     lines = [

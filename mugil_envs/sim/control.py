@@ -245,8 +245,6 @@ class LeanStep(ExactStep):
         self._qvel_array = np.asarray(self._qvel_index, dtype=np.int64)
         self._kp, self._kd = np.asarray(c.kp, dtype=np.float64), np.asarray(c.kd, dtype=np.float64)
         self._initial_joint = np.asarray(c.initial_joint, dtype=np.float64)
-        self._low = np.asarray(self._torque_low, dtype=np.float64)
-        self._high = np.asarray(self._torque_high, dtype=np.float64)
         d = self._data  # views into the MjData, which lives as long as this binding's model
         self._state_views = (d.qpos, d.qvel, d.qfrc_bias, d.site_xpos, d.site_xmat)
         self._ctrl, self._qm = d.ctrl, d.qM
@@ -273,7 +271,7 @@ class LeanStep(ExactStep):
             mujoco.mj_fullM(model, full_m, qm)
             torques = osc_torques(jacp, jacr, full_m, qpos, qvel, bias, site_xpos, site_xmat, site, self._qpos_array,
                                   self._qvel_array, goal_pos, goal_ori, self._kp, self._kd, self._initial_joint,
-                                  self._low, self._high)  # fmt: skip
+                                  self._torque_low, self._torque_high)  # fmt: skip
             ctrl[grip_act] = grip_ctrl[i]
             ctrl[arm_act] = torques
             mujoco.mj_step2(model, data)
