@@ -66,6 +66,10 @@ IMAGE = {"obs_mode": "rgb", "mgf_weight": 0.1, "batch_size": 64, "epochs": 6}
 (about 100 samples/s on one core: 32 min)."""
 
 
+LONG = {"epochs": 32}
+"""The training-budget probe: the ``quick`` network for 16000 steps instead of 4000 (about 45 min on one core)."""
+
+
 @dataclass(frozen=True)
 class Arm:
     """One trained configuration of the study.
@@ -108,6 +112,8 @@ ARMS: tuple[Arm, ...] = (
     Arm("mugil-sal0.1", "mugil", {"sal_weight": 0.1}, _OBJECT_10, (0,), "SAL sensitivity: lambda 0.1"),
     Arm("mugil-salobs", "mugil", {"sal_input": "observation"}, _OBJECT_10, (0,),
         "SAL's head reads the observation tokens only (not the language token)"),
+    Arm("mdt-16k", "mdt", LONG, ("LIBERO-Object",), (0,), "training budget: MDT, 16000 steps (4x)"),
+    Arm("mugil-16k", "mugil", LONG, ("LIBERO-Object",), (0,), "training budget: MuGIL, 16000 steps (4x)"),
     Arm("mdt-rgb64", "mdt", IMAGE, ("LIBERO-Object",), (0,), "image variant: MDT on a 64 px agentview", frames=64),
     Arm("mugil-rgb64", "mugil", IMAGE, ("LIBERO-Object",), (0,), "image variant: MuGIL on a 64 px agentview",
         frames=64),
