@@ -25,6 +25,8 @@ METHODS = ("mdt", "mugil-nosal", "mugil")
 """The study's main arms, in table order; the others are ablations (their own tables)."""
 IMAGE_METHODS = ("mdt-rgb64", "mugil-rgb64")
 """The image variant's arms (one suite)."""
+BUDGET_PAIRS = (("mdt", "mdt-16k"), ("mugil", "mugil-16k"))
+"""(study arm, the same arm trained 4x longer): the training-budget table."""
 _NAMES = {"mdt": "MDT", "mugil-nosal": "MuGIL (mixed language)", "mugil": "MuGIL (mixed language + SAL)",
           "mdt-rgb64": "MDT, 64 px agentview", "mugil-rgb64": "MuGIL, 64 px agentview"}  # fmt: skip
 
@@ -115,6 +117,7 @@ def study_section(rows: Sequence[Row]) -> list[str]:
             table,
             "",
         ]
+    lines += _budget_lines(main)
     predicted = _study_rows(rows, "predicted")
     pairs = [(m, s) for m in predicted for s in EVAL_SUITES if predicted[m].rate(s) and m in main and main[m].rate(s)]
     if pairs:
@@ -133,6 +136,33 @@ def study_section(rows: Sequence[Row]) -> list[str]:
             "",
         ]
     return lines
+
+
+def _budget_lines(main: dict[str, Row]) -> list[str]:
+    """The training-budget table: each budget arm against its 4000-step arm on the same training seeds."""
+    body = []
+    for short, long in BUDGET_PAIRS:
+        if short not in main or long not in main:
+            continue
+        for s in EVAL_SUITES:
+            if not main[long].rate(s):
+                continue
+            seeds = [k for k in main[long].seeds if k in main[short].seeds]
+            a = [e for k in seeds for e in main[long].seeds[k] if e.suite == s]
+            b = [e for k in seeds for e in main[short].seeds[k] if e.suite == s]
+            if a and b:
+                body.append([f"{_NAMES[short]} · {s}", ", ".join(map(str, seeds)), _rate(b).cell(), _rate(a).cell(),
+                             _difference(a, b)])  # fmt: skip
+    if not body:
+        return []
+    return [
+        "### Training budget",
+        "",
+        "The same network, data and seeds trained for 16000 optimiser steps instead of the study's 4000.",
+        "",
+        markdown_table(["Method · suite", "seeds", "4000 steps", "16000 steps", "16000 − 4000"], body),
+        "",
+    ]
 
 
 def _rate(episodes: Sequence[EpisodeRecord]) -> Rate:

@@ -127,3 +127,19 @@ def test_the_average_over_suites_with_unequal_episodes_is_their_mean_not_a_weigh
     mdt = line.strip("|").split("|")[1].strip()
     # seed 0: (50 + 90 + 50 + 50) / 4 = 60; the suites' pooled rates 50, 90, 50, 50 -> mean 60 (a pool would say 66.0)
     assert mdt == "60.0 (1 seed) · 60.0 (mean of the suites' pooled rates, n = 200/400/200/200)"
+
+
+def test_the_budget_table_sets_a_longer_run_against_the_same_seeds_of_its_study_arm():
+    results = [
+        _run("mdt", 0, {"LIBERO-Object": 10}),
+        _run("mdt", 1, {"LIBERO-Object": 20}),  # a seed the budget arm lacks: left out of its comparison
+        _run("mdt-16k", 0, {"LIBERO-Object": 16}),
+    ]
+    readme = lb.build(results)["README.md"]
+    assert "### Training budget" in readme
+    line = next(ln for ln in readme.splitlines() if ln.startswith("| MDT · LIBERO-Object |"))
+    cells = [c.strip() for c in line.strip("|").split("|")]
+    assert cells[1] == "0" and cells[2].startswith("50.0 [") and cells[3].startswith("80.0 [")
+    diff, lo, hi = (float(x) for x in cells[4].replace("[", "").replace("]", "").replace(",", "").split())
+    assert diff == pytest.approx(30.0) and 0 < lo < diff < hi
+    assert "### Training budget" not in lb.build(results[:2])["README.md"]
