@@ -8,11 +8,15 @@ controller limits rebuilt every substep, name lookups, property chains, and 17 o
 visited 25 times though each samples once per control step.
 
 :class:`ExactStep` makes exactly the MuJoCo calls robosuite makes, in its order, and computes the
-controller with robosuite's own functions (``orientation_error``, ``opspace_matrices``,
-``nullspace_torques``: numba-compiled, so the numbers are the same ones) on the same inputs. Indices
-and limits are resolved once per compiled model. Observables are visited only on the substeps where
-robosuite's timer would make one sample or wrap, with that timer's float arithmetic, so what the env
-observes is what robosuite would have observed. The second ``mj_forward`` of each substep stays: it is
+controller with robosuite's expressions on inputs of the same memory layout. After the first substep of
+a control step (robosuite's own ``set_goal``), each substep's controller is one compiled call
+(:func:`mugil_envs.sim.osc.robosuite_osc_torques`) that runs those expressions and robosuite's own
+numba functions (``orientation_error``, ``opspace_matrices``, ``nullspace_torques``), so the numbers
+are the same ones (numba's and numpy's ``dot`` round alike here; the identity test would show it if
+they did not). Indices and limits are resolved once per compiled model, and the gripper's command ramp
+once per control step. Observables are visited only on the substeps where robosuite's timer would make
+one sample or wrap, with that timer's float arithmetic, so what the env observes is what robosuite
+would have observed. The second ``mj_forward`` of each substep stays: it is
 not free of side effects (it rewrites ``qacc_warmstart`` and renormalises free-joint quaternions),
 so dropping it would change the trajectory.
 
@@ -41,7 +45,7 @@ from robosuite.utils.control_utils import (
     set_goal_position,
 )
 
-from mugil_envs.sim.osc import osc_torques
+from mugil_envs.sim.osc import osc_torques, robosuite_osc_torques
 
 __all__ = ["ExactStep", "LeanStep", "supports"]
 
@@ -104,6 +108,13 @@ class ExactStep:
         self._observed = [(name, o) for name, o in base._observables.items() if o.is_enabled() and o.is_active()]
         period = self._observables[0] if self._observables else None
         self._period = period._sampling_timestep if period is not None else np.inf
+        self._qpos_array = np.asarray(self._qpos_index, dtype=np.int64)
+        self._qvel_array = np.asarray(self._qvel_index, dtype=np.int64)
+        self._kp, self._kd = np.asarray(c.kp, dtype=np.float64), np.asarray(c.kd, dtype=np.float64)
+        self._initial_joint = np.asarray(c.initial_joint, dtype=np.float64)
+        d = self._data  # views into the MjData, which lives as long as this binding's model
+        self._state_views = (d.qpos, d.qvel, d.qfrc_bias, d.site_xpos, d.site_xmat)
+        self._ctrl, self._qm = d.ctrl, d.qM
 
     def step(self, action: np.ndarray) -> bool:
         """One control step with ``action`` (7,); returns LIBERO's success check after it."""
@@ -122,23 +133,54 @@ class ExactStep:
         return bool(base._check_success())
 
     def _substeps_of(self, arm: np.ndarray, grip: np.ndarray) -> None:
-        """The control step's physics substeps, robosuite's calls in robosuite's order."""
-        model, data, dt, c = self._model, self._data, self.base.model_timestep, self.controller
-        for i in range(self._substeps):
-            mujoco.mj_forward(model, data)
-            if i == 0:  # a policy step: the controller's new goal
-                c.set_goal(arm)
-            self._run_controller(c)
-            self._grip(grip)
-            data.ctrl[self._arm_actuators] = self.robot.torques
-            mujoco.mj_step(model, data)
-            self._observe(dt)
+        """The control step's physics substeps, robosuite's calls in robosuite's order.
 
-    def _grip(self, grip: np.ndarray) -> None:
-        """``PandaGripper.format_action``, then ``Manipulator.grip_action``."""
+        The first substep runs robosuite's ``set_goal`` (its ``update``) and the controller's expressions
+        as :meth:`_run_controller` writes them; the others compute the same expressions in one compiled
+        call (:func:`mugil_envs.sim.osc.robosuite_osc_torques`) after the same MuJoCo calls.
+        """
+        model, data, dt, c, site = self._model, self._data, self.base.model_timestep, self.controller, self._site
+        jacp, jacr, full_m, ctrl, qm = self._jacp, self._jacr, self._full_m, self._ctrl, self._qm
+        qpos, qvel, bias, site_xpos, site_xmat = self._state_views
+        arm_act, grip_act = self._arm_actuators, self._grip_actuators
+        grip_ctrl = self._grip_ramp(grip)
+        mujoco.mj_forward(model, data)
+        c.set_goal(arm)  # a policy step: the controller's new goal (robosuite's update, its mj_forward)
+        self._run_controller(c)
+        goal_pos = np.array(c.goal_pos, dtype=np.float64)
+        goal_ori = np.array(c.goal_ori, dtype=np.float64)
+        torques = clipped = self.robot.torques
+        timer = self._timer()
+        for i in range(self._substeps):
+            if i:
+                mujoco.mj_forward(model, data)
+                mujoco.mj_forward(model, data)  # the controller's update
+                mujoco.mj_jacSite(model, data, jacp, None, site)
+                mujoco.mj_jacSite(model, data, None, jacr, site)
+                mujoco.mj_fullM(model, full_m, qm)
+                torques, clipped = robosuite_osc_torques(
+                    jacp, jacr, full_m, qpos, qvel, bias, site_xpos, site_xmat, site, self._qpos_array,
+                    self._qvel_array, goal_pos, goal_ori, self._kp, self._kd, self._initial_joint,
+                    self._torque_low, self._torque_high)  # fmt: skip
+            ctrl[grip_act] = grip_ctrl[i]
+            ctrl[arm_act] = clipped
+            mujoco.mj_step(model, data)
+            timer = self._observe(dt, timer)
+        self._set_timer(timer)
+        c.torques, self.robot.torques = torques, clipped
+
+    def _grip_ramp(self, grip: np.ndarray) -> np.ndarray:
+        """The gripper's actuator controls of every substep (``format_action``, then ``grip_action``, per substep).
+
+        The command ramp is monotone within a control step, so clipping the running sum once gives the
+        values that clipping after every addition gives (the same float additions, in the same order).
+        """
         g = self.gripper
-        g.current_action = np.clip(g.current_action + self._grip_step * np.sign(grip), -1.0, 1.0)
-        self._data.ctrl[self._grip_actuators] = self._grip_bias + self._grip_weight * g.current_action
+        start = np.broadcast_to(g.current_action, self._grip_step.shape)  # (1,) zeros until the first step
+        ramp = np.cumsum(np.vstack([start, np.tile(self._grip_step * np.sign(grip), (self._substeps, 1))]), axis=0)[1:]
+        ramp = np.clip(ramp, -1.0, 1.0)
+        g.current_action = ramp[-1]
+        return self._grip_bias + self._grip_weight * ramp
 
     @staticmethod
     def _set_goal(c, arm: np.ndarray) -> None:
@@ -205,25 +247,33 @@ class ExactStep:
         mujoco.mj_fullM(model, self._full_m, data.qM)
         c.mass_matrix = self._full_m[qv, :][:, qv]
 
-    def _observe(self, dt: float) -> None:
-        """``MujocoEnv._update_observables``, visiting the observables only when one samples or wraps.
+    def _observe(self, dt: float, t: float) -> float:
+        """``MujocoEnv._update_observables`` for one substep; ``t`` is the observables' timer, returned advanced.
 
         All enabled observables share one period and no delay (checked by :func:`supports`), so their
-        timers are equal: the first one's stands for all. Between visits the timers are advanced here, with
-        the same float additions robosuite makes.
+        timers are equal and one float stands for all of them, advanced with the float additions robosuite
+        makes. They are visited only on a substep where they sample or wrap (their timers set first), and
+        :meth:`_timer` / :meth:`_set_timer` read and write it back once per control step.
         """
         observables = self._observables
         if not observables:
-            return
+            return t
         first = observables[0]
-        t = first._time_since_last_sample + dt
-        if (not first._sampled and self._period >= t) or t >= self._period:
+        advanced = t + dt
+        if (not first._sampled and self._period >= advanced) or advanced >= self._period:
             cache = self.base._obs_cache
             for o in observables:
-                o.update(timestep=dt, obs_cache=cache)
-        else:
-            for o in observables:
                 o._time_since_last_sample = t
+                o.update(timestep=dt, obs_cache=cache)
+            return first._time_since_last_sample
+        return advanced
+
+    def _timer(self) -> float:
+        return self._observables[0]._time_since_last_sample if self._observables else 0.0
+
+    def _set_timer(self, t: float) -> None:
+        for o in self._observables:
+            o._time_since_last_sample = t
 
 
 class LeanStep(ExactStep):
@@ -238,28 +288,13 @@ class LeanStep(ExactStep):
     statistically, which is how this mode is validated (``docs/environments.md``).
     """
 
-    def _bind(self) -> None:
-        super()._bind()
-        c = self.controller
-        self._qpos_array = np.asarray(self._qpos_index, dtype=np.int64)
-        self._qvel_array = np.asarray(self._qvel_index, dtype=np.int64)
-        self._kp, self._kd = np.asarray(c.kp, dtype=np.float64), np.asarray(c.kd, dtype=np.float64)
-        self._initial_joint = np.asarray(c.initial_joint, dtype=np.float64)
-        d = self._data  # views into the MjData, which lives as long as this binding's model
-        self._state_views = (d.qpos, d.qvel, d.qfrc_bias, d.site_xpos, d.site_xmat)
-        self._ctrl, self._qm = d.ctrl, d.qM
-
     def _substeps_of(self, arm: np.ndarray, grip: np.ndarray) -> None:
         model, data, dt, c, site = self._model, self._data, self.base.model_timestep, self.controller, self._site
         jacp, jacr, full_m, ctrl, qm = self._jacp, self._jacr, self._full_m, self._ctrl, self._qm
         qpos, qvel, bias, site_xpos, site_xmat = self._state_views
         arm_act, grip_act = self._arm_actuators, self._grip_actuators
-        g = self.gripper  # the gripper's command ramp of the whole control step: monotone, so clipped once
-        start = np.broadcast_to(g.current_action, self._grip_step.shape)  # (1,) zeros until the first step
-        ramp = np.cumsum(np.vstack([start, np.tile(self._grip_step * np.sign(grip), (self._substeps, 1))]), axis=0)[1:]
-        ramp = np.clip(ramp, -1.0, 1.0)
-        grip_ctrl = self._grip_bias + self._grip_weight * ramp
-        g.current_action = ramp[-1]
+        grip_ctrl = self._grip_ramp(grip)
+        timer = self._timer()
         for i in range(self._substeps):
             mujoco.mj_step1(model, data)
             if i == 0:  # the goal from the pose this control step starts in
@@ -275,5 +310,6 @@ class LeanStep(ExactStep):
             ctrl[grip_act] = grip_ctrl[i]
             ctrl[arm_act] = torques
             mujoco.mj_step2(model, data)
-            self._observe(dt)
+            timer = self._observe(dt, timer)
+        self._set_timer(timer)
         self.robot.torques = c.torques = torques

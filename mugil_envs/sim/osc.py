@@ -16,8 +16,9 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from robosuite.utils.control_utils import nullspace_torques, opspace_matrices, orientation_error
 
-__all__ = ["osc_torques", "spd_inverse"]
+__all__ = ["osc_torques", "robosuite_osc_torques", "spd_inverse"]
 
 _NULLSPACE_KP = 10.0
 """robosuite's ``nullspace_torques`` default gain (critically damped)."""
@@ -145,3 +146,40 @@ def osc_torques(
     posture = mass @ (_NULLSPACE_KP * (initial_joint - joint_pos) - 2.0 * np.sqrt(_NULLSPACE_KP) * joint_vel)
     torques += np.ascontiguousarray(nullspace.T) @ posture
     return np.minimum(np.maximum(torques, low), high)
+
+
+@numba.njit(cache=True)
+def robosuite_osc_torques(jacp, jacr, full_mass, qpos, qvel, qfrc_bias, site_xpos, site_xmat, site, qpos_index,
+                          qvel_index, goal_pos, goal_ori, kp, kd, initial_joint, low, high):  # fmt: skip
+    """The torques of robosuite's ``Controller.update`` and ``run_controller``, with robosuite's rounding.
+
+    The same expressions in the same order as robosuite 1.4's OSC (fixed impedance, delta pose), on
+    arrays of the same memory layout: robosuite's Jacobian blocks and mass matrix are Fortran-ordered
+    copies, and its numba functions (``orientation_error``, ``opspace_matrices``, ``nullspace_torques``,
+    called here) round differently on differently laid out inputs. Arguments as :func:`osc_torques`'s;
+    returns the torques and the torques clipped to ``[low, high]`` (robosuite's ``controller.torques``
+    and ``robot.torques``).
+    """
+    n = qvel_index.shape[0]
+    ee_pos = site_xpos[site].copy()
+    ee_ori_mat = site_xmat[site].copy().reshape((3, 3))
+    ee_pos_vel = np.dot(jacp, qvel)
+    ee_ori_vel = np.dot(jacr, qvel)
+    joint_pos, joint_vel, bias = np.empty(n), np.empty(n), np.empty(n)
+    j_pos, j_ori, j_full, mass = np.empty((n, 3)).T, np.empty((n, 3)).T, np.empty((n, 6)).T, np.empty((n, n)).T
+    for j in range(n):
+        v = qvel_index[j]
+        joint_pos[j], joint_vel[j], bias[j] = qpos[qpos_index[j]], qvel[v], qfrc_bias[v]
+        for r in range(3):
+            j_pos[r, j] = j_full[r, j] = jacp[r, v]
+            j_ori[r, j] = j_full[3 + r, j] = jacr[r, v]
+        for k in range(n):
+            mass[k, j] = full_mass[qvel_index[k], v]
+    ori_error = orientation_error(goal_ori, ee_ori_mat)
+    desired_force = (goal_pos - ee_pos) * kp[0:3] + (-ee_pos_vel) * kd[0:3]
+    desired_torque = ori_error * kp[3:6] + (-ee_ori_vel) * kd[3:6]
+    _, lambda_pos, lambda_ori, nullspace_matrix = opspace_matrices(mass, j_full, j_pos, j_ori)
+    wrench = np.concatenate((np.dot(lambda_pos, desired_force), np.dot(lambda_ori, desired_torque)))
+    torques = np.dot(j_full.T, wrench) + bias
+    torques += nullspace_torques(mass, nullspace_matrix, initial_joint, joint_pos, joint_vel)
+    return torques, np.minimum(np.maximum(torques, low), high)

@@ -1,4 +1,4 @@
-"""The lean mode's compiled OSC kernel (``mugil_envs.sim.osc``) against robosuite's own controller."""
+"""The compiled OSC kernels (``mugil_envs.sim.osc``) against robosuite's own controller."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from mugil_envs.sim.osc import osc_torques, spd_inverse
+from mugil_envs.sim.osc import osc_torques, robosuite_osc_torques, spd_inverse
 
 
 def test_spd_inverse_is_the_inverse_and_falls_back_to_pinv_when_singular():
@@ -21,7 +21,7 @@ def test_spd_inverse_is_the_inverse_and_falls_back_to_pinv_when_singular():
 
 
 @pytest.mark.sim
-def test_the_kernel_computes_robosuites_torques_along_a_random_trajectory():
+def test_the_kernels_compute_robosuites_torques_along_a_random_trajectory():
     import mugil_envs  # noqa: F401  (MUJOCO_GL before robosuite)
     from mugil_envs.sim.scene import LiberoScene
     from mugil_envs.tasks.suites import get_task
@@ -48,6 +48,11 @@ def test_the_kernel_computes_robosuites_torques_along_a_random_trajectory():
                                np.ascontiguousarray(c.goal_ori, float), np.asarray(c.kp, float),
                                np.asarray(c.kd, float), np.asarray(c.initial_joint, float), low, high)  # fmt: skip
             np.testing.assert_allclose(ours, expected, rtol=1e-9, atol=1e-9)
+            unclipped, clipped = robosuite_osc_torques(
+                jacp, jacr, full_m, data.qpos, data.qvel, data.qfrc_bias, data.site_xpos, data.site_xmat, site,
+                qpos_index, qvel_index, np.array(c.goal_pos, float), np.array(c.goal_ori, float),
+                np.asarray(c.kp, float), np.asarray(c.kd, float), np.asarray(c.initial_joint, float), low, high)  # fmt: skip
+            assert np.array_equal(unclipped, c.torques) and np.array_equal(clipped, expected)  # exact's: bit for bit
             checked += not np.array_equal(ours, np.zeros(7))
         assert checked == 60
     finally:
