@@ -5,8 +5,11 @@ reads two result files of the same agent and episodes (for example the scripted 
 init states of the 40 tasks, once with ``physics="exact"`` and once with ``--physics lean``) and
 prints, per task, both success counts with 95% Wilson intervals, whether the candidate's rate lies
 inside the reference's interval, and how many paired episodes (same task, init state and seed)
-changed outcome. Lean physics is not bit-identical to LIBERO's, so this is how it is validated: the
-trajectories may differ, the outcomes must not measurably.
+changed outcome; per suite, both pooled rates with Wilson intervals and the candidate's difference
+with a 95% bootstrap interval over tasks and episodes (:func:`benchmarks.comparison.bootstrap_difference`).
+Lean physics is not bit-identical to LIBERO's, so this is how it is validated: the trajectories may
+differ, the outcomes must not measurably. ``--write NAME`` saves the table as
+``benchmarks/perf/results/NAME.md`` (default ``physics_check``).
 """
 
 from __future__ import annotations
@@ -15,12 +18,13 @@ import argparse
 from collections import defaultdict
 from pathlib import Path
 
+from benchmarks.comparison import bootstrap_difference
 from benchmarks.perf.report import emit
 from benchmarks.results import load_result
 from benchmarks.rows import wilson_interval
 from benchmarks.tables import markdown_table
 
-__all__ = ["compare", "main"]
+__all__ = ["compare", "main", "suite_summary"]
 
 
 def _by_task(*runs) -> dict[tuple[str, int], dict[int, bool]]:
@@ -55,13 +59,33 @@ def compare(reference, *candidates) -> tuple[list[list[str]], int, int]:
     return rows, inside, len(common)
 
 
+def suite_summary(reference, *candidates) -> list[list[str]]:
+    """Table rows ``[suite, reference, candidate, candidate - reference]`` over the episodes both runs have."""
+    ref = {(e.suite, e.task_id, e.episode): e for e in reference.episodes}
+    cand = {(e.suite, e.task_id, e.episode): e for run in candidates for e in run.episodes}
+    rows = []
+    for suite in sorted({k[0] for k in ref.keys() & cand.keys()}):
+        keys = sorted(k for k in ref.keys() & cand.keys() if k[0] == suite)
+        a, b = [cand[k] for k in keys], [ref[k] for k in keys]
+        diff, lo, hi = bootstrap_difference(a, b)
+        rows.append([suite, _rate_cell(b), _rate_cell(a), f"{diff:+.1f} [{lo:+.1f}, {hi:+.1f}]"])
+    return rows
+
+
+def _rate_cell(episodes) -> str:
+    k, n = sum(bool(e.success) for e in episodes), len(episodes)
+    lo, hi = wilson_interval(k, n)
+    return f"{k}/{n} = {100 * k / n:.1f}% [{100 * lo:.1f}, {100 * hi:.1f}]"
+
+
 def main(argv: list[str] | None = None) -> int:
     """The command line (see the module docstring)."""
     p = argparse.ArgumentParser(prog="python -m benchmarks.perf.physics_check", description=__doc__.splitlines()[0])
     p.add_argument("--reference", required=True, help="a result file (e.g. physics exact)")
     p.add_argument("--candidate", required=True, nargs="+",
                    help="result files of the same agent and episodes (e.g. lean), one or one per suite")  # fmt: skip
-    p.add_argument("--write", action="store_true", help="save as benchmarks/perf/results/physics_check.md")
+    p.add_argument("--write", nargs="?", const="physics_check", default=None, metavar="NAME",
+                   help="save as benchmarks/perf/results/NAME.md (default NAME: physics_check)")  # fmt: skip
     args = p.parse_args(argv)
     reference, candidates = load_result(Path(args.reference)), [load_result(Path(c)) for c in args.candidate]
     modes = [run.env.get("physics", "exact") for run in (reference, *candidates)]
@@ -72,10 +96,14 @@ def main(argv: list[str] | None = None) -> int:
     body = (f"Reference `{reference.run_id}` (physics {modes[0]}), candidate {names} (physics "
             f"{modes[1]}), agent {reference.agent['label']}. Success per task with 95% Wilson intervals; *inside*: "
             "the candidate's rate lies in the reference's interval; *flipped*: paired episodes (same task, init "
-            f"state and seed) whose outcome differs.\n\n**{inside} of {total} tasks inside.**\n\n"
+            f"state and seed) whose outcome differs.\n\n"
+            + markdown_table(["suite", "reference", "candidate", "candidate − reference (points)"],
+                             suite_summary(reference, *candidates))
+            + f"\n\n**{inside} of {total} tasks inside.**\n\n"
             + markdown_table(["suite", "task", "reference", "candidate", "inside", "flipped"], rows)
             + "\n")  # fmt: skip
-    emit("physics_check", f"Physics {modes[1]} against {modes[0]}: outcomes per task", body, args.write)
+    emit(args.write or "physics_check", f"Physics {modes[1]} against {modes[0]}: outcomes per task", body,
+         args.write is not None)  # fmt: skip
     return 0 if inside == total else 1
 
 

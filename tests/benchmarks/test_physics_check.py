@@ -41,3 +41,17 @@ def test_candidates_split_by_suite_are_compared_as_one_run():
     assert split == whole and whole[1:] == (4, 4)
     assert [r[:2] for r in split[0]] == [["LIBERO-Goal", "0"], ["LIBERO-Goal", "1"], ["LIBERO-Object", "0"],
                                          ["LIBERO-Object", "1"]]  # fmt: skip
+
+
+def test_the_suite_summary_gives_both_pooled_rates_and_the_difference_with_its_interval():
+    from benchmarks.perf.physics_check import suite_summary
+
+    reference = study_run("exact", "mdt", _episodes([20, 20], n=20), {})
+    same = suite_summary(reference, study_run("lean", "mdt", _episodes([20, 20], n=20), {}))
+    assert same == [["LIBERO-Object", same[0][1], same[0][1], "+0.0 [+0.0, +0.0]"]]
+    assert same[0][1].startswith("40/40 = 100.0% [")
+    reference = study_run("exact", "mdt", _episodes([20] * 4, n=20), {})
+    ((_, ref, cand, diff),) = suite_summary(reference, study_run("lean", "mdt", _episodes([10] * 4, n=20), {}))
+    assert ref.startswith("80/80") and cand.startswith("40/80 = 50.0% [")
+    value, lo, hi = (float(x) for x in diff.replace("[", "").replace("]", "").replace(",", "").split())
+    assert value == -50.0 and lo < value < hi < 0
