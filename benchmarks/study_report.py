@@ -25,10 +25,13 @@ METHODS = ("mdt", "mugil-nosal", "mugil")
 """The study's main arms, in table order; the others are ablations (their own tables)."""
 IMAGE_METHODS = ("mdt-rgb64", "mugil-rgb64")
 """The image variant's arms (one suite)."""
+LONG_METHODS = ("mdt-16k", "mugil-16k")
+"""The study's arms trained for 16000 steps (the training-budget probe, becoming the study's budget)."""
 BUDGET_PAIRS = (("mdt", "mdt-16k"), ("mugil", "mugil-16k"))
 """(study arm, the same arm trained 4x longer): the training-budget table."""
 _NAMES = {"mdt": "MDT", "mugil-nosal": "MuGIL (mixed language)", "mugil": "MuGIL (mixed language + SAL)",
-          "mdt-rgb64": "MDT, 64 px agentview", "mugil-rgb64": "MuGIL, 64 px agentview"}  # fmt: skip
+          "mdt-rgb64": "MDT, 64 px agentview", "mugil-rgb64": "MuGIL, 64 px agentview",
+          "mdt-16k": "MDT", "mugil-16k": "MuGIL (mixed language + SAL)"}  # fmt: skip
 
 
 def _study_rows(rows: Sequence[Row], language: str = "coarse") -> dict[str, Row]:
@@ -105,6 +108,17 @@ def study_section(rows: Sequence[Row]) -> list[str]:
         *(f"![study stage-wise, {s}](study-stagewise-{s}.png)" for s in suites),
         "",
     ]
+    if any(m in main for m in LONG_METHODS):
+        table, measured = _comparison_table(main, LONG_METHODS, average=False)
+        lines += [
+            "### 16000 training steps",
+            "",
+            "The same protocol with four times the training (16000 steps at batch 128), measured so far on "
+            f"{', '.join(measured)}.",
+            "",
+            table,
+            "",
+        ]
     if any(m in main for m in IMAGE_METHODS):
         table, _ = _comparison_table(main, IMAGE_METHODS, average=False)
         lines += [

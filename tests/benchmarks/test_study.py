@@ -143,3 +143,5 @@ def test_the_budget_table_sets_a_longer_run_against_the_same_seeds_of_its_study_
     diff, lo, hi = (float(x) for x in cells[4].replace("[", "").replace("]", "").replace(",", "").split())
     assert diff == pytest.approx(30.0) and 0 < lo < diff < hi
     assert "### Training budget" not in lb.build(results[:2])["README.md"]
+    line = next(ln for ln in readme.splitlines() if ln.startswith("| LIBERO-Object | 80.0 (1 seed)"))
+    assert "### 16000 training steps" in readme and line.count("—") == 0  # MDT's cell; no MuGIL 16k row yet
