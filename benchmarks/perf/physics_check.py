@@ -86,6 +86,7 @@ def main(argv: list[str] | None = None) -> int:
                    help="result files of the same agent and episodes (e.g. lean), one or one per suite")  # fmt: skip
     p.add_argument("--write", nargs="?", const="physics_check", default=None, metavar="NAME",
                    help="save as benchmarks/perf/results/NAME.md (default NAME: physics_check)")  # fmt: skip
+    p.add_argument("--note", default="", help="a sentence for the header, e.g. how the runs were made")
     args = p.parse_args(argv)
     reference, candidates = load_result(Path(args.reference)), [load_result(Path(c)) for c in args.candidate]
     modes = [run.env.get("physics", "exact") for run in (reference, *candidates)]
@@ -103,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
             + markdown_table(["suite", "task", "reference", "candidate", "inside", "flipped"], rows)
             + "\n")  # fmt: skip
     emit(args.write or "physics_check", f"Physics {modes[1]} against {modes[0]}: outcomes per task", body,
-         args.write is not None)  # fmt: skip
+         args.write is not None, note=args.note)  # fmt: skip
     return 0 if inside == total else 1
 
 
