@@ -108,29 +108,14 @@ def study_section(rows: Sequence[Row]) -> list[str]:
         *(f"![study stage-wise, {s}](study-stagewise-{s}.png)" for s in suites),
         "",
     ]
-    if any(m in main for m in LONG_METHODS):
-        table, measured = _comparison_table(main, LONG_METHODS, average=False)
-        lines += [
-            "### 16000 training steps",
-            "",
-            "The same protocol with four times the training (16000 steps at batch 128), measured so far on "
-            f"{', '.join(measured)}.",
-            "",
-            table,
-            "",
-        ]
-    if any(m in main for m in IMAGE_METHODS):
-        table, _ = _comparison_table(main, IMAGE_METHODS, average=False)
-        lines += [
-            "### Image variant",
-            "",
-            "The same protocol with the policy reading a 64 px agentview frame (`fast` rendering) instead of the "
-            "privileged state: the `quick` preset's image variant (ResNet-18 of width 16, MGF on), 3000 steps at "
-            "batch 64, demos recorded with frames.",
-            "",
-            table,
-            "",
-        ]
+    _, long_suites = _comparison_table(main, LONG_METHODS, average=False)
+    lines += _variant_lines(main, LONG_METHODS, "16000 training steps",
+                            "The same protocol with four times the training (16000 steps at batch 128), measured so "
+                            f"far on {', '.join(long_suites)}.")  # fmt: skip
+    lines += _variant_lines(main, IMAGE_METHODS, "Image variant",
+                            "The same protocol with the policy reading a 64 px agentview frame (`fast` rendering) "
+                            "instead of the privileged state: the `quick` preset's image variant (ResNet-18 of width "
+                            "16, MGF on), 3000 steps at batch 64, demos recorded with frames.")  # fmt: skip
     lines += _budget_lines(main)
     predicted = _study_rows(rows, "predicted")
     pairs = [(m, s) for m in predicted for s in EVAL_SUITES if predicted[m].rate(s) and m in main and main[m].rate(s)]
@@ -150,6 +135,14 @@ def study_section(rows: Sequence[Row]) -> list[str]:
             "",
         ]
     return lines
+
+
+def _variant_lines(main: dict[str, Row], methods: Sequence[str], title: str, about: str) -> list[str]:
+    """A subsection comparing ``methods`` (the first the baseline), when any of them was measured."""
+    if not any(m in main for m in methods):
+        return []
+    table, _ = _comparison_table(main, methods, average=False)
+    return [f"### {title}", "", about, "", table, ""]
 
 
 def _budget_lines(main: dict[str, Row]) -> list[str]:
