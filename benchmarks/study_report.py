@@ -108,10 +108,9 @@ def study_section(rows: Sequence[Row]) -> list[str]:
         *(f"![study stage-wise, {s}](study-stagewise-{s}.png)" for s in suites),
         "",
     ]
-    _, long_suites = _comparison_table(main, LONG_METHODS, average=False)
     lines += _variant_lines(main, LONG_METHODS, "16000 training steps",
                             "The same protocol with four times the training (16000 steps at batch 128), measured so "
-                            f"far on {', '.join(long_suites)}.")  # fmt: skip
+                            "far on {suites}.")  # fmt: skip
     lines += _variant_lines(main, IMAGE_METHODS, "Image variant",
                             "The same protocol with the policy reading a 64 px agentview frame (`fast` rendering) "
                             "instead of the privileged state: the `quick` preset's image variant (ResNet-18 of width "
@@ -138,11 +137,14 @@ def study_section(rows: Sequence[Row]) -> list[str]:
 
 
 def _variant_lines(main: dict[str, Row], methods: Sequence[str], title: str, about: str) -> list[str]:
-    """A subsection comparing ``methods`` (the first the baseline), when any of them was measured."""
+    """A subsection comparing ``methods`` (the first the baseline), when any of them was measured.
+
+    ``about`` may name the measured suites as ``{suites}``.
+    """
     if not any(m in main for m in methods):
         return []
-    table, _ = _comparison_table(main, methods, average=False)
-    return [f"### {title}", "", about, "", table, ""]
+    table, suites = _comparison_table(main, methods, average=False)
+    return [f"### {title}", "", about.replace("{suites}", ", ".join(suites)), "", table, ""]
 
 
 def _budget_lines(main: dict[str, Row]) -> list[str]:

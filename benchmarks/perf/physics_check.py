@@ -63,9 +63,10 @@ def suite_summary(reference, *candidates) -> list[list[str]]:
     """Table rows ``[suite, reference, candidate, candidate - reference]`` over the episodes both runs have."""
     ref = {(e.suite, e.task_id, e.episode): e for e in reference.episodes}
     cand = {(e.suite, e.task_id, e.episode): e for run in candidates for e in run.episodes}
+    common = sorted(ref.keys() & cand.keys())
     rows = []
-    for suite in sorted({k[0] for k in ref.keys() & cand.keys()}):
-        keys = sorted(k for k in ref.keys() & cand.keys() if k[0] == suite)
+    for suite in sorted({k[0] for k in common}):
+        keys = [k for k in common if k[0] == suite]
         a, b = [cand[k] for k in keys], [ref[k] for k in keys]
         diff, lo, hi = bootstrap_difference(a, b)
         rows.append([suite, _rate_cell(b), _rate_cell(a), f"{diff:+.1f} [{lo:+.1f}, {hi:+.1f}]"])
