@@ -25,13 +25,16 @@ METHODS = ("mdt", "mugil-nosal", "mugil")
 """The study's main arms, in table order; the others are ablations (their own tables)."""
 IMAGE_METHODS = ("mdt-rgb64", "mugil-rgb64")
 """The image variant's arms (one suite)."""
-LONG_METHODS = ("mdt-16k", "mugil-16k")
-"""The study's arms trained for 16000 steps (the training-budget probe, becoming the study's budget)."""
-BUDGET_PAIRS = (("mdt", "mdt-16k"), ("mugil", "mugil-16k"))
+LONG = "-16k"
+"""The name suffix of an arm trained for 16000 steps instead of 4000 (the same arm otherwise)."""
+LONG_METHODS = tuple(m + LONG for m in METHODS)
+"""The study's main arms trained for 16000 steps (the training-budget probe, becoming the study's budget)."""
+BUDGET_PAIRS = (*((m, m + LONG) for m in METHODS), ("mugil-sal0.1", "mugil-sal0.1" + LONG))
 """(study arm, the same arm trained 4x longer): the training-budget table."""
 _NAMES = {"mdt": "MDT", "mugil-nosal": "MuGIL (mixed language)", "mugil": "MuGIL (mixed language + SAL)",
-          "mdt-rgb64": "MDT, 64 px agentview", "mugil-rgb64": "MuGIL, 64 px agentview",
-          "mdt-16k": "MDT", "mugil-16k": "MuGIL (mixed language + SAL)"}  # fmt: skip
+          "mugil-sal0.1": "MuGIL (mixed language + SAL, λ = 0.1)",
+          "mdt-rgb64": "MDT, 64 px agentview", "mugil-rgb64": "MuGIL, 64 px agentview"}  # fmt: skip
+_NAMES.update({m + LONG: _NAMES[m] for m, _ in BUDGET_PAIRS})
 
 
 def _study_rows(rows: Sequence[Row], language: str = "coarse") -> dict[str, Row]:

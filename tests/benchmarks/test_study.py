@@ -145,3 +145,18 @@ def test_the_budget_table_sets_a_longer_run_against_the_same_seeds_of_its_study_
     assert "### Training budget" not in lb.build(results[:2])["README.md"]
     line = next(ln for ln in readme.splitlines() if ln.startswith("| LIBERO-Object | 80.0 (1 seed)"))
     assert "### 16000 training steps" in readme and line.count("—") == 0  # MDT's cell; no MuGIL 16k row yet
+
+
+def test_every_arm_the_report_names_is_an_arm_of_the_study():
+    """The report's budget pairs and 16000-step arms are arms ``benchmarks.study`` trains, with 4x the epochs."""
+    from agents.mdt.config import MDTConfig
+    from benchmarks.study import TRAIN_PRESET
+    from benchmarks.study_report import BUDGET_PAIRS, LONG_METHODS
+
+    arms = {a.name: a for a in ARMS}
+    named = set(LONG_METHODS) | {m for pair in BUDGET_PAIRS for m in pair}
+    assert named <= set(arms), sorted(named - set(arms))
+    for short, long in BUDGET_PAIRS:
+        a, b = arms[short], arms[long]
+        assert a.agent == b.agent and {k: v for k, v in b.overrides.items() if k != "epochs"} == a.overrides
+        assert b.overrides["epochs"] == 4 * MDTConfig.preset(TRAIN_PRESET).epochs
