@@ -8,8 +8,8 @@ controller limits rebuilt every substep, name lookups, property chains, and 17 o
 visited 25 times though each samples once per control step.
 
 :class:`ExactStep` makes exactly the MuJoCo calls robosuite makes, in its order, and computes the
-controller with robosuite's expressions on inputs of the same memory layout. After the first substep of
-a control step (robosuite's own ``set_goal``), each substep's controller is one compiled call
+controller with robosuite's expressions on inputs of the same memory layout. Each substep's controller
+(after robosuite's ``set_goal`` arithmetic on the first substep of a control step) is one compiled call
 (:func:`mugil_envs.sim.osc.robosuite_osc_torques`) that runs those expressions and robosuite's own
 numba functions (``orientation_error``, ``opspace_matrices``, ``nullspace_torques``), so the numbers
 are the same ones (numba's and numpy's ``dot`` round alike here; the identity test would show it if
@@ -37,13 +37,7 @@ import math
 
 import mujoco
 import numpy as np
-from robosuite.utils.control_utils import (
-    nullspace_torques,
-    opspace_matrices,
-    orientation_error,
-    set_goal_orientation,
-    set_goal_position,
-)
+from robosuite.utils.control_utils import set_goal_orientation, set_goal_position
 
 from mugil_envs.sim.osc import osc_torques, robosuite_osc_torques
 
@@ -135,29 +129,39 @@ class ExactStep:
     def _substeps_of(self, arm: np.ndarray, grip: np.ndarray) -> None:
         """The control step's physics substeps, robosuite's calls in robosuite's order.
 
-        The first substep runs robosuite's ``set_goal`` (its ``update``) and the controller's expressions
-        as :meth:`_run_controller` writes them; the others compute the same expressions in one compiled
-        call (:func:`mugil_envs.sim.osc.robosuite_osc_torques`) after the same MuJoCo calls.
+        Each substep is robosuite's ``mj_forward``, the controller's ``update`` (a second ``mj_forward``,
+        the site Jacobians, the mass matrix), its torques, the gripper's control and ``mj_step``. On the
+        first substep the controller also takes its new goal (``set_goal``) from the pose that update
+        read. The torques are one compiled call (:func:`mugil_envs.sim.osc.robosuite_osc_torques`).
+
+        On the first step after a reset robosuite skips that first update (the new controller has
+        already read its state, before the init state was loaded), so its goal and torques come from that
+        earlier state; that step runs robosuite's own ``set_goal`` and ``run_controller``.
         """
         model, data, dt, c, site = self._model, self._data, self.base.model_timestep, self.controller, self._site
         jacp, jacr, full_m, ctrl, qm = self._jacp, self._jacr, self._full_m, self._ctrl, self._qm
         qpos, qvel, bias, site_xpos, site_xmat = self._state_views
         arm_act, grip_act = self._arm_actuators, self._grip_actuators
         grip_ctrl = self._grip_ramp(grip)
-        mujoco.mj_forward(model, data)
-        c.set_goal(arm)  # a policy step: the controller's new goal (robosuite's update, its mj_forward)
-        self._run_controller(c)
-        goal_pos = np.array(c.goal_pos, dtype=np.float64)
-        goal_ori = np.array(c.goal_ori, dtype=np.float64)
-        torques = clipped = self.robot.torques
         timer = self._timer()
         for i in range(self._substeps):
-            if i:
-                mujoco.mj_forward(model, data)
+            mujoco.mj_forward(model, data)
+            if i == 0 and not c.new_update:  # the first step after a reset: the controller's state as it is
+                c.set_goal(arm)
+                torques = c.run_controller()
+                clipped = np.clip(torques, self._torque_low, self._torque_high)
+                goal_pos = np.array(c.goal_pos, dtype=np.float64)
+                goal_ori = np.array(c.goal_ori, dtype=np.float64)
+            else:
                 mujoco.mj_forward(model, data)  # the controller's update
                 mujoco.mj_jacSite(model, data, jacp, None, site)
                 mujoco.mj_jacSite(model, data, None, jacr, site)
                 mujoco.mj_fullM(model, full_m, qm)
+                if i == 0:  # a policy step: the goal from the pose the update read
+                    c.ee_pos, c.ee_ori_mat = np.array(site_xpos[site]), np.array(site_xmat[site].reshape([3, 3]))
+                    self._set_goal(c, arm)
+                    goal_pos = np.array(c.goal_pos, dtype=np.float64)
+                    goal_ori = np.array(c.goal_ori, dtype=np.float64)
                 torques, clipped = robosuite_osc_torques(
                     jacp, jacr, full_m, qpos, qvel, bias, site_xpos, site_xmat, site, self._qpos_array,
                     self._qvel_array, goal_pos, goal_ori, self._kp, self._kd, self._initial_joint,
@@ -197,76 +201,32 @@ class ExactStep:
         """
         return {name: o.obs for name, o in self._observed}
 
-    def _run_controller(self, c) -> None:
-        """``OperationalSpaceController.run_controller`` (fixed impedance, no interpolators), then the clip."""
-        if c.new_update:  # Controller.update
-            mujoco.mj_forward(self._model, self._data)
-            self._read_state(c)
-            c.new_update = False
-        desired_pos = np.array(c.goal_pos)
-        desired_ori = np.array(c.goal_ori)
-        ori_error = orientation_error(desired_ori, c.ee_ori_mat)
-        position_error = desired_pos - c.ee_pos
-        vel_pos_error = -c.ee_pos_vel
-        desired_force = np.multiply(np.array(position_error), np.array(c.kp[0:3])) + np.multiply(
-            vel_pos_error, c.kd[0:3]
-        )
-        vel_ori_error = -c.ee_ori_vel
-        desired_torque = np.multiply(np.array(ori_error), np.array(c.kp[3:6])) + np.multiply(
-            vel_ori_error, c.kd[3:6]
-        )
-        lambda_full, lambda_pos, lambda_ori, nullspace_matrix = opspace_matrices(
-            c.mass_matrix, c.J_full, c.J_pos, c.J_ori
-        )
-        decoupled_force = np.dot(lambda_pos, desired_force)
-        decoupled_torque = np.dot(lambda_ori, desired_torque)
-        decoupled_wrench = np.concatenate([decoupled_force, decoupled_torque])
-        torques = np.dot(c.J_full.T, decoupled_wrench) + self._data.qfrc_bias[self._qvel_index]
-        torques += nullspace_torques(c.mass_matrix, nullspace_matrix, c.initial_joint, c.joint_pos, c.joint_vel)
-        c.torques = torques
-        c.new_update = True
-        self.robot.torques = np.clip(torques, self._torque_low, self._torque_high)
-
-    def _read_state(self, c) -> None:
-        """The reads of ``Controller.update`` after its ``mj_forward``."""
-        model, data, site, qv = self._model, self._data, self._site, self._qvel_index
-        c.ee_pos = np.array(data.site_xpos[site])
-        c.ee_ori_mat = np.array(data.site_xmat[site].reshape([3, 3]))
-        jacp, jacr = self._jacp, self._jacr
-        mujoco.mj_jacSite(model, data, jacp, None, site)
-        c.ee_pos_vel = np.dot(jacp, data.qvel)
-        mujoco.mj_jacSite(model, data, None, jacr, site)
-        c.ee_ori_vel = np.dot(jacr, data.qvel)
-        c.joint_pos = np.array(data.qpos[self._qpos_index])
-        c.joint_vel = np.array(data.qvel[qv])
-        # the same expressions as robosuite's, memory layout included: numba's linear algebra in
-        # opspace_matrices rounds differently on differently laid out inputs
-        c.J_pos = np.array(jacp.reshape((3, -1))[:, qv])
-        c.J_ori = np.array(jacr.reshape((3, -1))[:, qv])
-        c.J_full = np.array(np.vstack([c.J_pos, c.J_ori]))
-        mujoco.mj_fullM(model, self._full_m, data.qM)
-        c.mass_matrix = self._full_m[qv, :][:, qv]
-
     def _observe(self, dt: float, t: float) -> float:
         """``MujocoEnv._update_observables`` for one substep; ``t`` is the observables' timer, returned advanced.
 
         All enabled observables share one period and no delay (checked by :func:`supports`), so their
         timers are equal and one float stands for all of them, advanced with the float additions robosuite
-        makes. They are visited only on a substep where they sample or wrap (their timers set first), and
-        :meth:`_timer` / :meth:`_set_timer` read and write it back once per control step.
+        makes. They are visited (``update``, their timers set first) only on a substep where they have not
+        sampled in this period; the wrap of a period in which they have sampled is ``update``'s own
+        arithmetic, done here once (``t %= period``, the sampled flags cleared). :meth:`_timer` /
+        :meth:`_set_timer` read and write the timer back once per control step.
         """
         observables = self._observables
         if not observables:
             return t
         first = observables[0]
         advanced = t + dt
-        if (not first._sampled and self._period >= advanced) or advanced >= self._period:
-            cache = self.base._obs_cache
-            for o in observables:
-                o._time_since_last_sample = t
-                o.update(timestep=dt, obs_cache=cache)
-            return first._time_since_last_sample
-        return advanced
+        if first._sampled:  # update would neither sample nor warn: only advance, and wrap when due
+            if advanced >= self._period:
+                for o in observables:
+                    o._sampled = False
+                return advanced % self._period
+            return advanced
+        cache = self.base._obs_cache
+        for o in observables:
+            o._time_since_last_sample = t
+            o.update(timestep=dt, obs_cache=cache)
+        return first._time_since_last_sample
 
     def _timer(self) -> float:
         return self._observables[0]._time_since_last_sample if self._observables else 0.0

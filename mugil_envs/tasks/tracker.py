@@ -44,11 +44,27 @@ class StageTracker:
 
         ``success`` (the task's BDDL goal holds) completes every stage: LIBERO counts an object
         as placed while the gripper may still hold it, which the ``place_*`` predicates do not.
+
+        A predicate is evaluated only where its value can change what is reported: a stage not yet
+        reached, and the stages from the current depth on while the depth advances. Stages below the
+        depth are latched and are not evaluated again.
         """
         self._grasp_cache.clear()  # one contact scan per object per step
-        holds = [success or self._holds(s) for s in self.plan.stages]
-        self.reached = [r or h for r, h in zip(self.reached, holds, strict=True)]
-        while self.depth < self.plan.num_stages and holds[self.depth]:
+        stages, n = self.plan.stages, self.plan.num_stages
+        if success:
+            self.reached, self.depth = [True] * n, n
+            return
+        reached = self.reached
+        holds: dict[int, bool] = {}
+        for k in range(self.depth, n):
+            if not reached[k]:
+                holds[k] = reached[k] = self.holds(stages[k])
+        while self.depth < n:
+            k = self.depth
+            if k not in holds:
+                holds[k] = self.holds(stages[k])
+            if not holds[k]:
+                break
             self.depth += 1
 
     @property
@@ -71,7 +87,8 @@ class StageTracker:
 
     # --- predicates -------------------------------------------------------------------------
 
-    def _holds(self, s: Stage) -> bool:
+    def holds(self, s: Stage) -> bool:
+        """Whether stage ``s``'s predicate holds now (a reach within the margin, a grasp, a carry, a goal atom)."""
         if s.kind in REACH_KINDS:
             return self._gripper_distance(s.obj) < REACH_MARGIN
         if s.kind == "grasp":

@@ -3,8 +3,9 @@
 For each of the 40 tasks: LIBERO's ``ControlEnv`` (no renderer, no camera observations, its soft
 reset) and our scene start from the same fixture placement and fixed init state 0, then take the
 same 300 seeded random actions, then both reset to init state 1 and take 100 more (a reset must leave
-nothing stale); ``[time, qpos, qvel]`` must be equal bit for bit after every step, and the success
-checks must agree. Any difference in a single MuJoCo call or float operation shows
+nothing stale); ``[time, qpos, qvel]`` must be equal bit for bit after every step, the success
+checks must agree, and so must the observations (proprio and object poses, which robosuite's
+observables sample once per control step). Any difference in a single MuJoCo call or float operation shows
 at once: the trajectories are chaotic.
 
 LIBERO's env resets hard by default (it rebuilds the model). Its soft reset and ours leave the same
@@ -57,15 +58,26 @@ def _first_divergence(
             actions = np.random.default_rng([task_id, 7, episode]).uniform(-1, 1, (n, 7))
             for t, action in enumerate(actions):
                 ours.step(action)
-                _, _, done, _ = upstream.step(action)
+                obs, _, done, _ = upstream.step(action)
                 state = np.asarray(upstream.env.sim.get_state().flatten(), np.float64)
-                if not np.array_equal(ours.flat_state(), state) or ours.is_success() != bool(done):
+                if not np.array_equal(ours.flat_state(), state) or ours.is_success() != bool(done) \
+                        or not _same_observations(ours, obs):  # fmt: skip
                     return suite, task_id, offset + t
             offset += n
         return suite, task_id, None
     finally:
         ours.close()
         upstream.close()
+
+
+def _same_observations(ours, obs: dict) -> bool:
+    """Whether ``ours`` observes what robosuite's observables gave LIBERO's env (proprio and object poses)."""
+    robot = ours.robot_obs()
+    if any(not np.array_equal(v, obs[k]) for k, v in robot.items()):
+        return False
+    objects = list(ours.base.objects_dict)
+    poses = np.concatenate([np.concatenate([obs[f"{n}_pos"], obs[f"{n}_quat"]]) for n in objects]).astype(np.float32)
+    return bool(np.array_equal(ours.privileged_state()[: 7 * len(objects)], poses))
 
 
 def test_exact_physics_is_bit_identical_to_liberos_env_on_every_evaluation_task():

@@ -181,3 +181,42 @@ def test_grasp_check_is_robosuites_on_every_step_of_expert_episodes():
         finally:
             env.close()
     assert checked > 500 and held > 50  # the episodes grasp, and the check saw it
+
+
+def test_skipping_latched_stages_reports_what_evaluating_every_predicate_reports():
+    """The tracker evaluates only the predicates that can change its report; a full evaluation agrees on every step.
+
+    An expert episode (which walks the stages) followed by random actions (which undo some of them).
+    """
+    from mugil_envs.expert import run_episode
+
+    env = gym.make("MuGIL/LIBERO-10", task_id=3, obs_mode="state").unwrapped
+    try:
+        tracker = None
+        reached, depth, steps = [], 0, 0
+        rng = np.random.default_rng(0)
+        episode = run_episode(env, init_state=1)
+        for step, (_, action, _, _, info) in enumerate(episode):
+            if tracker is None:
+                tracker = env.tracker
+                reached, depth = [False] * tracker.plan.num_stages, 0
+            success = info["is_success"]
+            holds = [success or tracker.holds(s) for s in tracker.plan.stages]
+            reached = [r or h for r, h in zip(reached, holds, strict=True)]
+            while depth < len(holds) and holds[depth]:
+                depth += 1
+            assert (info["stages_reached"], info["stage"]) == (reached, depth), f"step {step}"
+            steps += 1
+            if step == 150 or action is None:
+                break
+        assert 2 <= depth < tracker.plan.num_stages, "the expert part should pass some stages but not all"
+        for step in range(100):
+            *_, info = env.step(rng.uniform(-1, 1, 7))
+            holds = [info["is_success"] or tracker.holds(s) for s in tracker.plan.stages]
+            reached = [r or h for r, h in zip(reached, holds, strict=True)]
+            while depth < len(holds) and holds[depth]:
+                depth += 1
+            assert (info["stages_reached"], info["stage"]) == (reached, depth), f"random step {step}"
+        assert steps > 100
+    finally:
+        env.close()
