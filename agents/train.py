@@ -42,7 +42,7 @@ from agents.mdt.config import PRESETS, MDTConfig
 from agents.optim import EMA, tri_stage_factor
 from mugil_envs.files import write_bytes_atomic, write_text_atomic
 
-__all__ = ["CHECKPOINT", "PAPER_PARAMETERS", "env_kwargs", "main", "parse_overrides", "train"]
+__all__ = ["CHECKPOINT", "PAPER_PARAMETERS", "env_kwargs", "main", "parse_overrides", "train", "training_progress"]
 
 PAPER_PARAMETERS = 78.3e6
 """Trainable parameters the paper's Table I reports."""
@@ -75,6 +75,19 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
     return out
 
 
+def training_progress(out: Path) -> tuple[int, int] | None:
+    """``(last logged step, total steps)`` of the run in ``out``, from its ``config.json`` and ``losses.csv``.
+
+    None before the run has written its configuration. Both files are written atomically, so a run in
+    another process can be read while it trains.
+    """
+    try:
+        config = json.loads((Path(out) / "config.json").read_text())
+        lines = (Path(out) / "losses.csv").read_text().splitlines() if (Path(out) / "losses.csv").exists() else []
+    except FileNotFoundError:
+        return None
+    step = int(lines[-1].split(",", 1)[0]) if len(lines) > 1 else 0
+    return step, int(config["epochs"]) * int(config["steps_per_epoch"])
 
 
 def _write_curves(out: Path, history: list[dict[str, float]]) -> None:

@@ -315,6 +315,17 @@ def main(argv: list[str] | None = None) -> int:
     return _drive(todo, suites, args, out, results)
 
 
+def _job_status(job: Job, out: Path) -> str:
+    """``"<job> train 4200/16000"`` while ``job`` trains (its losses file), then ``"<job> evaluating"``."""
+    from agents.train import training_progress
+
+    progress = training_progress(out / "train" / job.key)
+    if progress is None:
+        return f"{job.key} starting"
+    step, total = progress
+    return f"{job.key} train {step}/{total}" if step < total else f"{job.key} evaluating"
+
+
 def _drive(todo: list[Job], suites: tuple[str, ...], args, out: Path, results: Path) -> int:
     from tqdm import tqdm
 
@@ -344,13 +355,13 @@ def _drive(todo: list[Job], suites: tuple[str, ...], args, out: Path, results: P
                 env = {**os.environ, "OMP_NUM_THREADS": "1"}
                 running[subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)] = (job, log)
             time.sleep(2)
+            bar.set_postfix_str(", ".join(_job_status(job, out) for job, _ in running.values()), refresh=False)
             for proc in [q for q in running if q.poll() is not None]:
                 job, log = running.pop(proc)
                 log.close()
                 if proc.returncode:
                     failures.append(f"{job.key} (exit {proc.returncode}, log {logs / (job.key + '.log')})")
                 bar.update(1)
-                bar.set_postfix(last=job.key)
     bar.close()
     write(build(load_results(results)), args.leaderboard)
     print(f"study: {len(todo)} jobs in {time.perf_counter() - start:.0f} s; leaderboard regenerated in "

@@ -16,6 +16,7 @@ from agents.base import Agent
 from agents.checkpoint import load_checkpoint
 from agents.data import DemoDataset
 from agents.registry import make_agent
+from agents.train import training_progress
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -54,6 +55,17 @@ def test_smoke_training_saves_a_checkpoint_the_interface_acts_with(smoke_run, an
     obs = {k: sample[k].numpy() for k in ("agentview_rgb", "eye_in_hand_rgb")}
     actions = [agent.select_action(obs, agent.vocabulary.texts[0]) for _ in range(12)]
     assert all(a.shape == (7,) and np.all(np.abs(a) <= 1) for a in actions)
+
+
+def test_training_progress_reads_where_a_run_is_from_its_files(smoke_run, tmp_path):
+    assert training_progress(tmp_path) is None  # nothing written yet
+    assert training_progress(smoke_run) == (80, 80)
+    lines = (smoke_run / "losses.csv").read_text().splitlines()
+    (tmp_path / "config.json").write_text((smoke_run / "config.json").read_text())
+    assert training_progress(tmp_path) == (0, 80)  # configured, nothing logged
+    assert len(lines) > 3
+    (tmp_path / "losses.csv").write_text("\n".join(lines[:3]) + "\n")  # the header and two logged rows
+    assert training_progress(tmp_path) == (int(lines[2].split(",")[0]), 80)
 
 
 def test_resume_continues_the_run(smoke_run, annotated_demos, language_cache):
