@@ -29,8 +29,12 @@ LONG = "-16k"
 """The name suffix of an arm trained for 16000 steps instead of 4000 (the same arm otherwise)."""
 LONG_METHODS = tuple(m + LONG for m in METHODS)
 """The study's main arms trained for 16000 steps (the training-budget probe, becoming the study's budget)."""
+SAL_PAIRS = (("mugil", "mugil-nosal"), ("mugil" + LONG, "mugil-nosal" + LONG))
+"""(SAL on, SAL off) at each budget: the comparison tables' ``SAL on − off`` column."""
 BUDGET_PAIRS = (*((m, m + LONG) for m in METHODS), ("mugil-sal0.1", "mugil-sal0.1" + LONG))
 """(study arm, the same arm trained 4x longer): the training-budget table."""
+LONG_PLOT = "study16k-stagewise-{suite}.png"
+"""File name pattern of the 16000-step arms' stage-wise plots."""
 _NAMES = {"mdt": "MDT", "mugil-nosal": "MuGIL (mixed language)", "mugil": "MuGIL (mixed language + SAL)",
           "mugil-sal0.1": "MuGIL (mixed language + SAL, λ = 0.1)",
           "mdt-rgb64": "MDT, 64 px agentview", "mugil-rgb64": "MuGIL, 64 px agentview"}  # fmt: skip
@@ -80,12 +84,15 @@ def _comparison_table(main: dict[str, Row], methods: Sequence[str], average: boo
     header = ["Suite", *(_NAMES[m] for m in present)]
     if base in main:
         header += [f"{_NAMES[m]} − {_NAMES[base]}" for m in others]
+    sal = [(on, off) for on, off in SAL_PAIRS if on in present and off in present]
+    header += ["SAL on − off"] * len(sal)
     groups = [(s, [s]) for s in suites] + ([("Avg. (4 suites)", list(EVAL_SUITES))] if average else [])
     body = []
     for label, group in groups:
         cells = [_method_cell(main[m], group) for m in present]
         if base in main:
             cells += [_difference_cell(main[m], main[base], group) for m in others]
+        cells += [_difference_cell(main[on], main[off], group) for on, off in sal]
         body.append([label, *cells])
     return markdown_table(header, body), suites
 
@@ -93,9 +100,9 @@ def _comparison_table(main: dict[str, Row], methods: Sequence[str], average: boo
 def study_section(rows: Sequence[Row]) -> list[str]:
     """Markdown lines of the study section (empty without study rows)."""
     main = _study_rows(rows)
-    if not any(m in main for m in METHODS + IMAGE_METHODS):
+    if not any(m in main for m in METHODS + LONG_METHODS + IMAGE_METHODS):
         return []
-    table, suites = _comparison_table(main, METHODS, average=True)
+    table, suites = _comparison_table(main, METHODS, average=True) if any(m in main for m in METHODS) else ("", [])
     lines = [
         "## MDT vs MuGIL (study protocol)",
         "",
@@ -106,14 +113,13 @@ def study_section(rows: Sequence[Row]) -> list[str]:
         f"Differences: points, with a 95% bootstrap interval ({BOOTSTRAP_RESAMPLES:,} resamples of tasks, then of "
         "episodes within each task, pooled over seeds).",
         "",
-        table,
-        "",
+        *([table, ""] if table else []),
         *(f"![study stage-wise, {s}](study-stagewise-{s}.png)" for s in suites),
-        "",
+        *([""] if suites else []),
     ]
     lines += _variant_lines(main, LONG_METHODS, "16000 training steps",
                             "The same protocol with four times the training (16000 steps at batch 128), measured so "
-                            "far on {suites}.")  # fmt: skip
+                            "far on {suites}.", plots=LONG_PLOT)  # fmt: skip
     lines += _variant_lines(main, IMAGE_METHODS, "Image variant",
                             "The same protocol with the policy reading a 64 px agentview frame (`fast` rendering) "
                             "instead of the privileged state: the `quick` preset's image variant (ResNet-18 of width "
@@ -139,15 +145,19 @@ def study_section(rows: Sequence[Row]) -> list[str]:
     return lines
 
 
-def _variant_lines(main: dict[str, Row], methods: Sequence[str], title: str, about: str) -> list[str]:
+def _variant_lines(main: dict[str, Row], methods: Sequence[str], title: str, about: str,
+                   plots: str | None = None) -> list[str]:  # fmt: skip
     """A subsection comparing ``methods`` (the first the baseline), when any of them was measured.
 
-    ``about`` may name the measured suites as ``{suites}``.
+    ``about`` may name the measured suites as ``{suites}``; ``plots``: the stage-wise plots' file name
+    pattern (``{suite}``), embedded per measured suite (:func:`study_files` writes them).
     """
     if not any(m in main for m in methods):
         return []
     table, suites = _comparison_table(main, methods, average=False)
-    return [f"### {title}", "", about.replace("{suites}", ", ".join(suites)), "", table, ""]
+    figures = [f"![{title}, stage-wise, {s}]({plots.format(suite=s)})" for s in suites] if plots else []
+    return [f"### {title}", "", about.replace("{suites}", ", ".join(suites)), "", table, "", *figures,
+            *([""] if figures else [])]  # fmt: skip
 
 
 def _budget_lines(main: dict[str, Row]) -> list[str]:
@@ -181,17 +191,22 @@ def _rate(episodes: Sequence[EpisodeRecord]) -> Rate:
     return Rate(sum(e.success for e in episodes), len(episodes))
 
 
-def _plot(suite: str, rows: dict[str, Row]) -> bytes:
+def _plot(suite: str, rows: dict[str, Row], methods: Sequence[str], budget: str) -> bytes:
     curves = []
-    for m in METHODS:
+    for m in methods:
         if m in rows and rows[m].rate(suite):
             k, rate = len(rows[m].seed_rates(suite)), rows[m].rate(suite)
             curves.append((f"{_NAMES[m]} ({k} seed{'s' * (k != 1)}, n={rate.n}): {rate.pct:.1f}%", rows[m]))
-    return stage_plot(suite, curves, f"{suite}: stage-wise success, study protocol")
+    return stage_plot(suite, curves, f"{suite}: stage-wise success, study protocol, {budget}")
 
 
 def study_files(rows: Sequence[Row]) -> dict[str, bytes]:
-    """``study-stagewise-<suite>.png`` for every suite with study rows."""
+    """``study-stagewise-<suite>.png`` per suite with study rows; :data:`LONG_PLOT` per suite with 16000-step rows."""
     main = _study_rows(rows)
-    suites = [s for s in EVAL_SUITES if any(r.rate(s) for r in main.values())]
-    return {f"study-stagewise-{s}.png": _plot(s, main) for s in suites}
+    files = {}
+    for methods, pattern, budget in ((METHODS, "study-stagewise-{suite}.png", "4000 steps"),
+                                     (LONG_METHODS, LONG_PLOT, "16000 steps")):  # fmt: skip
+        for s in EVAL_SUITES:
+            if any(m in main and main[m].rate(s) for m in methods):
+                files[pattern.format(suite=s)] = _plot(s, main, methods, budget)
+    return files

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 from run_builders import study_run
 
@@ -145,6 +147,22 @@ def test_the_budget_table_sets_a_longer_run_against_the_same_seeds_of_its_study_
     assert "### Training budget" not in lb.build(results[:2])["README.md"]
     line = next(ln for ln in readme.splitlines() if ln.startswith("| LIBERO-Object | 80.0 (1 seed)"))
     assert "### 16000 training steps" in readme and line.count("—") == 0  # MDT's cell; no MuGIL 16k row yet
+
+
+def test_sal_on_minus_off_and_the_16000_step_plots_appear_where_both_arms_were_measured():
+    results = [_run("mdt-16k", 0, {"LIBERO-Object": 19}), _run("mugil-16k", 0, {"LIBERO-Object": 15}),
+               _run("mugil-nosal-16k", 0, {"LIBERO-Object": 18})]  # fmt: skip
+    files = lb.build(results)
+    section = files["README.md"].split("### 16000 training steps")[1].split("##")[0]
+    assert "## MDT vs MuGIL (study protocol)" in files["README.md"]  # a study of 16000-step arms alone has its section
+    header, line = (ln for ln in section.splitlines() if ln.startswith("| "))
+    assert header.rstrip(" |").endswith("SAL on − off")
+    diff, lo, hi = (float(x) for x in re.findall(r"[-+]?\d+\.\d", line.strip(" |").split("|")[-1]))
+    assert diff == pytest.approx(-15.0) and lo < diff < hi < 0  # 75% with SAL against 90% without
+    plot = "study16k-stagewise-LIBERO-Object.png"
+    assert plot in files and f"({plot})" in files["README.md"]
+    without = lb.build(results[:2])
+    assert "SAL on − off" not in without["README.md"].split("### 16000 training steps")[1].split("###")[0]
 
 
 def test_every_arm_the_report_names_is_an_arm_of_the_study():
