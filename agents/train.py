@@ -81,11 +81,12 @@ def training_progress(out: Path) -> tuple[int, int] | None:
     None before the run has written its configuration. Both files are written atomically, so a run in
     another process can be read while it trains.
     """
+    out = Path(out)
     try:
-        config = json.loads((Path(out) / "config.json").read_text())
-        lines = (Path(out) / "losses.csv").read_text().splitlines() if (Path(out) / "losses.csv").exists() else []
+        config = json.loads((out / "config.json").read_text())
     except FileNotFoundError:
         return None
+    lines = (out / "losses.csv").read_text().splitlines() if (out / "losses.csv").exists() else []
     step = int(lines[-1].split(",", 1)[0]) if len(lines) > 1 else 0
     return step, int(config["epochs"]) * int(config["steps_per_epoch"])
 

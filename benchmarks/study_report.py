@@ -33,6 +33,8 @@ SAL_PAIRS = (("mugil", "mugil-nosal"), ("mugil" + LONG, "mugil-nosal" + LONG))
 """(SAL on, SAL off) at each budget: the comparison tables' ``SAL on − off`` column."""
 BUDGET_PAIRS = (*((m, m + LONG) for m in METHODS), ("mugil-sal0.1", "mugil-sal0.1" + LONG))
 """(study arm, the same arm trained 4x longer): the training-budget table."""
+PLOT = "study-stagewise-{suite}.png"
+"""File name pattern of the 4000-step arms' stage-wise plots."""
 LONG_PLOT = "study16k-stagewise-{suite}.png"
 """File name pattern of the 16000-step arms' stage-wise plots."""
 _NAMES = {"mdt": "MDT", "mugil-nosal": "MuGIL (mixed language)", "mugil": "MuGIL (mixed language + SAL)",
@@ -114,7 +116,7 @@ def study_section(rows: Sequence[Row]) -> list[str]:
         "episodes within each task, pooled over seeds).",
         "",
         *([table, ""] if table else []),
-        *(f"![study stage-wise, {s}](study-stagewise-{s}.png)" for s in suites),
+        *(f"![study stage-wise, {s}]({PLOT.format(suite=s)})" for s in suites),
         *([""] if suites else []),
     ]
     lines += _variant_lines(main, LONG_METHODS, "16000 training steps",
@@ -204,7 +206,7 @@ def study_files(rows: Sequence[Row]) -> dict[str, bytes]:
     """``study-stagewise-<suite>.png`` per suite with study rows; :data:`LONG_PLOT` per suite with 16000-step rows."""
     main = _study_rows(rows)
     files = {}
-    for methods, pattern, budget in ((METHODS, "study-stagewise-{suite}.png", "4000 steps"),
+    for methods, pattern, budget in ((METHODS, PLOT, "4000 steps"),
                                      (LONG_METHODS, LONG_PLOT, "16000 steps")):  # fmt: skip
         for s in EVAL_SUITES:
             if any(m in main and main[m].rate(s) for m in methods):
