@@ -4,7 +4,8 @@ Reads the measured rows of preset ``study`` (:mod:`benchmarks.study`, one row pe
 training seeds) and renders: per suite and on average, each method's mean ± s.d. over seeds and
 its pooled rate with a Wilson interval; MuGIL − MDT with a 95% bootstrap interval
 (:func:`benchmarks.comparison.bootstrap_difference`); ``predicted`` vs ``coarse`` language where
-both were run; and stage-wise plots with the methods' curves on the same axes.
+both were run; MuGIL − MDT on LIBERO-PRO's perturbed suites where both were evaluated there; and
+stage-wise plots with the methods' curves on the same axes.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from benchmarks.comparison import BOOTSTRAP_RESAMPLES, bootstrap_difference, see
 from benchmarks.results import EpisodeRecord
 from benchmarks.rows import Rate, Row
 from benchmarks.tables import markdown_table, stage_plot
-from mugil_envs.tasks.suites import EVAL_SUITES
+from mugil_envs.tasks.suites import EVAL_SUITES, ROBUSTNESS_SUITES, base_suite
 
 __all__ = ["BASELINE", "METHODS", "study_files", "study_section"]
 
@@ -33,6 +34,8 @@ SAL_PAIRS = (("mugil", "mugil-nosal"), ("mugil" + LONG, "mugil-nosal" + LONG))
 """(SAL on, SAL off) at each budget: the comparison tables' ``SAL on − off`` column."""
 BUDGET_PAIRS = (*((m, m + LONG) for m in METHODS), ("mugil-sal0.1", "mugil-sal0.1" + LONG))
 """(study arm, the same arm trained 4x longer): the training-budget table."""
+ROBUSTNESS_PAIRS = (("mdt", "mugil"), ("mdt" + LONG, "mugil" + LONG))
+"""(MDT, MuGIL) at each budget: the perturbation table's MuGIL − MDT on each variant and on its base suite."""
 PLOT = "study-stagewise-{suite}.png"
 """File name pattern of the 4000-step arms' stage-wise plots."""
 LONG_PLOT = "study16k-stagewise-{suite}.png"
@@ -127,6 +130,7 @@ def study_section(rows: Sequence[Row]) -> list[str]:
                             "instead of the privileged state: the `quick` preset's image variant (ResNet-18 of width "
                             "16, MGF on), 3000 steps at batch 64, demos recorded with frames.")  # fmt: skip
     lines += _budget_lines(main)
+    lines += _perturbation_lines(main)
     predicted = _study_rows(rows, "predicted")
     pairs = [(m, s) for m in predicted for s in EVAL_SUITES if predicted[m].rate(s) and m in main and main[m].rate(s)]
     if pairs:
@@ -185,6 +189,38 @@ def _budget_lines(main: dict[str, Row]) -> list[str]:
         "The same network, data and seeds trained for 16000 optimiser steps instead of the study's 4000.",
         "",
         markdown_table(["Method · suite", "seeds", "4000 steps", "16000 steps", "16000 − 4000"], body),
+        "",
+    ]
+
+
+def _seed_episodes(a: Row, b: Row, suite: str) -> tuple[list[EpisodeRecord], list[EpisodeRecord]]:
+    """``a``'s and ``b``'s episodes of ``suite`` from the training seeds both have."""
+    seeds = [k for k in a.seeds if k in b.seeds]
+    return ([e for k in seeds for e in a.seeds[k] if e.suite == suite],
+            [e for k in seeds for e in b.seeds[k] if e.suite == suite])  # fmt: skip
+
+
+def _perturbation_lines(main: dict[str, Row]) -> list[str]:
+    """MuGIL − MDT on each perturbed suite both were evaluated on, beside the same difference on its base suite."""
+    body = []
+    for mdt, mugil in ROBUSTNESS_PAIRS:
+        if mdt not in main or mugil not in main:
+            continue
+        for variant in ROBUSTNESS_SUITES:
+            a, b = _seed_episodes(main[mugil], main[mdt], variant)
+            base_a, base_b = _seed_episodes(main[mugil], main[mdt], base_suite(variant))
+            if a and b and base_a and base_b:
+                body.append([f"{variant} · {mdt} vs {mugil}", _rate(b).cell(), _rate(a).cell(), _difference(a, b),
+                             _difference(base_a, base_b)])  # fmt: skip
+    if not body:
+        return []
+    return [
+        "### Under perturbation (LIBERO-PRO)",
+        "",
+        "The same checkpoints evaluated on perturbed suites (`benchmarks.study --robustness`, 10 rollouts per "
+        "task): MuGIL − MDT there, beside MuGIL − MDT on the base suite, for the training seeds both arms have.",
+        "",
+        markdown_table(["Variant · arms", "MDT", "MuGIL", "MuGIL − MDT", "MuGIL − MDT on the base suite"], body),
         "",
     ]
 

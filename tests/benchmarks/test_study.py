@@ -165,14 +165,33 @@ def test_sal_on_minus_off_and_the_16000_step_plots_appear_where_both_arms_were_m
     assert "SAL on − off" not in without["README.md"].split("### 16000 training steps")[1].split("###")[0]
 
 
+def test_mugil_minus_mdt_on_a_perturbed_suite_stands_beside_the_same_difference_on_its_base_suite():
+    results = [
+        _run("mdt-16k", 0, {"LIBERO-Object": 19, "LIBERO-Object-swap": 5}),
+        _run("mugil-16k", 0, {"LIBERO-Object": 15, "LIBERO-Object-swap": 10}),
+        _run("mugil-16k", 1, {"LIBERO-Object": 0, "LIBERO-Object-swap": 0}),  # a seed MDT lacks: left out
+    ]
+    readme = lb.build(results)["README.md"]
+    section = readme.split("### Under perturbation (LIBERO-PRO)")[1].split("##")[0]
+    (line,) = [ln for ln in section.splitlines() if ln.startswith("| LIBERO-Object-swap · mdt-16k vs mugil-16k |")]
+    cells = [c.strip() for c in line.strip(" |").split("|")]
+    assert cells[1].startswith("25.0 [") and cells[2].startswith("50.0 [")
+    perturbed, base = ([float(x) for x in re.findall(r"[-+]?\d+\.\d", c)] for c in cells[3:5])
+    assert perturbed[0] == pytest.approx(25.0) and 0 < perturbed[1] < 25.0 < perturbed[2]
+    assert base[0] == pytest.approx(-20.0) and base[1] < -20.0 < base[2] < 0
+    unpaired = [_run("mdt-16k", 0, {"LIBERO-Object-swap": 5}), _run("mugil-16k", 0, {"LIBERO-Object": 15})]
+    assert "### Under perturbation" not in lb.build(unpaired)["README.md"]
+
+
 def test_every_arm_the_report_names_is_an_arm_of_the_study():
     """The report's budget pairs and 16000-step arms are arms ``benchmarks.study`` trains, with 4x the epochs."""
     from agents.mdt.config import MDTConfig
     from benchmarks.study import TRAIN_PRESET
-    from benchmarks.study_report import BUDGET_PAIRS, LONG_METHODS
+    from benchmarks.study_report import BUDGET_PAIRS, LONG_METHODS, ROBUSTNESS_PAIRS, SAL_PAIRS
 
     arms = {a.name: a for a in ARMS}
-    named = set(LONG_METHODS) | {m for pair in BUDGET_PAIRS for m in pair}
+    pairs = (*BUDGET_PAIRS, *ROBUSTNESS_PAIRS, *SAL_PAIRS)
+    named = set(LONG_METHODS) | {m for pair in pairs for m in pair}
     assert named <= set(arms), sorted(named - set(arms))
     for short, long in BUDGET_PAIRS:
         a, b = arms[short], arms[long]
