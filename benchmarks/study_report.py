@@ -175,12 +175,10 @@ def _budget_lines(main: dict[str, Row]) -> list[str]:
         for s in EVAL_SUITES:
             if not main[long].rate(s):
                 continue
-            seeds = [k for k in main[long].seeds if k in main[short].seeds]
-            a = [e for k in seeds for e in main[long].seeds[k] if e.suite == s]
-            b = [e for k in seeds for e in main[short].seeds[k] if e.suite == s]
+            a, b = _seed_episodes(main[long], main[short], s)
             if a and b:
-                body.append([f"{_NAMES[short]} · {s}", ", ".join(map(str, seeds)), _rate(b).cell(), _rate(a).cell(),
-                             _difference(a, b)])  # fmt: skip
+                seeds = ", ".join(str(k) for k in main[long].seeds if k in main[short].seeds)
+                body.append([f"{_NAMES[short]} · {s}", seeds, _rate(b).cell(), _rate(a).cell(), _difference(a, b)])
     if not body:
         return []
     return [
