@@ -177,7 +177,7 @@ def _budget_lines(main: dict[str, Row]) -> list[str]:
                 continue
             a, b = _seed_episodes(main[long], main[short], s)
             if a and b:
-                seeds = ", ".join(str(k) for k in main[long].seeds if k in main[short].seeds)
+                seeds = ", ".join(map(str, _shared_seeds(main[long], main[short])))
                 body.append([f"{_NAMES[short]} · {s}", seeds, _rate(b).cell(), _rate(a).cell(), _difference(a, b)])
     if not body:
         return []
@@ -191,9 +191,14 @@ def _budget_lines(main: dict[str, Row]) -> list[str]:
     ]
 
 
+def _shared_seeds(a: Row, b: Row) -> list[int]:
+    """The training seeds both ``a`` and ``b`` have, in ``a``'s order."""
+    return [k for k in a.seeds if k in b.seeds]
+
+
 def _seed_episodes(a: Row, b: Row, suite: str) -> tuple[list[EpisodeRecord], list[EpisodeRecord]]:
     """``a``'s and ``b``'s episodes of ``suite`` from the training seeds both have."""
-    seeds = [k for k in a.seeds if k in b.seeds]
+    seeds = _shared_seeds(a, b)
     return ([e for k in seeds for e in a.seeds[k] if e.suite == suite],
             [e for k in seeds for e in b.seeds[k] if e.suite == suite])  # fmt: skip
 
@@ -204,12 +209,18 @@ def _perturbation_lines(main: dict[str, Row]) -> list[str]:
     for mdt, mugil in ROBUSTNESS_PAIRS:
         if mdt not in main or mugil not in main:
             continue
+        on_base: dict[str, str] = {}  # base suite -> its difference (one bootstrap for all its variants)
         for variant in ROBUSTNESS_SUITES:
             a, b = _seed_episodes(main[mugil], main[mdt], variant)
-            base_a, base_b = _seed_episodes(main[mugil], main[mdt], base_suite(variant))
-            if a and b and base_a and base_b:
+            base = base_suite(variant)
+            if not (a and b):
+                continue
+            if base not in on_base:
+                base_a, base_b = _seed_episodes(main[mugil], main[mdt], base)
+                on_base[base] = _difference(base_a, base_b) if base_a and base_b else ""
+            if on_base[base]:
                 body.append([f"{variant} · {mdt} vs {mugil}", _rate(b).cell(), _rate(a).cell(), _difference(a, b),
-                             _difference(base_a, base_b)])  # fmt: skip
+                             on_base[base]])  # fmt: skip
     if not body:
         return []
     return [
