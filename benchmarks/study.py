@@ -53,11 +53,11 @@ DEMOS_PER_TASK = 20
 ROLLOUTS = 20
 SEEDS = (0, 1, 2)
 EVAL_SEED = 0
+"""The evaluation run seed: every arm meets the same episodes (init state i mod 50, same reset seeds)."""
 ROBUSTNESS_KINDS = ("swap", "object", "lan")
 """With ``--robustness``, each checkpoint is also evaluated on these LIBERO-PRO variants of its suite."""
 ROBUSTNESS_ROLLOUTS = 10
 """Rollouts per task on each variant (n = 100 per variant and checkpoint)."""
-"""The evaluation run seed: every arm meets the same episodes (init state i mod 50, same reset seeds)."""
 _ALL = EVAL_SUITES
 _GOAL_10 = ("LIBERO-Goal", "LIBERO-10")
 _OBJECT_10 = ("LIBERO-Object", "LIBERO-10")
