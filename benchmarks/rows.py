@@ -85,6 +85,8 @@ class Row:
     """Training seed (the config's ``seed``; ``None`` when it has none) -> that seed's episodes."""
     variant: str = ""
     """What sets the row apart from others with the same label and preset (empty if none)."""
+    demos: dict[tuple[Any, str], str] = field(default_factory=dict)
+    """(training seed, evaluated suite) -> the digest of the demos that seed was trained on, where recorded."""
 
     @property
     def name(self) -> str:
@@ -106,6 +108,12 @@ class Row:
         """Pooled success over the suite's episodes (``None`` if none)."""
         eps = self.suite_episodes(suite)
         return Rate(sum(e.success for e in eps), len(eps)) if eps else None
+
+    def demo_sets(self, suites: Iterable[str], seeds: Iterable[Any] | None = None) -> frozenset[str]:
+        """The digests of the demos this row's ``seeds`` (default: all) were trained on for ``suites``."""
+        seeds = set(self.seeds if seeds is None else seeds)
+        suites = set(suites)
+        return frozenset(d for (seed, suite), d in self.demos.items() if seed in seeds and suite in suites)
 
     def seed_rates(self, suite: str) -> list[Rate]:
         """One rate per training seed with episodes of ``suite``, in seed order."""
@@ -172,6 +180,8 @@ def rows_from(results: Iterable[RunResult]) -> list[Row]:
         row.run_ids.append(run.run_id)
         row.episodes.extend(run.episodes)
         row.seeds.setdefault(run.config.get("seed"), []).extend(run.episodes)
+        if digest := run.config.get("data_digest"):
+            row.demos.update({(run.config.get("seed"), suite): digest for suite in run.protocol["tasks"]})
     ordered = sorted(rows.values(), key=lambda r: (r.label, r.preset, r.env, r.language, r.protocol, r.run_ids))
     _name_variants(ordered)
     return ordered
@@ -240,5 +250,3 @@ def ablation_value(key: str, config: dict[str, Any]) -> str:
     if key == "sal_weight" and isinstance(value, int | float):
         return f"on (λ={value:g})" if value > 0 else "off"
     return str(value)
-
-

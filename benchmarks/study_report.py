@@ -36,6 +36,8 @@ BUDGET_PAIRS = (*((m, m + LONG) for m in METHODS), ("mugil-sal0.1", "mugil-sal0.
 """(study arm, the same arm trained 4x longer): the training-budget table."""
 ROBUSTNESS_PAIRS = (("mdt", "mugil"), ("mdt" + LONG, "mugil" + LONG))
 """(MDT, MuGIL) at each budget: the perturbation table's MuGIL − MDT on each variant and on its base suite."""
+OTHER_DEMOS = "(other demos)"
+"""Marks a difference between arms trained on different demo sets of the suite (:attr:`Row.demos`)."""
 PLOT = "study-stagewise-{suite}.png"
 """File name pattern of the 4000-step arms' stage-wise plots."""
 LONG_PLOT = "study16k-stagewise-{suite}.png"
@@ -71,9 +73,16 @@ def _method_cell(row: Row | None, suites: Sequence[str]) -> str:
 def _difference_cell(a: Row | None, b: Row | None, suites: Sequence[str]) -> str:
     if a is None or b is None or any(a.rate(s) is None or b.rate(s) is None for s in suites):
         return "—"
-    return _difference(
+    diff = _difference(
         [e for s in suites for e in a.suite_episodes(s)], [e for s in suites for e in b.suite_episodes(s)]
     )
+    return diff if _same_demos(a, b, suites) else f"{diff} {OTHER_DEMOS}"
+
+
+def _same_demos(a: Row, b: Row, suites: Sequence[str], seeds: Sequence | None = None) -> bool:
+    """Whether ``a`` and ``b`` were trained on the same demo sets for ``suites`` (true where either lacks a record)."""
+    da, db = a.demo_sets(suites, seeds), b.demo_sets(suites, seeds)
+    return not (da and db) or da == db
 
 
 def _difference(a: Sequence[EpisodeRecord], b: Sequence[EpisodeRecord]) -> str:
@@ -148,7 +157,7 @@ def study_section(rows: Sequence[Row]) -> list[str]:
             markdown_table(["Arm · suite", "predicted", "coarse (same seeds)", "predicted − coarse"], body),
             "",
         ]
-    return lines
+    return lines + _demo_lines(main)
 
 
 def _variant_lines(main: dict[str, Row], methods: Sequence[str], title: str, about: str,
@@ -177,16 +186,43 @@ def _budget_lines(main: dict[str, Row]) -> list[str]:
                 continue
             a, b = _seed_episodes(main[long], main[short], s)
             if a and b:
-                seeds = ", ".join(map(str, _shared_seeds(main[long], main[short])))
-                body.append([f"{_NAMES[short]} · {s}", seeds, _rate(b).cell(), _rate(a).cell(), _difference(a, b)])
+                shared = _shared_seeds(main[long], main[short])
+                demos = "same" if _same_demos(main[long], main[short], [s], shared) else "other draw"
+                body.append([f"{_NAMES[short]} · {s}", ", ".join(map(str, shared)), demos, _rate(b).cell(),
+                             _rate(a).cell(), _difference(a, b)])  # fmt: skip
     if not body:
         return []
     return [
         "### Training budget",
         "",
-        "The same network, data and seeds trained for 16000 optimiser steps instead of the study's 4000.",
+        "The same network and seeds trained for 16000 optimiser steps instead of the study's 4000. *Demos*: whether "
+        "both budgets were trained on the same demo files of the suite (their digest); with another draw, the "
+        "difference also holds the change of demos.",
         "",
-        markdown_table(["Method · suite", "seeds", "4000 steps", "16000 steps", "16000 − 4000"], body),
+        markdown_table(["Method · suite", "seeds", "demos", "4000 steps", "16000 steps", "16000 − 4000"], body),
+        "",
+    ]
+
+
+def _demo_lines(main: dict[str, Row]) -> list[str]:
+    """Which arms and seeds were trained on which demo set of each suite (by the sets' digests)."""
+    body = []
+    for s in EVAL_SUITES:
+        trained: dict[str, list[str]] = {}
+        for label, row in sorted(main.items()):
+            for seed in sorted((k for k in row.seeds if (k, s) in row.demos), key=lambda k: (k is None, k)):
+                trained.setdefault(row.demos[seed, s], []).append(f"{label} s{seed}")
+        body += [[s, f"`{digest[:10]}`", ", ".join(jobs)] for digest, jobs in trained.items()]
+    if not any(len([r for r in body if r[0] == s]) > 1 for s in EVAL_SUITES):
+        return []
+    return [
+        "### Training data",
+        "",
+        "A suite's demos are generated deterministically, but a change to the simulation code or another CPU can "
+        "change the expert's trajectories, and a later unit then trains on another draw. Differences between arms "
+        f"trained on different draws are marked {OTHER_DEMOS}.",
+        "",
+        markdown_table(["Suite", "demos (digest)", "arms and training seeds trained on them"], body),
         "",
     ]
 

@@ -11,6 +11,7 @@ from benchmarks import leaderboard as lb
 from benchmarks.comparison import bootstrap_difference, seed_spread
 from benchmarks.results import EpisodeRecord, RunResult
 from benchmarks.study import ARMS, jobs
+from benchmarks.study_report import OTHER_DEMOS
 from mugil_envs.tasks.stages import plan_for
 from mugil_envs.tasks.suites import EVAL_SUITES, get_task
 
@@ -60,9 +61,9 @@ def test_bootstrap_difference_is_zero_for_equal_methods_and_excludes_zero_for_a_
     assert seed_spread([0.5]) == (0.5, None)
 
 
-def _run(label: str, seed: int, per_suite: dict[str, int], language: str = "coarse") -> RunResult:
+def _run(label: str, seed: int, per_suite: dict[str, int], language: str = "coarse", demos: str = "d") -> RunResult:
     eps = [e for suite, k in per_suite.items() for e in _episodes(suite, [k] * 10)]
-    config = {"arm": label, "seed": seed, "checkpoint_sha256": f"{label}{seed}", "data_digest": "d",
+    config = {"arm": label, "seed": seed, "checkpoint_sha256": f"{label}{seed}", "data_digest": demos,
               "language_ratios": [1.0, 0.0, 0.0] if label == "mdt" else [0.6, 0.1, 0.3],
               "sal_weight": 0.0 if label == "mdt" else 0.2}  # fmt: skip
     return study_run(f"{label}-study-{seed}{language}", label, eps, config, language)
@@ -141,12 +142,34 @@ def test_the_budget_table_sets_a_longer_run_against_the_same_seeds_of_its_study_
     assert "### Training budget" in readme
     line = next(ln for ln in readme.splitlines() if ln.startswith("| MDT · LIBERO-Object |"))
     cells = [c.strip() for c in line.strip("|").split("|")]
-    assert cells[1] == "0" and cells[2].startswith("50.0 [") and cells[3].startswith("80.0 [")
-    diff, lo, hi = (float(x) for x in cells[4].replace("[", "").replace("]", "").replace(",", "").split())
+    assert cells[1] == "0" and cells[2] == "same" and cells[3].startswith("50.0 [") and cells[4].startswith("80.0 [")
+    diff, lo, hi = (float(x) for x in cells[5].replace("[", "").replace("]", "").replace(",", "").split())
     assert diff == pytest.approx(30.0) and 0 < lo < diff < hi
     assert "### Training budget" not in lb.build(results[:2])["README.md"]
     line = next(ln for ln in readme.splitlines() if ln.startswith("| LIBERO-Object | 80.0 (1 seed)"))
     assert "### 16000 training steps" in readme and line.count("—") == 0  # MDT's cell; no MuGIL 16k row yet
+
+
+def test_arms_trained_on_another_draw_of_a_suites_demos_are_marked_and_listed():
+    results = [
+        _run("mdt", 0, {"LIBERO-Goal": 10, "LIBERO-Object": 14}, demos="goal-a"),
+        _run("mugil", 0, {"LIBERO-Goal": 12, "LIBERO-Object": 16}, demos="goal-a"),
+        _run("mdt-16k", 0, {"LIBERO-Goal": 16}, demos="goal-b"),  # a later unit made the suite's demos again
+        _run("mugil-16k", 0, {"LIBERO-Goal": 15}, demos="goal-b"),
+    ]
+    readme = lb.build(results)["README.md"]
+    main = readme.split("## MDT vs MuGIL (study protocol)")[1].split("###")[0]
+    assert OTHER_DEMOS not in main  # MDT and MuGIL on the same demos
+    budget = readme.split("### Training budget")[1].split("###")[0]
+    (line,) = [ln for ln in budget.splitlines() if ln.startswith("| MDT · LIBERO-Goal |")]
+    assert line.split("|")[3].strip() == "other draw"
+    data = readme.split("### Training data")[1].split("##")[0]
+    assert "| LIBERO-Goal | `goal-a` | mdt s0, mugil s0 |" in data
+    assert "| LIBERO-Goal | `goal-b` | mdt-16k s0, mugil-16k s0 |" in data
+    mixed = [*results[:1], _run("mugil", 0, {"LIBERO-Goal": 12}, demos="goal-b")]
+    line = next(ln for ln in lb.build(mixed)["README.md"].splitlines() if ln.startswith("| LIBERO-Goal |"))
+    assert line.rstrip(" |").endswith(OTHER_DEMOS)  # MuGIL − MDT across two draws says so
+    assert "### Training data" not in lb.build(results[:2])["README.md"]  # one draw per suite: nothing to list
 
 
 def test_sal_on_minus_off_and_the_16000_step_plots_appear_where_both_arms_were_measured():
