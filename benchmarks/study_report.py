@@ -32,7 +32,7 @@ LONG_METHODS = tuple(m + LONG for m in METHODS)
 """The study's main arms trained for 16000 steps (the training-budget probe, becoming the study's budget)."""
 SAL_PAIRS = (("mugil", "mugil-nosal"), ("mugil" + LONG, "mugil-nosal" + LONG))
 """(SAL on, SAL off) at each budget: the comparison tables' ``SAL on − off`` column."""
-BUDGET_PAIRS = (*((m, m + LONG) for m in METHODS), ("mugil-sal0.1", "mugil-sal0.1" + LONG))
+BUDGET_PAIRS = (*((m, m + LONG) for m in (*METHODS, "mugil-sal0.05", "mugil-sal0.1", "mugil-salobs")),)
 """(study arm, the same arm trained 4x longer): the training-budget table."""
 ROBUSTNESS_PAIRS = (("mdt", "mugil"), ("mdt" + LONG, "mugil" + LONG))
 """(MDT, MuGIL) at each budget: the perturbation table's MuGIL − MDT on each variant and on its base suite."""
@@ -43,7 +43,9 @@ PLOT = "study-stagewise-{suite}.png"
 LONG_PLOT = "study16k-stagewise-{suite}.png"
 """File name pattern of the 16000-step arms' stage-wise plots."""
 _NAMES = {"mdt": "MDT", "mugil-nosal": "MuGIL (mixed language)", "mugil": "MuGIL (mixed language + SAL)",
+          "mugil-sal0.05": "MuGIL (mixed language + SAL, λ = 0.05)",
           "mugil-sal0.1": "MuGIL (mixed language + SAL, λ = 0.1)",
+          "mugil-salobs": "MuGIL (mixed language + SAL on the observation tokens)",
           "mdt-rgb64": "MDT, 64 px agentview", "mugil-rgb64": "MuGIL, 64 px agentview"}  # fmt: skip
 _NAMES.update({m + LONG: _NAMES[m] for m, _ in BUDGET_PAIRS})
 
