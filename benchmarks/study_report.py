@@ -32,7 +32,7 @@ LONG_METHODS = tuple(m + LONG for m in METHODS)
 """The study's main arms trained for 16000 steps (the training-budget probe, becoming the study's budget)."""
 SAL_PAIRS = (("mugil", "mugil-nosal"), ("mugil" + LONG, "mugil-nosal" + LONG))
 """(SAL on, SAL off) at each budget: the comparison tables' ``SAL on − off`` column."""
-BUDGET_PAIRS = (*((m, m + LONG) for m in (*METHODS, "mugil-sal0.05", "mugil-sal0.1", "mugil-salobs")),)
+BUDGET_PAIRS = tuple((m, m + LONG) for m in (*METHODS, "mugil-sal0.05", "mugil-sal0.1", "mugil-salobs"))
 """(study arm, the same arm trained 4x longer): the training-budget table."""
 ROBUSTNESS_PAIRS = (("mdt", "mugil"), ("mdt" + LONG, "mugil" + LONG))
 """(MDT, MuGIL) at each budget: the perturbation table's MuGIL − MDT on each variant and on its base suite."""
@@ -208,14 +208,15 @@ def _budget_lines(main: dict[str, Row]) -> list[str]:
 
 def _demo_lines(main: dict[str, Row]) -> list[str]:
     """Which arms and seeds were trained on which demo set of each suite (by the sets' digests)."""
-    body = []
+    body, several = [], False
     for s in EVAL_SUITES:
         trained: dict[str, list[str]] = {}
         for label, row in sorted(main.items()):
             for seed in sorted((k for k in row.seeds if (k, s) in row.demos), key=lambda k: (k is None, k)):
                 trained.setdefault(row.demos[seed, s], []).append(f"{label} s{seed}")
         body += [[s, f"`{digest[:10]}`", ", ".join(jobs)] for digest, jobs in trained.items()]
-    if not any(len([r for r in body if r[0] == s]) > 1 for s in EVAL_SUITES):
+        several = several or len(trained) > 1
+    if not several:
         return []
     return [
         "### Training data",
