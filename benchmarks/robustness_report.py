@@ -15,7 +15,7 @@ from collections.abc import Sequence
 
 from benchmarks.comparison import bootstrap_difference
 from benchmarks.results import EpisodeRecord
-from benchmarks.rows import Row
+from benchmarks.rows import Rate, Row
 from benchmarks.tables import episodes_stage_plot, markdown_table
 from mugil_envs.tasks.suites import ROBUSTNESS_SUITES, base_suite
 
@@ -24,27 +24,36 @@ __all__ = ["robustness_files", "robustness_section", "variants_measured"]
 
 def variants_measured(rows: Sequence[Row]) -> list[str]:
     """The robustness variants some row has episodes of, and of their base suite too, in table order."""
-    return [v for v in ROBUSTNESS_SUITES if any(r.rate(v) and r.rate(base_suite(v)) for r in rows)]
+    return [v for v in ROBUSTNESS_SUITES if _measured(rows, v)]
 
 
 def _as_base(episodes: Sequence[EpisodeRecord], base: str) -> list[EpisodeRecord]:
     return [dataclasses.replace(e, suite=base) for e in episodes]
 
 
-def _cell(row: Row, suite: str) -> str:
-    rate = row.rate(suite)
-    lo, hi = rate.interval_pct
-    return f"{rate.pct:.1f} [{lo:.1f}, {hi:.1f}] n={rate.n}"
+def _paired(row: Row, variant: str) -> tuple[list[EpisodeRecord], list[EpisodeRecord]]:
+    """``row``'s base-suite and ``variant`` episodes, both from the training seeds evaluated on ``variant``.
+
+    A row that pools several seeds on its base suite but was perturbed with only some of them is
+    compared on those checkpoints alone, so the drop is measured on the same models.
+    """
+    seeds = row.seeds_on(variant)
+    return row.seed_episodes(base_suite(variant), seeds), row.seed_episodes(variant, seeds)
 
 
-def _drop(row: Row, variant: str) -> str:
-    base = base_suite(variant)
-    perturbed = _as_base(row.suite_episodes(variant), base)
+def _drop(base: Sequence[EpisodeRecord], variant: Sequence[EpisodeRecord]) -> str:
+    perturbed = _as_base(variant, base[0].suite)
     try:
-        diff, lo, hi = bootstrap_difference(row.suite_episodes(base), perturbed)
+        diff, lo, hi = bootstrap_difference(base, perturbed)
     except ValueError:  # the two cover different task ids: no paired interval
-        return f"{row.rate(base).pct - row.rate(variant).pct:+.1f} (tasks differ: no interval)"
+        return f"{Rate.of(base).pct - Rate.of(variant).pct:+.1f} (tasks differ: no interval)"
     return f"{diff:+.1f} [{lo:+.1f}, {hi:+.1f}]"
+
+
+def _measured(rows: Sequence[Row], variant: str) -> list[tuple[Row, list[EpisodeRecord], list[EpisodeRecord]]]:
+    """(row, its base episodes, its variant episodes) for each row with both, from the same seeds."""
+    pairs = [(row, *_paired(row, variant)) for row in rows]
+    return [(row, base, perturbed) for row, base, perturbed in pairs if base and perturbed]
 
 
 def robustness_section(rows: Sequence[Row]) -> list[str]:
@@ -54,14 +63,14 @@ def robustness_section(rows: Sequence[Row]) -> list[str]:
         return []
     body = []
     for variant in variants:
-        for row in rows:
-            if row.rate(variant) and row.rate(base_suite(variant)):
-                body.append([f"[{variant}]({variant}.md)", row.name, _cell(row, base_suite(variant)),
-                             _cell(row, variant), _drop(row, variant)])  # fmt: skip
+        for row, base, perturbed in _measured(rows, variant):
+            body.append([f"[{variant}]({variant}.md)", row.name, Rate.of(base).cell(), Rate.of(perturbed).cell(),
+                         _drop(base, perturbed)])  # fmt: skip
     return [
         "## Robustness (LIBERO-PRO perturbations)",
         "",
-        "Each row on a perturbed suite against its own episodes of the base suite: success (%) with its "
+        "Each row on a perturbed suite against its own episodes of the base suite, both from the training "
+        "seeds evaluated on the variant: success (%) with its "
         "95% Wilson interval, and the drop in points (base - perturbed) with a 95% bootstrap interval over "
         "tasks and episodes (task k of a variant paired with task k of its base). The plots put each row's "
         "base and perturbed stage-wise curves on the same axes.",
@@ -79,9 +88,8 @@ def robustness_files(rows: Sequence[Row]) -> dict[str, bytes]:
     for variant in variants_measured(rows):
         base = base_suite(variant)
         curves = []
-        for row in rows:
-            if row.rate(variant) and row.rate(base):
-                curves.append((f"{row.name}, {base}: {row.rate(base).pct:.1f}%", row.suite_episodes(base)))
-                curves.append((f"{row.name}, {variant}: {row.rate(variant).pct:.1f}%", row.suite_episodes(variant)))
+        for row, on_base, perturbed in _measured(rows, variant):
+            for suite, episodes in ((base, on_base), (variant, perturbed)):
+                curves.append((f"{row.name}, {suite}: {Rate.of(episodes).pct:.1f}%", episodes))
         files[f"robustness-stagewise-{variant}.png"] = episodes_stage_plot(curves, f"{variant} against {base}")
     return files

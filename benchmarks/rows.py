@@ -52,6 +52,11 @@ class Rate:
     successes: int
     n: int
 
+    @classmethod
+    def of(cls, episodes: Sequence[EpisodeRecord]) -> Rate:
+        """The successes among ``episodes`` (at least one)."""
+        return cls(sum(e.success for e in episodes), len(episodes))
+
     @property
     def pct(self) -> float:
         """Success rate in percent."""
@@ -104,10 +109,18 @@ class Row:
         """This row's episodes of ``suite``."""
         return [e for e in self.episodes if e.suite == suite]
 
+    def seeds_on(self, suite: str) -> list[Any]:
+        """The training seeds with episodes of ``suite``, in :attr:`seeds` order."""
+        return [k for k, eps in self.seeds.items() if any(e.suite == suite for e in eps)]
+
+    def seed_episodes(self, suite: str, seeds: Iterable[Any]) -> list[EpisodeRecord]:
+        """This row's episodes of ``suite`` from the training ``seeds`` (in their order)."""
+        return [e for k in seeds for e in self.seeds.get(k, ()) if e.suite == suite]
+
     def rate(self, suite: str) -> Rate | None:
         """Pooled success over the suite's episodes (``None`` if none)."""
         eps = self.suite_episodes(suite)
-        return Rate(sum(e.success for e in eps), len(eps)) if eps else None
+        return Rate.of(eps) if eps else None
 
     def demo_sets(self, suites: Iterable[str], seeds: Iterable[Any] | None = None) -> frozenset[str]:
         """The digests of the demos this row's ``seeds`` (default: all) were trained on for ``suites``."""
@@ -121,7 +134,7 @@ class Row:
         for seed in sorted(self.seeds, key=lambda s: (s is None, s)):
             eps = [e for e in self.seeds[seed] if e.suite == suite]
             if eps:
-                out.append(Rate(sum(e.success for e in eps), len(eps)))
+                out.append(Rate.of(eps))
         return out
 
     def average(self) -> tuple[float | None, Rate | None]:

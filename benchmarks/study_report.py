@@ -148,8 +148,9 @@ def study_section(rows: Sequence[Row]) -> list[str]:
         body = []
         for m, s in pairs:
             guided = predicted[m].suite_episodes(s)
-            coarse = [e for seed in predicted[m].seeds for e in main[m].seeds.get(seed, []) if e.suite == s]
-            body.append([f"{m} · {s}", predicted[m].rate(s).cell(), _rate(coarse).cell(), _difference(guided, coarse)])
+            coarse = main[m].seed_episodes(s, predicted[m].seeds)
+            body.append([f"{m} · {s}", predicted[m].rate(s).cell(), Rate.of(coarse).cell(),
+                         _difference(guided, coarse)])  # fmt: skip
         lines += [
             "### Language at evaluation: `predicted` vs `coarse`",
             "",
@@ -190,8 +191,8 @@ def _budget_lines(main: dict[str, Row]) -> list[str]:
             if a and b:
                 shared = _shared_seeds(main[long], main[short])
                 demos = "same" if _same_demos(main[long], main[short], [s], shared) else "other draw"
-                body.append([f"{_NAMES[short]} · {s}", ", ".join(map(str, shared)), demos, _rate(b).cell(),
-                             _rate(a).cell(), _difference(a, b)])  # fmt: skip
+                body.append([f"{_NAMES[short]} · {s}", ", ".join(map(str, shared)), demos, Rate.of(b).cell(),
+                             Rate.of(a).cell(), _difference(a, b)])  # fmt: skip
     if not body:
         return []
     return [
@@ -238,8 +239,7 @@ def _shared_seeds(a: Row, b: Row) -> list[int]:
 def _seed_episodes(a: Row, b: Row, suite: str) -> tuple[list[EpisodeRecord], list[EpisodeRecord]]:
     """``a``'s and ``b``'s episodes of ``suite`` from the training seeds both have."""
     seeds = _shared_seeds(a, b)
-    return ([e for k in seeds for e in a.seeds[k] if e.suite == suite],
-            [e for k in seeds for e in b.seeds[k] if e.suite == suite])  # fmt: skip
+    return a.seed_episodes(suite, seeds), b.seed_episodes(suite, seeds)
 
 
 def _perturbation_lines(main: dict[str, Row]) -> list[str]:
@@ -248,33 +248,32 @@ def _perturbation_lines(main: dict[str, Row]) -> list[str]:
     for mdt, mugil in ROBUSTNESS_PAIRS:
         if mdt not in main or mugil not in main:
             continue
-        on_base: dict[str, str] = {}  # base suite -> its difference (one bootstrap for all its variants)
+        on_base: dict[tuple, str] = {}  # (base suite, seeds) -> its difference (one bootstrap per pair)
         for variant in ROBUSTNESS_SUITES:
-            a, b = _seed_episodes(main[mugil], main[mdt], variant)
-            base = base_suite(variant)
-            if not (a and b):
+            seeds = [k for k in _shared_seeds(main[mugil], main[mdt])
+                     if k in main[mugil].seeds_on(variant) and k in main[mdt].seeds_on(variant)]  # fmt: skip
+            if not seeds:
                 continue
-            if base not in on_base:
-                base_a, base_b = _seed_episodes(main[mugil], main[mdt], base)
-                on_base[base] = _difference(base_a, base_b) if base_a and base_b else ""
-            if on_base[base]:
-                body.append([f"{variant} · {mdt} vs {mugil}", _rate(b).cell(), _rate(a).cell(), _difference(a, b),
-                             on_base[base]])  # fmt: skip
+            a, b = main[mugil].seed_episodes(variant, seeds), main[mdt].seed_episodes(variant, seeds)
+            key = (base_suite(variant), tuple(seeds))
+            if key not in on_base:
+                base_a, base_b = (main[mugil].seed_episodes(key[0], seeds), main[mdt].seed_episodes(key[0], seeds))
+                on_base[key] = _difference(base_a, base_b) if base_a and base_b else ""
+            if on_base[key]:
+                body.append([f"{variant} · {mdt} vs {mugil}", Rate.of(b).cell(), Rate.of(a).cell(), _difference(a, b),
+                             on_base[key]])  # fmt: skip
     if not body:
         return []
     return [
         "### Under perturbation (LIBERO-PRO)",
         "",
         "The same checkpoints evaluated on perturbed suites (`benchmarks.study --robustness`, 10 rollouts per "
-        "task): MuGIL − MDT there, beside MuGIL − MDT on the base suite, for the training seeds both arms have.",
+        "task): MuGIL − MDT there, beside MuGIL − MDT on the base suite, both from the training seeds that "
+        "both arms have on the variant.",
         "",
         markdown_table(["Variant · arms", "MDT", "MuGIL", "MuGIL − MDT", "MuGIL − MDT on the base suite"], body),
         "",
     ]
-
-
-def _rate(episodes: Sequence[EpisodeRecord]) -> Rate:
-    return Rate(sum(e.success for e in episodes), len(episodes))
 
 
 def _plot(suite: str, rows: dict[str, Row], methods: Sequence[str], budget: str) -> bytes:

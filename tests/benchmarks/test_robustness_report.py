@@ -54,6 +54,22 @@ def test_a_checkpoint_on_a_variant_gets_its_drop_interval_page_and_overlaid_curv
     assert "[LIBERO-Object-swap](LIBERO-Object-swap.md)" in readme
 
 
+def test_the_drop_compares_the_checkpoints_that_were_perturbed_not_every_seed_on_the_base_suite():
+    seed1 = {"arm": "mdt", "seed": 1}
+    results = [
+        _run("mdt-base", _episodes("LIBERO-Object", 16)),
+        _run("mdt-swap", _episodes("LIBERO-Object-swap", 4)),
+        study_run("mdt-base-s1", "mdt", _episodes("LIBERO-Object", 6), seed1),  # seed 1: base suite only
+    ]
+    rows = lb.rows_from(results)
+    assert len(rows) == 1 and rows[0].rate("LIBERO-Object").n == 400  # the row pools both seeds
+    readme = lb.build(results)["README.md"]
+    line = next(ln for ln in readme.splitlines() if ln.startswith("| [LIBERO-Object-swap](LIBERO-Object-swap.md)"))
+    cells = [c.strip() for c in line.strip("|").split("|")]
+    assert cells[2].startswith("80.0 [") and cells[2].endswith("n=200")  # seed 0's base episodes alone
+    assert cells[4].startswith("+60.0 [")  # not 55 - 20 = +35 from the pooled base suite
+
+
 def test_no_variant_episodes_no_section():
     files = lb.build([_run("mdt-base", _episodes("LIBERO-Object", 16))])
     assert "Robustness" not in files["README.md"] and not any(f.startswith("robustness-") for f in files)

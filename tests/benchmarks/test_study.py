@@ -193,6 +193,7 @@ def test_mugil_minus_mdt_on_a_perturbed_suite_stands_beside_the_same_difference_
         _run("mdt-16k", 0, {"LIBERO-Object": 19, "LIBERO-Object-swap": 5}),
         _run("mugil-16k", 0, {"LIBERO-Object": 15, "LIBERO-Object-swap": 10}),
         _run("mugil-16k", 1, {"LIBERO-Object": 0, "LIBERO-Object-swap": 0}),  # a seed MDT lacks: left out
+        _run("mdt-16k", 1, {"LIBERO-Object": 20}),  # both have seed 1, but MDT's is not perturbed: left out too
     ]
     readme = lb.build(results)["README.md"]
     section = readme.split("### Under perturbation (LIBERO-PRO)")[1].split("##")[0]
