@@ -98,6 +98,9 @@ class PickPlace:
         height = 2 * g.half[2]
         if g.width > 0.07 and height > g.width:  # tall and wider than the grip (a moka pot): its handle
             return self.handle_pose(obj)
+        bar = self.handle_bar(obj) if g.width > 0.07 else None
+        if bar is not None:  # wide, with a long handle sticking out (a frying pan): the handle
+            return bar
         if g.width > 0.07:  # wider than the open gripper (bowls, plates, mugs): a rim point clear of neighbours
             depth = min(0.02, 0.5 * height)
             rims = self.rim_poses(obj, top - depth)
@@ -107,6 +110,36 @@ class PickPlace:
             return self.wall_point(obj, point + [0, 0, depth], depth), yaw
         point = np.array([g.centre[0], g.centre[1], top - min(0.03, 0.5 * height)])
         return point + self.clearance_shift(obj, point, g), g.narrow_yaw
+
+    def handle_bar(self, obj: str) -> tuple[np.ndarray, float] | None:
+        """(grasp point, finger yaw) on a long handle that sticks out of the object, else ``None``.
+
+        A handle bar is one collision geom narrower than the open fingers (4 cm), at least 6 cm
+        long, reaching 5 cm or more beyond the footprint of the object's other geoms: a frying
+        pan's. The fingers close across it 3 cm out from where it leaves that footprint, where
+        the held weight twists the grip least, at its centre line. A mug's handle is shorter.
+        """
+        scene = self.scene
+        model, data = scene.model, scene.data
+        geoms = scene.collision_geoms(scene.base.obj_body_id[obj], descendants=False)
+        parts = [geom_points(model, data, g) for g in geoms]
+        for k, bar in enumerate(parts):
+            rest = [p for i, p in enumerate(parts) if i != k]
+            if not rest:
+                return None
+            middle = bar[:, :2].mean(0)
+            axis = np.linalg.svd(bar[:, :2] - middle, full_matrices=False)[2][0]  # the long horizontal axis
+            along, across = (bar[:, :2] - middle) @ axis, (bar[:, :2] - middle) @ [-axis[1], axis[0]]
+            if np.ptp(along) < 0.06 or np.ptp(across) > 0.04:
+                continue
+            others = (np.concatenate(rest)[:, :2] - middle) @ axis
+            for sign in (1.0, -1.0):  # the bar's two directions: does it leave the others' footprint that way?
+                edge = float((sign * others).max())
+                if float((sign * along).max()) - edge >= 0.05:
+                    at = sign * (edge + 0.03)
+                    slope, height = np.polyfit(along, bar[:, 2], 1)  # its centre line, rising or level
+                    return np.array([*(middle + at * axis), slope * at + height]), yaw_across(axis)
+        return None
 
     def rim_poses(self, obj: str, z: float) -> list[tuple[np.ndarray, float]]:
         """Grasp poses on the rim at height ``z``, fingers radial; the side nearest the robot first.

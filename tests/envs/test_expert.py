@@ -22,6 +22,7 @@ CASES = {
     "handle_grasp": ("LIBERO-10", 2, "turn", 0),  # knob, then the moka pot held by its handle
     "side_entry": ("LIBERO-10", 9, "press", 1),  # the mug slid into the microwave, then the door shut
     "under_drawer": ("LIBERO-Goal", 3, "pull", 0),  # the drawer opened over the bowl, then the bowl put inside
+    "pan_handle": ("LIBERO-10-task", 2, "transport", 0),  # the frying pan held by its long handle
 }
 
 
@@ -89,6 +90,31 @@ def test_overhang_escape_only_under_an_open_drawer(opening):
         assert under, "the open drawer lies over the bowl or the hand"
         assert 0.0 < np.linalg.norm(shift) <= 0.16
         assert not any(overlap(c + shift, h, box) for c, h in parts for box in boxes), "shifted clear of the drawer"
+
+
+def test_only_a_long_handle_sticking_out_is_held_as_a_handle_bar():
+    """A frying pan's handle is found and gripped across, near the pan; a bowl and a mug have no handle bar."""
+    from mugil_envs.expert import ScriptedExpert
+    from mugil_envs.expert.geometry import object_geometry
+
+    cases = [("LIBERO-10-task", 2, "chefmate_8_frypan_1"), ("LIBERO-10", 4, "white_yellow_mug_1"),
+             ("LIBERO-Goal", 3, "akita_black_bowl_1")]  # fmt: skip
+    found = {}
+    for suite, task_id, obj in cases:
+        env = gym.make(f"MuGIL/{suite}", task_id=task_id, obs_mode="state")
+        try:
+            env.reset(seed=0, options={"init_state": 0})
+            expert = ScriptedExpert(env.unwrapped)
+            found[obj] = expert.pick_place.handle_bar(obj), object_geometry(env.unwrapped.scene, obj)
+        finally:
+            env.close()
+    (point, yaw), pan = found["chefmate_8_frypan_1"]
+    assert found["white_yellow_mug_1"][0] is None and found["akita_black_bowl_1"][0] is None
+    off = point[:2] - pan.centre[:2]
+    assert np.all(np.abs(point - pan.centre) <= pan.half), "the grip point is on the pan"
+    assert np.linalg.norm(off) > 0.07, "out on the handle, away from the pan's middle"
+    fingers = np.array([np.cos(yaw), np.sin(yaw)])
+    assert abs(fingers @ off) / np.linalg.norm(off) < 0.2, "the finger line lies across the handle"
 
 
 def test_a_slipped_object_is_picked_again():
