@@ -288,14 +288,19 @@ def capture_versions() -> dict[str, str | None]:
 
 
 def capture_git(repo: str | os.PathLike | None = None) -> dict[str, Any]:
-    """``{"commit": sha or None, "dirty": bool or None}`` of the git tree at ``repo`` (default: this package's)."""
+    """``{"commit": sha or None, "dirty": bool or None}`` of the git tree at ``repo`` (default: this package's).
+
+    ``dirty`` says whether a tracked file outside ``leaderboard/`` differs from the commit: the
+    leaderboard's result files and pages are what runs write, not what they run, so rerunning a
+    result in place (its old file removed) still records the clean commit it ran.
+    """
     cwd = Path(repo) if repo is not None else Path(__file__).resolve().parents[1]
     try:
         commit = subprocess.run(
             ["git", "rev-parse", "HEAD"], cwd=cwd, capture_output=True, text=True, check=True, timeout=10
         ).stdout.strip()
         status = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
+            ["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)leaderboard"],
             cwd=cwd,
             capture_output=True,
             text=True,
