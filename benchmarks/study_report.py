@@ -250,8 +250,8 @@ def _perturbation_lines(main: dict[str, Row]) -> list[str]:
             continue
         on_base: dict[tuple, str] = {}  # (base suite, seeds) -> its difference (one bootstrap per pair)
         for variant in ROBUSTNESS_SUITES:
-            seeds = [k for k in _shared_seeds(main[mugil], main[mdt])
-                     if k in main[mugil].seeds_on(variant) and k in main[mdt].seeds_on(variant)]  # fmt: skip
+            on_variant = set(main[mdt].seeds_on(variant))
+            seeds = [k for k in main[mugil].seeds_on(variant) if k in on_variant]  # both arms perturbed
             if not seeds:
                 continue
             a, b = main[mugil].seed_episodes(variant, seeds), main[mdt].seed_episodes(variant, seeds)

@@ -98,10 +98,10 @@ class PickPlace:
         height = 2 * g.half[2]
         if g.width > 0.07 and height > g.width:  # tall and wider than the grip (a moka pot): its handle
             return self.handle_pose(obj)
-        bar = self.handle_bar(obj) if g.width > 0.07 else None
-        if bar is not None:  # wide, with a long handle sticking out (a frying pan): the handle
-            return bar
-        if g.width > 0.07:  # wider than the open gripper (bowls, plates, mugs): a rim point clear of neighbours
+        if g.width > 0.07:  # wider than the open gripper
+            if (bar := self.handle_bar(obj)) is not None:  # with a long handle sticking out (a frying pan)
+                return bar
+            # bowls, plates, mugs: a rim point clear of neighbours
             depth = min(0.02, 0.5 * height)
             rims = self.rim_poses(obj, top - depth)
             point, yaw = self.clearest(obj, rims, margin=-0.005)  # the near side unless blocked
@@ -123,10 +123,10 @@ class PickPlace:
         model, data = scene.model, scene.data
         geoms = scene.collision_geoms(scene.base.obj_body_id[obj], descendants=False)
         parts = [geom_points(model, data, g) for g in geoms]
+        if len(parts) < 2:  # a lone geom has nothing to stick out of
+            return None
         for k, bar in enumerate(parts):
             rest = [p for i, p in enumerate(parts) if i != k]
-            if not rest:
-                return None
             middle = bar[:, :2].mean(0)
             axis = np.linalg.svd(bar[:, :2] - middle, full_matrices=False)[2][0]  # the long horizontal axis
             along, across = (bar[:, :2] - middle) @ axis, (bar[:, :2] - middle) @ [-axis[1], axis[0]]
