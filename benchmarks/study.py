@@ -112,8 +112,8 @@ ARMS: tuple[Arm, ...] = (
     Arm("mugil-sal0.1", "mugil", {"sal_weight": 0.1}, _OBJECT_10, (0,), "SAL sensitivity: lambda 0.1"),
     Arm("mugil-salobs", "mugil", {"sal_input": "observation"}, _OBJECT_10, (0,),
         "SAL's head reads the observation tokens only (not the language token)"),
-    Arm("mdt-16k", "mdt", LONG, _ALL, (0,), "training budget: MDT, 16000 steps (4x)"),
-    Arm("mugil-16k", "mugil", LONG, _ALL, (0,), "training budget: MuGIL, 16000 steps (4x)"),
+    Arm("mdt-16k", "mdt", LONG, _ALL, SEEDS, "training budget: MDT, 16000 steps (4x)"),
+    Arm("mugil-16k", "mugil", LONG, _ALL, SEEDS, "training budget: MuGIL, 16000 steps (4x)"),
     Arm("mugil-nosal-16k", "mugil", {**LONG, "sal_weight": 0.0}, _ALL, (0,),
         "training budget: MuGIL with SAL off, 16000 steps"),
     Arm("mugil-sal0.1-16k", "mugil", {**LONG, "sal_weight": 0.1}, _OBJECT_10, (0,),
@@ -155,6 +155,10 @@ def jobs(suites: tuple[str, ...] = _ALL, arms: tuple[str, ...] | None = None,
     if unknown:
         raise ValueError(f"unknown study arms {unknown}; known: {list(by_name)}")
     chosen = [by_name[a] for a in arms] if arms else list(ARMS)
+    missing = sorted(set(seeds or ()) - {s for a in chosen for s in a.seeds})
+    if missing:
+        have = {a.name: list(a.seeds) for a in chosen}
+        raise ValueError(f"no chosen arm has training seed(s) {missing}; each arm's seeds: {have}")
     out = []
     for suite in suites:
         suite_jobs = [Job(suite, arm, s) for arm in chosen if suite in arm.suites for s in arm.seeds

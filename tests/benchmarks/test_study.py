@@ -26,6 +26,8 @@ def test_jobs_cover_every_arm_and_put_first_seeds_first():
     assert [j.key for j in jobs(("LIBERO-10",), arms=("mugil",), seeds=(1,))] == ["LIBERO-10-mugil-s1"]
     with pytest.raises(ValueError, match="unknown study arms \\['ppo'\\]; known: \\['mdt'"):
         jobs(arms=("ppo",))
+    with pytest.raises(ValueError, match="no chosen arm has training seed\\(s\\) \\[1\\]; each arm's seeds: "):
+        jobs(arms=("mugil-nosal",), seeds=(1,))  # not a silent empty study
 
 
 def _episodes(suite: str, successes_per_task: list[int], rollouts: int = 20) -> list[EpisodeRecord]:
