@@ -4,6 +4,8 @@ For every row with episodes on a robustness variant (``MuGIL/LIBERO-Object-swap`
 variant's base suite, one table line: the base and perturbed success (Wilson intervals), and the
 drop in points, base - perturbed, with a 95% bootstrap interval over tasks and episodes (task ``k``
 of a variant is paired with task ``k`` of its base suite: :func:`benchmarks.comparison.bootstrap_difference`).
+A variant whose tasks are not its base suite's in the same order (LIBERO-PRO's distractor scenes built
+elsewhere: :func:`mugil_envs.tasks.suites.paired_with_base`) gets the drop without an interval.
 Per variant, one stage-wise plot puts each row's base and perturbed curves on the same axes, so the
 stage at which a perturbation breaks a policy is where its two curves part.
 """
@@ -17,7 +19,7 @@ from benchmarks.comparison import bootstrap_difference
 from benchmarks.results import EpisodeRecord
 from benchmarks.rows import Rate, Row
 from benchmarks.tables import episodes_stage_plot, markdown_table
-from mugil_envs.tasks.suites import ROBUSTNESS_SUITES, base_suite
+from mugil_envs.tasks.suites import ROBUSTNESS_SUITES, base_suite, paired_with_base
 
 __all__ = ["robustness_files", "robustness_section", "variants_measured"]
 
@@ -42,6 +44,8 @@ def _paired(row: Row, variant: str) -> tuple[list[EpisodeRecord], list[EpisodeRe
 
 
 def _drop(base: Sequence[EpisodeRecord], variant: Sequence[EpisodeRecord]) -> str:
+    if not paired_with_base(variant[0].suite):
+        return f"{Rate.of(base).pct - Rate.of(variant).pct:+.1f} (other tasks: no paired interval)"
     perturbed = _as_base(variant, base[0].suite)
     try:
         diff, lo, hi = bootstrap_difference(base, perturbed)
@@ -72,7 +76,8 @@ def robustness_section(rows: Sequence[Row]) -> list[str]:
         "Each row on a perturbed suite against its own episodes of the base suite, both from the training "
         "seeds evaluated on the variant: success (%) with its "
         "95% Wilson interval, and the drop in points (base - perturbed) with a 95% bootstrap interval over "
-        "tasks and episodes (task k of a variant paired with task k of its base). The plots put each row's "
+        "tasks and episodes (task k of a variant paired with task k of its base; a variant built in another scene, "
+        "with other tasks, has no interval). The plots put each row's "
         "base and perturbed stage-wise curves on the same axes.",
         "",
         markdown_table(["Variant", "Method", "Base suite", "Perturbed", "Drop (points)"], body),

@@ -9,7 +9,9 @@
 * **Models.** The ``quick`` training preset (:mod:`agents.mdt.config`), the same network for every
   arm; an arm changes only what the paper's method and ablations change (:data:`ARMS`).
 * **Evaluation.** 20 rollouts per task (n = 200 per suite), the suite step limits, 10 settle
-  steps, coarse language (LIBERO-10's MuGIL also with ``predicted``), run seed 0.
+  steps, coarse language, run seed 0. Diagnostics on the same checkpoints: LIBERO-10's MuGIL also
+  with ``predicted`` language, and the 16000-step MuGIL on LIBERO-Goal and LIBERO-Object also with
+  ``oracle-fine`` (the fine instruction of the tracked stage: does it fail at reading the coarse one?).
 
 ## Units
 
@@ -113,7 +115,8 @@ ARMS: tuple[Arm, ...] = (
     Arm("mugil-salobs", "mugil", {"sal_input": "observation"}, _OBJECT_10, (0,),
         "SAL's head reads the observation tokens only (not the language token)"),
     Arm("mdt-16k", "mdt", LONG, _ALL, SEEDS, "training budget: MDT, 16000 steps (4x)"),
-    Arm("mugil-16k", "mugil", LONG, _ALL, SEEDS, "training budget: MuGIL, 16000 steps (4x)"),
+    Arm("mugil-16k", "mugil", LONG, _ALL, SEEDS, "training budget: MuGIL, 16000 steps (4x)",
+        {"LIBERO-Goal": ("coarse", "oracle-fine"), "LIBERO-Object": ("coarse", "oracle-fine")}),
     Arm("mugil-nosal-16k", "mugil", {**LONG, "sal_weight": 0.0}, _ALL, (0,),
         "training budget: MuGIL with SAL off, 16000 steps"),
     Arm("mugil-sal0.1-16k", "mugil", {**LONG, "sal_weight": 0.1}, _OBJECT_10, (0,),
@@ -268,11 +271,28 @@ def _finished(results: Path) -> set[tuple[str, str, int, str]]:
             for suite in run.protocol["tasks"]}  # fmt: skip
 
 
-def _done(job: Job, finished: set[tuple[str, str, int, str]], robustness: bool = False) -> bool:
-    """Whether every result of ``job`` is in ``finished`` (:func:`_finished`)."""
+def _wanted(job: Job, robustness: bool = False) -> list[tuple[str, str]]:
+    """``(suite, language)`` of every result ``job`` makes."""
     wanted = [(job.suite, lang) for lang in job.arm.languages_for(job.suite)]
-    wanted += [(variant, "coarse") for variant in robustness_variants(job.suite)] if robustness else []
-    return all((job.arm.name, suite, job.seed, lang) in finished for suite, lang in wanted)
+    return wanted + ([(variant, "coarse") for variant in robustness_variants(job.suite)] if robustness else [])
+
+
+def _missing(job: Job, finished: set[tuple[str, str, int, str]], robustness: bool = False) -> list[tuple[str, str]]:
+    """:func:`_wanted` results of ``job`` that are not in ``finished`` (:func:`_finished`)."""
+    return [(s, lang) for s, lang in _wanted(job, robustness) if (job.arm.name, s, job.seed, lang) not in finished]
+
+
+def _done(job: Job, finished: set[tuple[str, str, int, str]], robustness: bool = False) -> bool:
+    """Whether every result of ``job`` is in ``finished``."""
+    return not _missing(job, finished, robustness)
+
+
+def _list_line(job: Job, finished: set[tuple[str, str, int, str]], robustness: bool = False) -> str:
+    """``done``/``to do``, the job and its arm; a job with some results names the evaluations it lacks."""
+    missing = _missing(job, finished, robustness)
+    partly = 0 < len(missing) < len(_wanted(job, robustness))
+    lacks = f"; lacks {', '.join(f'{s} {lang}' for s, lang in missing)}" if partly else ""
+    return f"{'to do' if missing else 'done '}  {job.key}  ({job.arm.about}{lacks})"
 
 
 def _seed(text: str) -> int:
@@ -318,7 +338,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.list:
         finished = _finished(results)
         for job in todo:
-            print(f"{'done ' if _done(job, finished, args.robustness) else 'to do'}  {job.key}  ({job.arm.about})")
+            print(_list_line(job, finished, args.robustness))
         return 0
     return _drive(todo, suites, args, out, results)
 

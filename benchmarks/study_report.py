@@ -3,8 +3,8 @@
 Reads the measured rows of preset ``study`` (:mod:`benchmarks.study`, one row per arm, pooled over
 training seeds) and renders: per suite and on average, each method's mean ± s.d. over seeds and
 its pooled rate with a Wilson interval; MuGIL − MDT with a 95% bootstrap interval
-(:func:`benchmarks.comparison.bootstrap_difference`); ``predicted`` vs ``coarse`` language where
-both were run; MuGIL − MDT on LIBERO-PRO's perturbed suites where both were evaluated there; and
+(:func:`benchmarks.comparison.bootstrap_difference`); ``predicted`` or ``oracle-fine`` vs ``coarse``
+language where both were run; MuGIL − MDT on LIBERO-PRO's perturbed suites where both were evaluated there; and
 stage-wise plots with the methods' curves on the same axes.
 """
 
@@ -142,25 +142,44 @@ def study_section(rows: Sequence[Row]) -> list[str]:
                             "16, MGF on), 3000 steps at batch 64, demos recorded with frames.")  # fmt: skip
     lines += _budget_lines(main)
     lines += _perturbation_lines(main)
-    predicted = _study_rows(rows, "predicted")
-    pairs = [(m, s) for m in predicted for s in EVAL_SUITES if predicted[m].rate(s) and m in main and main[m].rate(s)]
-    if pairs:
-        body = []
-        for m, s in pairs:
-            guided = predicted[m].suite_episodes(s)
-            coarse = main[m].seed_episodes(s, predicted[m].seeds)
-            body.append([f"{m} · {s}", predicted[m].rate(s).cell(), Rate.of(coarse).cell(),
-                         _difference(guided, coarse)])  # fmt: skip
-        lines += [
-            "### Language at evaluation: `predicted` vs `coarse`",
-            "",
-            "`predicted` feeds the fine instruction of the stage the agent's own SAL head names (a class covering "
-            "several stages gives the first of them); the same checkpoints with coarse language beside it.",
-            "",
-            markdown_table(["Arm · suite", "predicted", "coarse (same seeds)", "predicted − coarse"], body),
-            "",
-        ]
+    lines += _language_lines(rows, main)
     return lines + _demo_lines(main)
+
+
+EVAL_LANGUAGES = {
+    "predicted": "the fine instruction of the stage the agent's own SAL head names (a class covering several stages "
+    "gives the first of them)",
+    "oracle-fine": "the fine instruction of the stage the env's tracker says the episode is in (privileged)",
+}
+"""The evaluation languages compared with ``coarse`` on the same checkpoints, and what each feeds."""
+
+
+def _language_lines(rows: Sequence[Row], main: dict[str, Row]) -> list[str]:
+    """The subsection comparing each of :data:`EVAL_LANGUAGES` with coarse language, where both were run."""
+    body, used = [], []
+    for language in EVAL_LANGUAGES:
+        other = _study_rows(rows, language)
+        for m in other:
+            for s in EVAL_SUITES:
+                if not (other[m].rate(s) and m in main and main[m].rate(s)):
+                    continue
+                guided = other[m].suite_episodes(s)
+                coarse = main[m].seed_episodes(s, other[m].seeds)
+                body.append([f"{m} · {s}", f"`{language}`", other[m].rate(s).cell(), Rate.of(coarse).cell(),
+                             _difference(guided, coarse)])  # fmt: skip
+                used += [language] if language not in used else []
+    if not body:
+        return []
+    return [
+        "### Language at evaluation",
+        "",
+        "The same checkpoints conditioned on another instruction than the coarse one: "
+        + "; ".join(f"`{lang}` feeds {EVAL_LANGUAGES[lang]}" for lang in used)
+        + ". Beside each, the coarse-language rate of the same training seeds.",
+        "",
+        markdown_table(["Arm · suite", "language", "success", "coarse (same seeds)", "difference (points)"], body),
+        "",
+    ]
 
 
 def _variant_lines(main: dict[str, Row], methods: Sequence[str], title: str, about: str,
@@ -189,7 +208,7 @@ def _budget_lines(main: dict[str, Row]) -> list[str]:
                 continue
             a, b = _seed_episodes(main[long], main[short], s)
             if a and b:
-                shared = _shared_seeds(main[long], main[short])
+                shared = _shared_seeds(main[long], main[short], s)
                 demos = "same" if _same_demos(main[long], main[short], [s], shared) else "other draw"
                 body.append([f"{_NAMES[short]} · {s}", ", ".join(map(str, shared)), demos, Rate.of(b).cell(),
                              Rate.of(a).cell(), _difference(a, b)])  # fmt: skip
@@ -231,14 +250,14 @@ def _demo_lines(main: dict[str, Row]) -> list[str]:
     ]
 
 
-def _shared_seeds(a: Row, b: Row) -> list[int]:
-    """The training seeds both ``a`` and ``b`` have, in ``a``'s order."""
-    return [k for k in a.seeds if k in b.seeds]
+def _shared_seeds(a: Row, b: Row, suite: str) -> list[int]:
+    """The training seeds both ``a`` and ``b`` have episodes of ``suite`` from, in ascending order."""
+    return sorted(k for k in a.seeds_on(suite) if k in b.seeds_on(suite))
 
 
 def _seed_episodes(a: Row, b: Row, suite: str) -> tuple[list[EpisodeRecord], list[EpisodeRecord]]:
-    """``a``'s and ``b``'s episodes of ``suite`` from the training seeds both have."""
-    seeds = _shared_seeds(a, b)
+    """``a``'s and ``b``'s episodes of ``suite`` from the training seeds both have there."""
+    seeds = _shared_seeds(a, b, suite)
     return a.seed_episodes(suite, seeds), b.seed_episodes(suite, seeds)
 
 

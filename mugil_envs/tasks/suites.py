@@ -34,6 +34,7 @@ import argparse
 import json
 import operator
 import os
+import re
 from dataclasses import asdict, dataclass
 from functools import cache
 from pathlib import Path
@@ -53,6 +54,7 @@ __all__ = [
     "all_tasks",
     "task_file",
     "base_suite",
+    "paired_with_base",
     "suite_number",
     "get_task",
     "suite_tasks",
@@ -157,6 +159,25 @@ for _variant in ROBUSTNESS_SUITES:
 def base_suite(suite: str) -> str:
     """The suite a robustness variant perturbs (``LIBERO-Goal-swap`` -> ``LIBERO-Goal``); a base suite itself."""
     return _base_of(check_suite(suite))
+
+
+def paired_with_base(suite: str) -> bool:
+    """Whether task k of ``suite`` is task k of its base suite (the same LIBERO task name after the scene prefix).
+
+    True for a base suite and for most variants. False for the distractor variants that LIBERO-PRO
+    builds in another scene (``FLOOR_SCENE*``: ``LIBERO-Goal-with_milk``, ``LIBERO-Spatial-with_milk``,
+    ``LIBERO-Object-with_mug``), whose tasks are reworded and in file-name order: a comparison with the
+    base suite cannot pair their tasks.
+    """
+    base = suite_tasks(base_suite(suite))
+    tasks = suite_tasks(suite)
+    return len(tasks) == len(base) and all(
+        _SCENE_PREFIX.sub("", t.name) == _SCENE_PREFIX.sub("", base[t.index].name) for t in tasks
+    )
+
+
+_SCENE_PREFIX = re.compile(r"^[A-Z_]*SCENE\d+_")
+"""LIBERO's scene prefix of a task name (``KITCHEN_SCENE3_``, ``FLOOR_SCENE10_``)."""
 
 
 def suite_number(suite: str) -> int:

@@ -73,3 +73,13 @@ def test_the_drop_compares_the_checkpoints_that_were_perturbed_not_every_seed_on
 def test_no_variant_episodes_no_section():
     files = lb.build([_run("mdt-base", _episodes("LIBERO-Object", 16))])
     assert "Robustness" not in files["README.md"] and not any(f.startswith("robustness-") for f in files)
+
+
+def test_a_variant_with_other_tasks_gets_its_drop_without_a_paired_interval():
+    results = [
+        _run("mdt-base", _episodes("LIBERO-Object", 16)),
+        _run("mdt-mug", _episodes("LIBERO-Object-with_mug", 4)),  # LIBERO-PRO's floor scene: its own task order
+    ]
+    readme = lb.build(results)["README.md"]
+    line = next(ln for ln in readme.splitlines() if ln.startswith("| [LIBERO-Object-with_mug]"))
+    assert line.rstrip(" |").endswith("+60.0 (other tasks: no paired interval)")

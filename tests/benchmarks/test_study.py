@@ -79,6 +79,7 @@ def test_the_study_section_pools_seeds_and_gives_the_difference_with_its_interva
         _run("mugil", 0, {**everywhere, "LIBERO-Object": 18}),
         _run("mugil", 1, {**everywhere, "LIBERO-Object": 18}),
         _run("mugil", 0, {"LIBERO-10": 2}, language="predicted"),
+        _run("mugil", 1, {"LIBERO-Object": 20}, language="oracle-fine"),
     ]
     files = lb.build(results)
     readme = files["README.md"]
@@ -90,8 +91,12 @@ def test_the_study_section_pools_seeds_and_gives_the_difference_with_its_interva
     assert cells[2].startswith("90.0 ± 0.0 (2 seeds) · 90.0 [")
     diff, lo, hi = (float(x) for x in cells[3].replace("[", "").replace("]", "").replace(",", "").split())
     assert diff == pytest.approx(15.0) and 0 < lo < 15.0 < hi
-    assert "### Language at evaluation: `predicted` vs `coarse`" in readme
-    assert "| mugil · LIBERO-10 | 10.0 [" in readme  # predicted 20 of 200; coarse of the same seed: 0 of 200
+    assert "### Language at evaluation" in readme
+    assert "| mugil · LIBERO-10 | `predicted` | 10.0 [" in readme  # predicted 20 of 200; coarse of the same seed: 0
+    oracle = next(ln for ln in readme.splitlines() if ln.startswith("| mugil · LIBERO-Object | `oracle-fine` |"))
+    cells = [c.strip() for c in oracle.strip("|").split("|")]
+    assert cells[2].startswith("100.0 [") and cells[3].startswith("90.0 [") and cells[3].endswith("n=200")  # seed 1
+    assert cells[4].startswith("+10.0 [")
     assert set(files) >= {f"study-stagewise-{s}.png" for s in EVAL_SUITES}
     mdt_rows = [r for r in lb.rows_from(results) if r.label == "mdt"]
     assert len(mdt_rows) == 1 and sorted(mdt_rows[0].seeds) == [0, 1]  # one row, pooled over seeds
@@ -125,6 +130,20 @@ def test_robustness_adds_the_swap_object_and_lan_variants_to_a_jobs_results():
     assert _done(job, every, robustness=True)
 
 
+def test_the_listing_names_the_evaluations_a_partly_done_job_lacks():
+    from benchmarks.study import _list_line
+
+    (job,) = jobs(("LIBERO-Goal",), arms=("mugil-16k",), seeds=(1,))
+    assert job.arm.languages_for("LIBERO-Goal") == ("coarse", "oracle-fine")
+    nothing = _list_line(job, set())
+    assert nothing.startswith("to do  LIBERO-Goal-mugil-16k-s1  (") and "lacks" not in nothing
+    coarse = {("mugil-16k", "LIBERO-Goal", 1, "coarse")}
+    assert _list_line(job, coarse).endswith("; lacks LIBERO-Goal oracle-fine)")
+    both = coarse | {("mugil-16k", "LIBERO-Goal", 1, "oracle-fine")}
+    assert _list_line(job, both).startswith("done ") and "lacks" not in _list_line(job, both)
+    assert "lacks LIBERO-Goal-swap coarse" in _list_line(job, both, robustness=True)
+
+
 def test_the_average_over_suites_with_unequal_episodes_is_their_mean_not_a_weighted_pool():
     everywhere = dict.fromkeys(EVAL_SUITES, 10)  # 50% on every suite at seed 0
     results = [_run("mdt", 0, {**everywhere, "LIBERO-Object": 18}), _run("mdt", 1, {"LIBERO-Object": 18})]
@@ -150,6 +169,24 @@ def test_the_budget_table_sets_a_longer_run_against_the_same_seeds_of_its_study_
     assert "### Training budget" not in lb.build(results[:2])["README.md"]
     line = next(ln for ln in readme.splitlines() if ln.startswith("| LIBERO-Object | 80.0 (1 seed)"))
     assert "### 16000 training steps" in readme and line.count("—") == 0  # MDT's cell; no MuGIL 16k row yet
+
+
+def test_the_budget_table_pairs_the_seeds_each_suite_has_not_the_rows_seeds():
+    results = [
+        _run("mdt", 0, {"LIBERO-Object": 10, "LIBERO-Goal": 4}),
+        _run("mdt", 1, {"LIBERO-Object": 12}),  # seed 1 at 4000 steps on Object only
+        _run("mdt-16k", 1, {"LIBERO-Object": 18, "LIBERO-Goal": 18}),
+        _run("mdt-16k", 0, {"LIBERO-Object": 16, "LIBERO-Goal": 8}),
+    ]
+    readme = lb.build(results)["README.md"]
+    cells = {}
+    for suite in ("LIBERO-Object", "LIBERO-Goal"):
+        line = next(ln for ln in readme.splitlines() if ln.startswith(f"| MDT · {suite} |"))
+        cells[suite] = [c.strip() for c in line.strip("|").split("|")]
+    assert cells["LIBERO-Object"][1] == "0, 1" and cells["LIBERO-Object"][4].startswith("85.0 [")  # (16 + 18) / 40
+    assert cells["LIBERO-Goal"][1] == "0"  # the 4000-step arm has seed 0 alone on Goal
+    assert cells["LIBERO-Goal"][3].startswith("20.0 [") and cells["LIBERO-Goal"][4].startswith("40.0 [")
+    assert cells["LIBERO-Goal"][4].endswith("n=200")  # seed 0's 16000-step episodes only, not seed 1's
 
 
 def test_arms_trained_on_another_draw_of_a_suites_demos_are_marked_and_listed():

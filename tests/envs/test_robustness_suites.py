@@ -19,6 +19,7 @@ from mugil_envs.tasks.suites import (
     base_suite,
     check_suite,
     get_task,
+    paired_with_base,
     resolve_suites,
     suite_number,
     suite_tasks,
@@ -54,6 +55,16 @@ def test_each_variant_has_its_base_suites_ids_step_limit_and_registration():
     assert [suite_number(s) for s in ("LIBERO-Goal", "LIBERO-Object", "LIBERO-Spatial", "LIBERO-10", "LIBERO-90")] == [
         0, 1, 2, 3, 4]  # fmt: skip  (the seeds of LIBERO's suites do not move)
     assert len({suite_number(s) for s in ROBUSTNESS_SUITES}) == 34
+
+
+def test_only_the_distractor_variants_built_in_another_scene_are_not_paired_with_their_base():
+    unpaired = [v for v in ROBUSTNESS_SUITES if not paired_with_base(v)]
+    assert unpaired == ["LIBERO-Goal-with_milk", "LIBERO-Object-with_mug", "LIBERO-Spatial-with_milk"]
+    for variant in unpaired:
+        base, tasks = suite_tasks(base_suite(variant)), suite_tasks(variant)
+        assert all(t.name.startswith("FLOOR_SCENE") for t in tasks)
+        assert any(not t.name.endswith(base[t.index].name) for t in tasks)  # task k is not the base's task k
+    assert all(paired_with_base(s) for s in EVAL_SUITES)
 
 
 def test_reworded_instructions_are_the_coarse_language():
