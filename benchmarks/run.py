@@ -247,6 +247,8 @@ def _is_plugin(agent: str) -> bool:
 
 def parser() -> argparse.ArgumentParser:
     """The command line."""
+    from benchmarks.evaluate.spec import LANGUAGES  # the evaluator's package is slow to import: only when parsing
+
     p = argparse.ArgumentParser(prog="python -m benchmarks.run", description=__doc__.splitlines()[0])
     p.add_argument("--agent", required=True,
                    help="mugil | mdt | scripted | random | sb3:PATH | package.module:factory (your own policy)")
@@ -262,7 +264,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--rollouts", type=int, default=None, help="episodes per task (default: the preset's)")
     p.add_argument("--workers", type=int, default=2, help="worker processes for demos and evaluation")
     p.add_argument("--ray", default=None, metavar="ADDRESS", help="'local' or a Ray cluster address")
-    p.add_argument("--eval-language", default="coarse", choices=("coarse", "oracle-fine", "predicted"))
+    p.add_argument("--eval-language", default="coarse", choices=LANGUAGES)
     p.add_argument("--physics", default="exact", choices=PHYSICS_MODES,
                    help="exact: LIBERO's trajectories bit for bit (comparable with published numbers); lean: faster, "
                         "not bit-identical (docs/environments.md)")  # fmt: skip

@@ -10,8 +10,10 @@
   arm; an arm changes only what the paper's method and ablations change (:data:`ARMS`).
 * **Evaluation.** 20 rollouts per task (n = 200 per suite), the suite step limits, 10 settle
   steps, coarse language, run seed 0. Diagnostics on the same checkpoints: LIBERO-10's MuGIL also
-  with ``predicted`` language, and the 16000-step MuGIL on LIBERO-Goal and LIBERO-Object also with
-  ``oracle-fine`` (the fine instruction of the tracked stage: does it fail at reading the coarse one?).
+  with ``predicted`` language, and the 16000-step MuGIL on LIBERO-Goal, -Object and -Spatial also
+  with ``oracle-fine`` (the fine instruction of the tracked stage: does it fail at reading the coarse
+  one?) and ``oracle-both`` (coarse and fine together, the form most of its fine-grained training
+  samples take).
 
 ## Units
 
@@ -116,7 +118,7 @@ ARMS: tuple[Arm, ...] = (
         "SAL's head reads the observation tokens only (not the language token)"),
     Arm("mdt-16k", "mdt", LONG, _ALL, SEEDS, "training budget: MDT, 16000 steps (4x)"),
     Arm("mugil-16k", "mugil", LONG, _ALL, SEEDS, "training budget: MuGIL, 16000 steps (4x)",
-        {"LIBERO-Goal": ("coarse", "oracle-fine"), "LIBERO-Object": ("coarse", "oracle-fine")}),
+        dict.fromkeys(("LIBERO-Goal", "LIBERO-Object", "LIBERO-Spatial"), ("coarse", "oracle-fine", "oracle-both"))),
     Arm("mugil-nosal-16k", "mugil", {**LONG, "sal_weight": 0.0}, _ALL, (0,),
         "training budget: MuGIL with SAL off, 16000 steps"),
     Arm("mugil-sal0.1-16k", "mugil", {**LONG, "sal_weight": 0.1}, _OBJECT_10, (0,),
@@ -235,10 +237,12 @@ def _spec(job: Job, language: str, checkpoint: Path, extra: dict[str, Any], suit
     )  # fmt: skip
 
 
-def run_job(job: Job, data: Path, out: Path, results: Path, robustness: bool = False) -> list[Path]:
-    """Train ``job`` (resuming a checkpoint) and evaluate it in this process; returns its result files.
+def run_job(job: Job, data: Path, out: Path, results: Path, robustness: bool = False, workers: int = 1) -> list[Path]:
+    """Train ``job`` (resuming a checkpoint) and evaluate it; returns its result files.
 
     ``robustness``: also evaluate the checkpoint on :func:`robustness_variants` of its suite (coarse language).
+    Order: the coarse base suite, the variants, then the arm's other languages.
+    ``workers``: evaluation processes; 1 evaluates in this process (the episodes are the same either way).
     """
     from agents.checkpoint import load_checkpoint
     from benchmarks.evaluate import evaluate
@@ -248,12 +252,15 @@ def run_job(job: Job, data: Path, out: Path, results: Path, robustness: bool = F
     checkpoint = train_or_reuse(job.arm.agent, TRAIN_PRESET, data, out / "train" / job.key, job.overrides(),
                                 progress=False)  # fmt: skip
     extra = {**checkpoint_config(checkpoint, load_checkpoint(checkpoint)), "data_digest": data_digest(data)}
-    specs = [_spec(job, language, checkpoint, extra) for language in job.arm.languages_for(job.suite)]
+    languages = job.arm.languages_for(job.suite)
+    specs = [_spec(job, language, checkpoint, extra) for language in languages if language == "coarse"]
     if robustness:
         specs += [_spec(job, "coarse", checkpoint, extra, variant) for variant in robustness_variants(job.suite)]
+    # the diagnostic languages last, so that a unit cut short has its coarse results first
+    specs += [_spec(job, language, checkpoint, extra) for language in languages if language != "coarse"]
     paths = []
     for spec in specs:
-        evaluate(spec, results, workers=0)  # a finished run's file is found and kept, so a rerun resumes
+        evaluate(spec, results, workers=workers if workers > 1 else 0)  # a finished run's file is kept: resumes
         paths.append(results / f"{spec.run_id()}.json")
         load_result(paths[-1])
     return paths
@@ -308,7 +315,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--arms", default=None, help=f"comma list of arms (default all: {', '.join(a.name for a in ARMS)})")
     p.add_argument("--seeds", default=None, help="comma list of training seeds (default: each arm's)")
     p.add_argument("--jobs", type=int, default=2, help="jobs in parallel, one core each")
-    p.add_argument("--workers", type=int, default=2, help="processes for demo generation")
+    p.add_argument("--workers", type=int, default=2,
+                   help="processes for demo generation; each job evaluates on --workers/--jobs of them")
     p.add_argument("--out", default="runs/study", help="cache of demos, annotations and checkpoints")
     p.add_argument("--results", default="leaderboard/results")
     p.add_argument("--leaderboard", default="leaderboard")
@@ -332,7 +340,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.job is not None:
         (job,) = [j for j in todo if j.key == args.job]
         data = Path(args.data) if args.data else suite_data(job.suite, out, 1, job.arm.frames)
-        for path in run_job(job, data, out, results, args.robustness):
+        for path in run_job(job, data, out, results, args.robustness, args.workers):
             print(f"result: {path}", flush=True)
         return 0
     if args.list:
@@ -379,6 +387,7 @@ def _drive(todo: list[Job], suites: tuple[str, ...], args, out: Path, results: P
                 log = open(logs / f"{job.key}.log", "w")  # noqa: SIM115 - closed when the job ends
                 cmd = [sys.executable, "-m", "benchmarks.study", "--job", job.key, "--data", str(data[job.arm.frames]),
                        "--suite", suite, "--out", str(out), "--results", str(results),
+                       "--workers", str(max(1, args.workers // args.jobs)),
                        *(["--robustness"] if args.robustness else [])]  # fmt: skip
                 env = {**os.environ, "OMP_NUM_THREADS": "1"}
                 running[subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)] = (job, log)

@@ -3,7 +3,7 @@
 Reads the measured rows of preset ``study`` (:mod:`benchmarks.study`, one row per arm, pooled over
 training seeds) and renders: per suite and on average, each method's mean ± s.d. over seeds and
 its pooled rate with a Wilson interval; MuGIL − MDT with a 95% bootstrap interval
-(:func:`benchmarks.comparison.bootstrap_difference`); ``predicted`` or ``oracle-fine`` vs ``coarse``
+(:func:`benchmarks.comparison.bootstrap_difference`); ``predicted``, ``oracle-fine`` or ``oracle-both`` vs ``coarse``
 language where both were run; MuGIL − MDT on LIBERO-PRO's perturbed suites where both were evaluated there; and
 stage-wise plots with the methods' curves on the same axes.
 """
@@ -150,6 +150,7 @@ EVAL_LANGUAGES = {
     "predicted": "the fine instruction of the stage the agent's own SAL head names (a class covering several stages "
     "gives the first of them)",
     "oracle-fine": "the fine instruction of the stage the env's tracker says the episode is in (privileged)",
+    "oracle-both": "the coarse instruction and that fine one together, the paper's *both* form (privileged)",
 }
 """The evaluation languages compared with ``coarse`` on the same checkpoints, and what each feeds."""
 

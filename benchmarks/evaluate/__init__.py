@@ -15,8 +15,9 @@
   flags (latched, any order) and the ordered stage depth are recorded at the end.
 * **Language.** What the agent is conditioned on at each step: ``coarse`` (default) the task
   instruction; ``oracle-fine`` the env's fine instruction of the current stage
-  (``info["instruction"]["fine"]``, privileged); ``predicted`` the fine instruction of the stage
-  the agent's own stage head predicts. The head names one of S classes
+  (``info["instruction"]["fine"]``, privileged); ``oracle-both`` the coarse and that fine
+  instruction together (``info["instruction"]["both"]``, the paper's "both" form); ``predicted``
+  the fine instruction of the stage the agent's own stage head predicts. The head names one of S classes
   (``agent.predict_stage(obs, coarse) -> int`` in ``[0, agent.num_stage_classes)``); a task with
   K > S stages shares a class among several stages (the annotator's ``floor(j S / K)``), and the
   class is fed as the first stage of its range (``first_segment_of_class``), which needs only

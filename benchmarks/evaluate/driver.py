@@ -118,7 +118,7 @@ def _probe_agent(spec: EvalSpec) -> tuple[dict[str, Any], dict[str, Any]]:
     ):
         raise ValueError(
             f"language='predicted' needs an agent with predict_stage(obs, language) -> int and "
-            f"num_stage_classes (a stage head); {probe.name!r} has none: use 'coarse' or 'oracle-fine'"
+            f"num_stage_classes (a stage head); {probe.name!r} has none: use 'coarse', 'oracle-fine' or 'oracle-both'"
         )
     agent_env = dict(getattr(probe, "env_kwargs", None) or {})
     check_env_kwargs(f"agent {probe.name!r} env_kwargs", agent_env)

@@ -144,6 +144,8 @@ class EpisodeRunner:
             return info["instruction"]["coarse"]
         if mode == "oracle-fine":
             return info["instruction"]["fine"]
+        if mode == "oracle-both":
+            return info["instruction"]["both"]
         classes = int(self.agent.num_stage_classes)
         stage_class = self.agent.predict_stage(obs, info["instruction"]["coarse"])
         if isinstance(stage_class, bool) or not isinstance(stage_class, int | np.integer) \

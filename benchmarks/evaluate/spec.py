@@ -23,7 +23,7 @@ from mugil_envs.tasks.suites import (
 
 __all__ = ["ENV_KWARGS", "LANGUAGES", "AgentFactory", "EpisodeSpec", "EvalSpec", "check_env_kwargs", "episode_seed"]
 
-LANGUAGES = ("coarse", "oracle-fine", "predicted")
+LANGUAGES = ("coarse", "oracle-fine", "oracle-both", "predicted")
 """Conditioning language modes of the protocol."""
 ENV_KWARGS = frozenset({"obs_mode", "cameras", "camera_size", "render_quality", "image_flip", "physics"})
 """Env settings an agent (``agent.env_kwargs``) or the caller may choose; the protocol owns the rest."""
@@ -109,7 +109,7 @@ class EvalSpec:
         task_ids: task indices evaluated in every suite (default: all).
         rollouts: episodes per task (the paper: 20).
         seed: run seed, from which every episode seed derives.
-        language: ``coarse | oracle-fine | predicted`` (see the module docstring).
+        language: ``coarse | oracle-fine | oracle-both | predicted`` (see the module docstring).
         max_steps: one policy-step limit for every suite, or ``None`` for the per-suite limits.
         settle_steps: uncounted open-gripper no-ops after loading the init state.
         env_kwargs: env settings (keys in :data:`ENV_KWARGS`) overriding the agent's ``env_kwargs``.

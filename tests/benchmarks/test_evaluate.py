@@ -220,7 +220,7 @@ def test_chunked_agents_step_chunks_and_meet_the_same_episodes(tmp_path):
 
 
 @pytest.mark.sim
-def test_oracle_fine_and_predicted_language(tmp_path):
+def test_oracle_and_predicted_languages(tmp_path):
     logs = tmp_path / "logs"
     logs.mkdir()
     plan = plan_for(get_task("LIBERO-Object", 0))
@@ -230,6 +230,12 @@ def test_oracle_fine_and_predicted_language(tmp_path):
     steps = json.loads((logs / "LIBERO-Object-0-0.json").read_text())["steps"]
     assert [s["language"] for s in steps] == [s["fine"] for s in steps]  # the env's current-stage fine instruction
     assert steps[0]["language"] == plan.instruction(steps[0]["stage"])["fine"]
+    evaluate(
+        _spec(language="oracle-both", rollouts=1, max_steps=8), tmp_path / "both", workers=0, recorder=LanguageLog(logs)
+    )
+    steps = json.loads((logs / "LIBERO-Object-0-0.json").read_text())["steps"]
+    assert [s["language"] for s in steps] == [plan.instruction(s["stage"])["both"] for s in steps]
+    assert steps[0]["language"].startswith(plan.instruction(0)["coarse"]) and steps[0]["fine"] in steps[0]["language"]
     guess = AgentFactory("test_evaluate:StageGuessAgent", {"seed": 1})
     evaluate(
         _spec(agent=guess, language="predicted", rollouts=1, max_steps=8),
