@@ -118,7 +118,7 @@ ARMS: tuple[Arm, ...] = (
         "SAL's head reads the observation tokens only (not the language token)"),
     Arm("mdt-16k", "mdt", LONG, _ALL, SEEDS, "training budget: MDT, 16000 steps (4x)"),
     Arm("mugil-16k", "mugil", LONG, _ALL, SEEDS, "training budget: MuGIL, 16000 steps (4x)",
-        dict.fromkeys(("LIBERO-Goal", "LIBERO-Object", "LIBERO-Spatial"), ("coarse", "oracle-fine", "oracle-both"))),
+        dict.fromkeys(("LIBERO-Goal", "LIBERO-Object", "LIBERO-Spatial"), ("coarse", "oracle-both", "oracle-fine"))),
     Arm("mugil-nosal-16k", "mugil", {**LONG, "sal_weight": 0.0}, _ALL, (0,),
         "training budget: MuGIL with SAL off, 16000 steps"),
     Arm("mugil-sal0.1-16k", "mugil", {**LONG, "sal_weight": 0.1}, _OBJECT_10, (0,),

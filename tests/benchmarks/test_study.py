@@ -134,11 +134,11 @@ def test_the_listing_names_the_evaluations_a_partly_done_job_lacks():
     from benchmarks.study import _list_line
 
     (job,) = jobs(("LIBERO-Goal",), arms=("mugil-16k",), seeds=(1,))
-    assert job.arm.languages_for("LIBERO-Goal") == ("coarse", "oracle-fine", "oracle-both")
+    assert job.arm.languages_for("LIBERO-Goal") == ("coarse", "oracle-both", "oracle-fine")
     nothing = _list_line(job, set())
     assert nothing.startswith("to do  LIBERO-Goal-mugil-16k-s1  (") and "lacks" not in nothing
     coarse = {("mugil-16k", "LIBERO-Goal", 1, "coarse")}
-    assert _list_line(job, coarse).endswith("; lacks LIBERO-Goal oracle-fine, LIBERO-Goal oracle-both)")
+    assert _list_line(job, coarse).endswith("; lacks LIBERO-Goal oracle-both, LIBERO-Goal oracle-fine)")
     both = coarse | {("mugil-16k", "LIBERO-Goal", 1, lang) for lang in ("oracle-fine", "oracle-both")}
     assert _list_line(job, both).startswith("done ") and "lacks" not in _list_line(job, both)
     assert "lacks LIBERO-Goal-swap coarse" in _list_line(job, both, robustness=True)
