@@ -37,7 +37,8 @@ or on Ray actors (``ray_address="local"`` or a cluster address; ``ray`` is impor
 then); or in this process (``workers=0``). Every finished episode is appended to a journal
 (``<results>/<run_id>.episodes.jsonl``, flushed and fsynced per line) by this process alone;
 rerunning the same :class:`EvalSpec` resumes from it and never repeats an episode. The final
-``<run_id>.json`` is written atomically and then the journal is removed.
+``<run_id>.json`` is written atomically and then the journal is removed; rerunning a finished
+spec returns that file as it is (its commit, versions and times stay those of the run that made it).
 """
 
 from benchmarks.evaluate.driver import MP_CONTEXTS, evaluate

@@ -76,14 +76,17 @@ def evaluate(
     journal = EpisodeJournal(results_dir / f"{run_id}.episodes.jsonl", {"identity": identity, "started": now_iso()})
     try:
         started = journal.header["started"]
+        episodes = spec.episodes()
         if final.exists():  # finished before: its episodes count as done
             previous = load_result(final)
             if previous.identity != identity:
                 raise ResultFileError(f"{final}: identity {previous.identity} differs from this run's {identity}")
+            if {e.key for e in episodes} <= {r.key for r in previous.episodes}:
+                journal.close(remove=True)
+                return previous  # complete: left as written, with the commit and versions that ran it
             started = previous.started
             for record in previous.episodes:
                 journal.append(record)
-        episodes = spec.episodes()
         todo = [e for e in episodes if e.key not in journal.records]
         if workers == 0:
             stream = _run_inline(todo, spec, env_kwargs, recorder)

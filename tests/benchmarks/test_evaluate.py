@@ -175,9 +175,13 @@ def test_scripted_agent_solves_object_task0_in_two_workers(tmp_path):
     assert stored.protocol["language"] == "coarse" and stored.agent["name"] == "scripted"
     assert stored.versions["mujoco"] == "2.3.7" and stored.hardware["cores"] >= 1
     assert not (tmp_path / "results" / f"{spec.run_id()}.episodes.jsonl").exists()
-    # the run is complete: evaluating it again runs nothing and rewrites the same episodes
+    # the run is complete: evaluating it again runs nothing and leaves the file as it was (its commit,
+    # versions and finish time name the run that made the episodes, not the rerun)
+    written = path.read_bytes()
     again = evaluate(spec, tmp_path / "results", workers=2, progress=lambda *a: pytest.fail("re-ran an episode"))
-    assert again.episodes == result.episodes and again.started == result.started
+    assert again.episodes == result.episodes and again.finished == result.finished
+    assert path.read_bytes() == written
+    assert not (tmp_path / "results" / f"{spec.run_id()}.episodes.jsonl").exists()
 
 
 @pytest.mark.sim
