@@ -165,7 +165,7 @@ def _language_lines(rows: Sequence[Row], main: dict[str, Row]) -> list[str]:
                 if not (other[m].rate(s) and m in main and main[m].rate(s)):
                     continue
                 guided = other[m].suite_episodes(s)
-                coarse = main[m].seed_episodes(s, other[m].seeds)
+                coarse = main[m].seed_episodes(s, other[m].seeds_on(s))
                 body.append([f"{m} · {s}", f"`{language}`", other[m].rate(s).cell(), Rate.of(coarse).cell(),
                              _difference(guided, coarse)])  # fmt: skip
                 used += [language] if language not in used else []

@@ -80,6 +80,7 @@ def test_the_study_section_pools_seeds_and_gives_the_difference_with_its_interva
         _run("mugil", 1, {**everywhere, "LIBERO-Object": 18}),
         _run("mugil", 0, {"LIBERO-10": 2}, language="predicted"),
         _run("mugil", 1, {"LIBERO-Object": 20}, language="oracle-fine"),
+        _run("mugil", 0, {"LIBERO-Goal": 20}, language="oracle-fine"),  # another seed on another suite
     ]
     files = lb.build(results)
     readme = files["README.md"]
@@ -97,6 +98,9 @@ def test_the_study_section_pools_seeds_and_gives_the_difference_with_its_interva
     cells = [c.strip() for c in oracle.strip("|").split("|")]
     assert cells[2].startswith("100.0 [") and cells[3].startswith("90.0 [") and cells[3].endswith("n=200")  # seed 1
     assert cells[4].startswith("+10.0 [")
+    # each suite's coarse rate pairs the seeds that suite's diagnostic ran, not the row's seeds on any suite
+    oracle = next(ln for ln in readme.splitlines() if ln.startswith("| mugil · LIBERO-Goal | `oracle-fine` |"))
+    assert "| 0.0 [0.0, 1.9] n=200 | +100.0 [" in oracle
     assert set(files) >= {f"study-stagewise-{s}.png" for s in EVAL_SUITES}
     mdt_rows = [r for r in lb.rows_from(results) if r.label == "mdt"]
     assert len(mdt_rows) == 1 and sorted(mdt_rows[0].seeds) == [0, 1]  # one row, pooled over seeds
