@@ -59,10 +59,13 @@ def test_cli_annotates_to_the_contract_resumes_and_scores(dataset, tmp_path, cap
     assert "| skipped |" in capsys.readouterr().out and annotated.stat().st_mtime_ns == stamp
     main(["score", "--in", str(out)])
     table = capsys.readouterr().out
-    f1, agreement = re.search(
-        r"\| LIBERO-Object \| 2 \| \d+ \| [\d.]+ \| [\d.]+ \| ([\d.]+) \| ([\d.]+)% \|", table
+    f1, agreement, oracle, lead = re.search(
+        r"\| LIBERO-Object \| 2 \| \d+ \| [\d.]+ \| [\d.]+ \| ([\d.]+) \| ([\d.]+)% \| ([\d.]+)% \| ([+-][\d.]+) \|",
+        table,
     ).groups()
     assert float(f1) >= 0.9 and float(agreement) >= 90.0
+    # the env's tracker enters each stage when its predicate first holds, before the expert's next primitive
+    assert float(lead) > 0 and float(oracle) < float(agreement)
 
 
 def test_review_files_round_trip_through_accept(dataset, tmp_path, capsys, read_rrd):

@@ -1,4 +1,4 @@
-"""Boundary precision/recall/F1 within a tolerance and per-step instruction agreement, on known cases."""
+"""Boundary F1 within a tolerance, step agreement with the expert's and the tracker's stages, the tracker's lead."""
 
 import numpy as np
 import pytest
@@ -30,4 +30,21 @@ def test_counts_add_up_and_print_as_a_table():
     total.add(Counts(matched=1, predicted=2, true=1, agreeing_steps=50, steps=50, demos=1))
     assert (total.precision, total.recall, total.agreement) == (0.8, 0.8, pytest.approx(140 / 150))
     table = format_table({"LIBERO-Object": total})
-    assert "| LIBERO-Object | 2 | 5 | 0.800 | 0.800 | 0.800 | 93.3% |" in table
+    assert "| LIBERO-Object | 2 | 5 | 0.800 | 0.800 | 0.800 | 93.3% | — | — |" in table  # no tracker stages
+    total.add(Counts(oracle_agreeing_steps=30, oracle_steps=40, lead_steps=9, leads=3))
+    assert "| 93.3% | 75.0% | +3.0 |" in format_table({"LIBERO-Object": total})
+
+
+def test_the_tracker_entering_stages_early_lowers_the_oracle_agreement_by_its_lead():
+    true_stage = np.repeat([0, 1, 2, 3], [10, 5, 20, 5])
+    fine = ["reach", "grasp", "carry", "place"]
+    keyframes = np.array([9, 14, 34, 39])  # the annotation is exact
+    tracker = np.repeat([0, 1, 2, 3], [7, 5, 21, 7])  # enters stages 1, 2, 3 at 7, 12, 33: 3, 3, 2 steps early
+    counts = score_demo(keyframes, fine, true_stage, fine, tracker_stage=tracker)
+    assert counts.agreement == 1.0 and counts.leads == 3 and counts.tracker_lead == pytest.approx(8 / 3)
+    assert counts.oracle_agreeing_steps == 40 - 8 and counts.oracle_agreement == pytest.approx(32 / 40)
+    late = np.repeat([0, 1, 2], [12, 5, 23])  # later by 2 steps, and never reaches the last stage
+    counts = score_demo(keyframes, fine, true_stage, fine, tracker_stage=late)
+    assert counts.leads == 2 and counts.tracker_lead == pytest.approx(-2.0)
+    with pytest.raises(ValueError, match=r"tracker_stage must have shape \(40,\)"):
+        score_demo(keyframes, fine, true_stage, fine, tracker_stage=tracker[:-1])
