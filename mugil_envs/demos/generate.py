@@ -62,7 +62,7 @@ def generate_task(
     """
     import gymnasium as gym
 
-    from mugil_envs.demos.io import _write_demo, load, write_demo_file
+    from mugil_envs.demos.io import load, write_demo_file, write_demo_group
     from mugil_envs.demos.recorder import record_episode
 
     path = demo_path(out, task)
@@ -92,7 +92,7 @@ def generate_task(
             import h5py
 
             with atomic_write(done) as tmp, h5py.File(tmp, "w") as f:
-                _write_demo(f.create_group("demo"), demo)
+                write_demo_group(f.create_group("demo"), demo)
     finally:
         if env is not None:
             env.close()

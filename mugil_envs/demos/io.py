@@ -76,10 +76,11 @@ def write_demo_file(path: str | os.PathLike, task: TaskSpec, demos: list[dict], 
         for key, value in file_attrs.items():
             data.attrs[key] = value if isinstance(value, (str, int, float)) else json.dumps(value)
         for i, demo in enumerate(demos):
-            _write_demo(data.create_group(f"demo_{i}"), demo)
+            write_demo_group(data.create_group(f"demo_{i}"), demo)
 
 
-def _write_demo(group: h5py.Group, demo: dict) -> None:
+def write_demo_group(group: h5py.Group, demo: dict) -> None:
+    """Write one recorded ``demo`` into ``group`` (a ``demo_<i>`` group of LIBERO's layout)."""
     for key in DEMO_DATASETS:
         group.create_dataset(key, data=demo[key])
     obs = group.create_group("obs")
