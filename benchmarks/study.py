@@ -9,8 +9,8 @@
 * **Models.** The ``quick`` training preset (:mod:`agents.mdt.config`), the same network for every
   arm; an arm changes only what the paper's method and ablations change (:data:`ARMS`).
 * **Evaluation.** 20 rollouts per task (n = 200 per suite), the suite step limits, 10 settle
-  steps, coarse language, run seed 0. Diagnostics on the same checkpoints: LIBERO-10's MuGIL also
-  with ``predicted`` language, and the 16000-step MuGIL on LIBERO-Goal, -Object and -Spatial also
+  steps, coarse language, run seed 0. Diagnostics on the same checkpoints: LIBERO-10's MuGIL (both
+  budgets) also with ``predicted`` language, and the 16000-step MuGIL on LIBERO-Goal, -Object and -Spatial also
   with ``oracle-fine`` (the fine instruction of the tracked stage: does it fail at reading the coarse
   one?) and ``oracle-both`` (coarse and fine together, the form most of its fine-grained training
   samples take).
@@ -118,7 +118,8 @@ ARMS: tuple[Arm, ...] = (
         "SAL's head reads the observation tokens only (not the language token)"),
     Arm("mdt-16k", "mdt", LONG, _ALL, SEEDS, "training budget: MDT, 16000 steps (4x)"),
     Arm("mugil-16k", "mugil", LONG, _ALL, SEEDS, "training budget: MuGIL, 16000 steps (4x)",
-        dict.fromkeys(("LIBERO-Goal", "LIBERO-Object", "LIBERO-Spatial"), ("coarse", "oracle-both", "oracle-fine"))),
+        {**dict.fromkeys(("LIBERO-Goal", "LIBERO-Object", "LIBERO-Spatial"), ("coarse", "oracle-both", "oracle-fine")),
+         "LIBERO-10": ("coarse", "predicted")}),
     Arm("mugil-nosal-16k", "mugil", {**LONG, "sal_weight": 0.0}, _ALL, (0,),
         "training budget: MuGIL with SAL off, 16000 steps"),
     Arm("mugil-sal0.1-16k", "mugil", {**LONG, "sal_weight": 0.1}, _OBJECT_10, (0,),
