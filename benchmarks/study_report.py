@@ -135,7 +135,7 @@ def study_section(rows: Sequence[Row]) -> list[str]:
     ]
     lines += _variant_lines(main, LONG_METHODS, "16000 training steps",
                             "The same protocol with four times the training (16000 steps at batch 128), measured so "
-                            "far on {suites}.", plots=LONG_PLOT)  # fmt: skip
+                            "far on {suites}.", plots=LONG_PLOT, average=True)  # fmt: skip
     lines += _variant_lines(main, IMAGE_METHODS, "Image variant",
                             "The same protocol with the policy reading a 64 px agentview frame (`fast` rendering) "
                             "instead of the privileged state: the `quick` preset's image variant (ResNet-18 of width "
@@ -184,15 +184,18 @@ def _language_lines(rows: Sequence[Row], main: dict[str, Row]) -> list[str]:
 
 
 def _variant_lines(main: dict[str, Row], methods: Sequence[str], title: str, about: str,
-                   plots: str | None = None) -> list[str]:  # fmt: skip
+                   plots: str | None = None, average: bool = False) -> list[str]:  # fmt: skip
     """A subsection comparing ``methods`` (the first the baseline), when any of them was measured.
 
     ``about`` may name the measured suites as ``{suites}``; ``plots``: the stage-wise plots' file name
-    pattern (``{suite}``), embedded per measured suite (:func:`study_files` writes them).
+    pattern (``{suite}``), embedded per measured suite (:func:`study_files` writes them); ``average``:
+    add the four suites' average once every one of them was measured.
     """
-    if not any(m in main for m in methods):
+    present = [m for m in methods if m in main]
+    if not present:
         return []
-    table, suites = _comparison_table(main, methods, average=False)
+    complete = all(any(main[m].rate(s) for m in present) for s in EVAL_SUITES)
+    table, suites = _comparison_table(main, methods, average=average and complete)
     figures = [f"![{title}, stage-wise, {s}]({plots.format(suite=s)})" for s in suites] if plots else []
     return [f"### {title}", "", about.replace("{suites}", ", ".join(suites)), "", table, "", *figures,
             *([""] if figures else [])]  # fmt: skip

@@ -231,6 +231,20 @@ def test_sal_on_minus_off_and_the_16000_step_plots_appear_where_both_arms_were_m
     assert "SAL on − off" not in without["README.md"].split("### 16000 training steps")[1].split("###")[0]
 
 
+def test_the_16000_step_table_averages_the_four_suites_once_each_is_measured():
+    mdt = {"LIBERO-Goal": 12, "LIBERO-Object": 18, "LIBERO-Spatial": 10, "LIBERO-10": 4}  # 60, 90, 50, 20%
+    mugil = {"LIBERO-Goal": 10, "LIBERO-Object": 14, "LIBERO-Spatial": 8, "LIBERO-10": 4}  # 50, 70, 40, 20%
+    readme = lb.build([_run("mdt-16k", 0, mdt), _run("mugil-16k", 0, mugil)])["README.md"]
+    section = readme.split("### 16000 training steps")[1].split("###")[0]
+    line = next(ln for ln in section.splitlines() if ln.startswith("| Avg. (4 suites) |"))
+    cells = [c.strip() for c in line.strip(" |").split("|")]
+    assert cells[1].startswith("55.0 (1 seed)") and cells[2].startswith("45.0 (1 seed)")
+    diff, lo, hi = (float(x) for x in re.findall(r"[-+]?\d+\.\d", cells[3]))
+    assert diff == pytest.approx(-10.0) and lo < diff < hi
+    partial = lb.build([_run("mdt-16k", 0, {"LIBERO-Object": 18}), _run("mugil-16k", 0, {"LIBERO-Object": 14})])
+    assert "| Avg. (4 suites) |" not in partial["README.md"].split("### 16000 training steps")[1].split("###")[0]
+
+
 def test_mugil_minus_mdt_on_a_perturbed_suite_stands_beside_the_same_difference_on_its_base_suite():
     results = [
         _run("mdt-16k", 0, {"LIBERO-Object": 19, "LIBERO-Object-swap": 5}),
