@@ -92,10 +92,15 @@ def _difference(a: Sequence[EpisodeRecord], b: Sequence[EpisodeRecord]) -> str:
     return f"{diff:+.1f} [{lo:+.1f}, {hi:+.1f}]"
 
 
+def _measured_suites(main: dict[str, Row], methods: Sequence[str]) -> list[str]:
+    """The evaluation suites on which any of ``methods`` was measured, in :data:`EVAL_SUITES` order."""
+    return [s for s in EVAL_SUITES if any(main[m].rate(s) for m in methods if m in main)]
+
+
 def _comparison_table(main: dict[str, Row], methods: Sequence[str], average: bool) -> tuple[str, list[str]]:
     """The per-suite table of ``methods`` (the first is the baseline) and the suites it covers."""
     present = [m for m in methods if m in main]
-    suites = [s for s in EVAL_SUITES if any(main[m].rate(s) for m in present)]
+    suites = _measured_suites(main, methods)
     base, others = methods[0], [m for m in present if m != methods[0]]
     header = ["Suite", *(_NAMES[m] for m in present)]
     if base in main:
@@ -191,10 +196,9 @@ def _variant_lines(main: dict[str, Row], methods: Sequence[str], title: str, abo
     pattern (``{suite}``), embedded per measured suite (:func:`study_files` writes them); ``average``:
     add the four suites' average once every one of them was measured.
     """
-    present = [m for m in methods if m in main]
-    if not present:
+    if not any(m in main for m in methods):
         return []
-    complete = all(any(main[m].rate(s) for m in present) for s in EVAL_SUITES)
+    complete = len(_measured_suites(main, methods)) == len(EVAL_SUITES)
     table, suites = _comparison_table(main, methods, average=average and complete)
     figures = [f"![{title}, stage-wise, {s}]({plots.format(suite=s)})" for s in suites] if plots else []
     return [f"### {title}", "", about.replace("{suites}", ", ".join(suites)), "", table, "", *figures,
