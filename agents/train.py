@@ -39,7 +39,7 @@ from agents.checkpoint import agent_payload, load_checkpoint, policy_class, save
 from agents.data import DemoDataset, EpochBatchSampler, collate_batch
 from agents.language import build_vocabulary
 from agents.mdt.config import PRESETS, MDTConfig
-from agents.optim import EMA, tri_stage_factor
+from agents.optim import EMA, make_optimizer, tri_stage_factor
 from mugil_envs.files import write_bytes_atomic, write_text_atomic
 
 __all__ = ["CHECKPOINT", "PAPER_PARAMETERS", "env_kwargs", "main", "parse_overrides", "train", "training_progress"]
@@ -48,6 +48,8 @@ PAPER_PARAMETERS = 78.3e6
 """Trainable parameters the paper's Table I reports."""
 CHECKPOINT = "checkpoint.pt"
 """File name of a run's checkpoint in its ``--out`` folder."""
+SAVE_SECONDS = 300.0
+"""Wall time after which a run saves its checkpoint even between ``--save-every`` steps."""
 
 
 class _LossModule(nn.Module):
@@ -140,12 +142,15 @@ def train(
     save_every: int | None = None,
     progress: bool = True,
     threads: int | None = None,
+    save_seconds: float | None = SAVE_SECONDS,
 ) -> Path:
     """Train (or resume) one run; returns the checkpoint path. See the module docstring.
 
     ``threads`` sets torch's intra-op threads of this process; on a CPU it defaults to 1, which
     measured 600+ samples/s against 19 with 2 threads for ``quick`` on a shared 2-core machine
     (``benchmarks/perf/train_speed.py``): with more threads than free cores torch's workers spin.
+    The checkpoint is saved every ``save_every`` steps (default: an epoch), and also once ``save_seconds``
+    of wall time have passed since the last save (None: never on time), so that a killed run loses little.
     """
     out = Path(out)
     cls = policy_class(agent)
@@ -158,6 +163,8 @@ def train(
                              f"asked to resume {agent} / {preset}")  # fmt: skip
         preset = payload["preset"]
         stored = cls.config_class.from_dict(payload["config"]).to_dict()
+        if overrides.get("steps_per_epoch") == 0:  # "one pass over the data": the run resolved it when it started
+            overrides.pop("steps_per_epoch")
         config = cls.config_class.from_dict({**payload["config"], **overrides})
         changed = sorted(k for k, v in config.to_dict().items() if k != "epochs" and v != stored[k])
         if changed:  # the run's own values (the same command again) are fine
@@ -169,9 +176,8 @@ def train(
     if threads or dev.type == "cpu":
         torch.set_num_threads(threads or 1)
     try:
-        job = _Job(agent, cls, config, preset, Path(data), out, payload, rank, world, dev, cache_dir,
-                   log_every or max(1, min(50, config.steps_per_epoch // 4)), save_every or config.steps_per_epoch,
-                   progress)  # fmt: skip
+        job = _Job(agent, cls, config, preset, Path(data), out, payload, rank, world, dev, cache_dir, log_every,
+                   save_every, progress, save_seconds)  # fmt: skip
         return _run(job)
     finally:
         if world > 1:
@@ -193,9 +199,10 @@ class _Job:
     world: int
     device: torch.device
     cache_dir: str | os.PathLike | None
-    log_every: int
-    save_every: int
+    log_every: int | None  # None: a quarter epoch, at most 50 (resolved with the config, in _build)
+    save_every: int | None  # None: an epoch
     progress: bool
+    save_seconds: float | None = None
 
     def say(self, text: str) -> None:
         """Print on rank 0 only."""
@@ -215,6 +222,8 @@ class _State:
     schedule: torch.optim.lr_scheduler.LambdaLR
     step: int
     history: list[dict]
+    window: dict[str, list[float]]
+    """The metrics of the steps since the last logged row (saved with the checkpoint)."""
 
 
 def _run(job: _Job) -> Path:
@@ -231,6 +240,9 @@ def _build(job: _Job) -> _State:
     config, payload = job.config, job.payload
     torch.manual_seed(config.seed)  # identical initial weights on every rank
     dataset = DemoDataset(job.data, seed=config.seed, **job.cls.dataset_kwargs(config))
+    config = job.config = config.for_data(len(dataset))  # steps_per_epoch = 0: one pass over these samples
+    job.log_every = job.log_every or max(1, min(50, config.steps_per_epoch // 4))
+    job.save_every = job.save_every or config.steps_per_epoch
     job.say(f"data: {len(dataset)} samples, {len(dataset.tasks)} tasks, {len(dataset.demo_lengths)} demos from "
             f"{len(dataset.files)} files in {dataset.load_seconds:.1f} s")  # fmt: skip
     for turn in range(2):  # rank 0 embeds (and caches) the vocabulary first; the others read its cache
@@ -249,20 +261,19 @@ def _build(job: _Job) -> _State:
     table = f" (Table I reports {PAPER_PARAMETERS / 1e6:.1f} M with two cameras)" if paper else ""
     job.say(f"{job.agent} ({job.preset}): {policy.num_parameters() / 1e6:.2f} M trainable parameters{table}")
     ema = EMA(policy, config.ema_max_decay)
-    optimizer = torch.optim.AdamW(policy.parameters(), lr=config.lr, betas=config.betas,
-                                  weight_decay=config.weight_decay)  # fmt: skip
+    optimizer = make_optimizer(policy, config)
     max_steps = config.max_steps
     schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda s: tri_stage_factor(
         s, max_steps, config.lr_phases, config.lr_init_scale, config.lr_final_scale))  # fmt: skip
-    step, history = 0, []
+    step, history, window = 0, [], {}
     if payload is not None:
         policy.load_state_dict(payload["model"])
         ema.module.load_state_dict(payload["ema"])
         optimizer.load_state_dict(payload["optimizer"])
         schedule.load_state_dict(payload["scheduler"])
-        step, history = payload["step"], payload["history"]
+        step, history, window = payload["step"], payload["history"], payload.get("window", {})
         job.say(f"resumed {job.out / CHECKPOINT} at step {step} of {max_steps}")
-    return _State(dataset, vocabulary, policy, ema, optimizer, schedule, step, history)
+    return _State(dataset, vocabulary, policy, ema, optimizer, schedule, step, history, defaultdict(list, window))
 
 
 def _batches(job: _Job, state: _State) -> Iterator[dict[str, torch.Tensor]]:
@@ -293,8 +304,9 @@ def _loop(job: _Job, state: _State) -> None:
     if job.rank == 0:
         record = {"agent": job.agent, "preset": job.preset, **config.to_dict()}
         write_text_atomic(job.out / "config.json", json.dumps(record, indent=2))
-    window: dict[str, list[float]] = defaultdict(list)
+    window = state.window
     data_time = step_time = 0.0
+    saved = time.monotonic()
     bar = tqdm(total=config.max_steps, initial=state.step, desc=f"{job.agent} {job.preset}",
                disable=job.rank != 0 or not job.progress, dynamic_ncols=True)  # fmt: skip
     policy.train()
@@ -318,16 +330,23 @@ def _loop(job: _Job, state: _State) -> None:
             n = len(window["loss"])
             row = {"step": state.step, "epoch": state.step / config.steps_per_epoch, "lr": schedule.get_last_lr()[0],
                    **{k: sum(v) / len(v) for k, v in window.items()},
-                   "samples_per_s": n * config.batch_size / step_time, "data_share": data_time / step_time}  # fmt: skip
+                   "samples_per_s": n * config.batch_size / max(step_time, 1e-9),
+                   "data_share": data_time / max(step_time, 1e-9)}  # fmt: skip
             state.history.append(row)
             window.clear()
             data_time = step_time = 0.0
             bar.set_postfix(loss=f"{row['loss']:.4f}", sps=f"{row['samples_per_s']:.0f}")
             if job.rank == 0:
                 _write_curves(job.out, state.history)
-        if state.step % job.save_every == 0 or state.step == config.max_steps:
+        due = job.save_seconds is not None and time.monotonic() - saved >= job.save_seconds
+        if job.world > 1 and job.save_seconds is not None:  # every rank saves (or not) at the same step
+            flag = torch.tensor([float(due)], device=job.device)
+            dist.broadcast(flag, 0)
+            due = bool(flag.item())
+        if due or state.step % job.save_every == 0 or state.step == config.max_steps:
             if job.rank == 0:
                 _save(job, state)
+            saved = time.monotonic()
             if job.world > 1:
                 dist.barrier()
     bar.close()
@@ -340,6 +359,7 @@ def _save(job: _Job, state: _State) -> None:
         "model": state.policy.state_dict(), "optimizer": state.optimizer.state_dict(),
         "scheduler": state.schedule.state_dict(), "step": state.step, "history": state.history,
         "rng": {"torch": torch.get_rng_state(), "data": dataset.generator.get_state()},
+        "window": {k: list(v) for k, v in state.window.items()},
         "data": {"path": str(job.data), "files": [str(f) for f in dataset.files], "samples": len(dataset),
                  "initial_states": sorted(dataset.initial_states)},
     })  # fmt: skip
@@ -365,13 +385,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--device", default=None, help="cpu | cuda | cuda:1 (default: cuda if available)")
     parser.add_argument("--cache-dir", default=None, help="language-embedding cache (default ~/.cache/mugil)")
     parser.add_argument("--log-every", type=int, default=None)
-    parser.add_argument("--save-every", type=int, default=None)
+    parser.add_argument("--save-every", type=int, default=None, help="steps between checkpoints (default: an epoch)")
+    parser.add_argument("--save-seconds", type=float, default=SAVE_SECONDS,
+                        help="also save once this much wall time has passed since the last save (0: never)")
     parser.add_argument("--threads", type=int, default=None, help="torch intra-op threads (default on a CPU: 1)")
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
     args = parser.parse_args(argv)
     train(args.agent, args.data, args.out, preset=args.preset, overrides=parse_overrides(args.set),
           resume=args.resume, device=args.device, cache_dir=args.cache_dir, log_every=args.log_every,
-          save_every=args.save_every, progress=not args.no_progress, threads=args.threads)  # fmt: skip
+          save_every=args.save_every, progress=not args.no_progress, threads=args.threads,
+          save_seconds=args.save_seconds or None)  # fmt: skip
     return 0
 
 

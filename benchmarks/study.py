@@ -72,6 +72,16 @@ IMAGE = {"obs_mode": "rgb", "mgf_weight": 0.1, "batch_size": 64, "epochs": 6}
 
 LONG = {"epochs": 32}
 """The training-budget probe: the ``quick`` network for 16000 steps instead of 4000 (about 45 min on one core)."""
+PIXELS = {"obs_mode": "rgb", "mgf_weight": 0.1, "batch_size": 64, "epochs": 50, "steps_per_epoch": 0,
+          "precision": "bf16"}
+"""The pixel study: the ``quick`` preset's 64 px agentview ResNet (width 16) with MGF, trained for the paper's budget,
+50 passes over the suite's demo frames at batch 64 (``steps_per_epoch = 0``: an epoch is one pass), with bf16
+matmuls and convolutions (``mdt-rgb-fp32`` is the same arm in float32, the check that bf16 changes nothing)."""
+PIXELS_128 = {**PIXELS, "image_size": 128, "mgf_image_size": 128, "mgf_patch": 16}
+"""The resolution check: 128 px frames, MGF's patches twice as wide (the same 8 x 8 patches per image)."""
+PIXELS_PAPER_EPOCHS = {**PIXELS, "steps_per_epoch": 1000}
+"""The ``paper`` preset's reading of an epoch (MDT's 1000 steps): 50 000 steps at batch 64, 3.2 M samples."""
+_PIXEL_SAL_OFF_SEEDS = {"LIBERO-Goal": SEEDS, "LIBERO-10": SEEDS, "LIBERO-Object": (0,), "LIBERO-Spatial": (0,)}
 
 
 @dataclass(frozen=True)
@@ -87,6 +97,7 @@ class Arm:
         languages: evaluation languages per suite (default ``coarse`` only).
         about: one line for the docs.
         frames: side of the agentview frames its demos record (0: none, privileged state).
+        suite_seeds: training seeds of particular suites, where they differ from ``seeds``.
     """
 
     name: str
@@ -97,6 +108,11 @@ class Arm:
     about: str
     languages: dict[str, tuple[str, ...]] = field(default_factory=dict)
     frames: int = 0
+    suite_seeds: dict[str, tuple[int, ...]] = field(default_factory=dict)
+
+    def seeds_for(self, suite: str) -> tuple[int, ...]:
+        """The training seeds of ``suite``."""
+        return self.suite_seeds.get(suite, self.seeds)
 
     def languages_for(self, suite: str) -> tuple[str, ...]:
         """The evaluation languages of ``suite``."""
@@ -131,6 +147,20 @@ ARMS: tuple[Arm, ...] = (
     Arm("mdt-rgb64", "mdt", IMAGE, ("LIBERO-Object",), (0,), "image variant: MDT on a 64 px agentview", frames=64),
     Arm("mugil-rgb64", "mugil", IMAGE, ("LIBERO-Object",), (0,), "image variant: MuGIL on a 64 px agentview",
         frames=64),
+    Arm("mdt-rgb", "mdt", PIXELS, _ALL, SEEDS, "from pixels: MDT, 64 px agentview, 50 passes at batch 64", frames=64),
+    Arm("mugil-rgb", "mugil", PIXELS, _ALL, SEEDS, "from pixels: MuGIL (0.6:0.1:0.3, SAL lambda 0.2), 50 passes",
+        frames=64),
+    Arm("mugil-nosal-rgb", "mugil", {**PIXELS, "sal_weight": 0.0}, _ALL, SEEDS, "from pixels: MuGIL, SAL off",
+        frames=64, suite_seeds=_PIXEL_SAL_OFF_SEEDS),
+    Arm("mdt-rgb-fp32", "mdt", {**PIXELS, "precision": "fp32"}, ("LIBERO-Object",), (0,),
+        "from pixels: MDT in float32 (the bf16 check)", frames=64),
+    Arm("mdt-rgb128", "mdt", PIXELS_128, ("LIBERO-Object",), (0,), "from pixels: MDT at 128 px (the resolution check)",
+        frames=128),
+    Arm("mugil-rgb128", "mugil", PIXELS_128, ("LIBERO-Object",), (0,), "from pixels: MuGIL at 128 px", frames=128),
+    Arm("mdt-rgb-50k", "mdt", PIXELS_PAPER_EPOCHS, ("LIBERO-Object",), (0,),
+        "from pixels: MDT, 50 epochs of 1000 steps (3.2 M samples)", frames=64),
+    Arm("mugil-rgb-50k", "mugil", PIXELS_PAPER_EPOCHS, ("LIBERO-Object",), (0,),
+        "from pixels: MuGIL, 50 epochs of 1000 steps (3.2 M samples)", frames=64),
 )  # fmt: skip
 """Every arm of the study (the leaderboard's study section reads them by name)."""
 
@@ -161,15 +191,15 @@ def jobs(suites: tuple[str, ...] = _ALL, arms: tuple[str, ...] | None = None,
     if unknown:
         raise ValueError(f"unknown study arms {unknown}; known: {list(by_name)}")
     chosen = [by_name[a] for a in arms] if arms else list(ARMS)
-    missing = sorted(set(seeds or ()) - {s for a in chosen for s in a.seeds})
+    missing = sorted(set(seeds or ()) - {s for a in chosen for suite in suites for s in a.seeds_for(suite)})
     if missing:
         have = {a.name: list(a.seeds) for a in chosen}
         raise ValueError(f"no chosen arm has training seed(s) {missing}; each arm's seeds: {have}")
     out = []
     for suite in suites:
-        suite_jobs = [Job(suite, arm, s) for arm in chosen if suite in arm.suites for s in arm.seeds
+        suite_jobs = [Job(suite, arm, s) for arm in chosen if suite in arm.suites for s in arm.seeds_for(suite)
                       if seeds is None or s in seeds]  # fmt: skip
-        out += sorted(suite_jobs, key=lambda j: (j.arm.seeds.index(j.seed), chosen.index(j.arm)))
+        out += sorted(suite_jobs, key=lambda j: (j.arm.seeds_for(suite).index(j.seed), chosen.index(j.arm)))
     return out
 
 
@@ -200,9 +230,14 @@ def suite_data(suite: str, out: Path, workers: int, frames: int = 0) -> Path:
 
 
 def data_digest(folder: Path) -> str:
-    """sha256 over every demo file's actions and reset seeds, in file order: the same demos, the same digest."""
+    """sha256 over every demo file's actions, reset seeds and camera frames, in file order.
+
+    The same demos give the same digest. Frames count where the files record them (the pixel arms read
+    them); privileged-state demos record none, so their digest is that of their actions and reset seeds.
+    """
     import h5py
 
+    from mugil_envs.constants import CAMERA_KEYS
     from mugil_envs.demos import find_demo_files
 
     digest = hashlib.sha256()
@@ -212,6 +247,10 @@ def data_digest(folder: Path) -> str:
                 group = f["data"][key]
                 digest.update(group["actions"][()].tobytes())
                 digest.update(str(group.attrs.get("reset_seed", "")).encode())
+                for camera in sorted(CAMERA_KEYS.values()):
+                    if camera in group.get("obs", {}):
+                        digest.update(camera.encode())
+                        digest.update(group["obs"][camera][()].tobytes())
     return digest.hexdigest()
 
 
@@ -261,6 +300,7 @@ def run_job(job: Job, data: Path, out: Path, results: Path, robustness: bool = F
     specs += [_spec(job, language, checkpoint, extra) for language in languages if language != "coarse"]
     paths = []
     for spec in specs:
+        _write_evaluating(out / "train" / job.key, spec, results)
         evaluate(spec, results, workers=workers if workers > 1 else 0)  # a finished run's file is kept: resumes
         paths.append(results / f"{spec.run_id()}.json")
         load_result(paths[-1])
@@ -295,12 +335,29 @@ def _done(job: Job, finished: set[tuple[str, str, int, str]], robustness: bool =
     return not _missing(job, finished, robustness)
 
 
-def _list_line(job: Job, finished: set[tuple[str, str, int, str]], robustness: bool = False) -> str:
-    """``done``/``to do``, the job and its arm; a job with some results names the evaluations it lacks."""
+def _write_evaluating(folder: Path, spec, results: Path) -> None:
+    """Record which evaluation ``folder``'s job is running, for :func:`_job_status` in another process."""
+    import json
+
+    from mugil_envs.files import write_text_atomic
+
+    record = {"journal": str(results / f"{spec.run_id()}.episodes.jsonl"), "episodes": len(spec.episodes()),
+              "what": f"{spec.suites[0]} {spec.language}"}  # fmt: skip
+    write_text_atomic(folder / "evaluating.json", json.dumps(record))
+
+
+def _list_line(job: Job, finished: set[tuple[str, str, int, str]], robustness: bool = False,
+               out: Path | None = None) -> str:  # fmt: skip
+    """``done``/``to do``, the job and its arm, and where a job under way stands (its folder in ``out``).
+
+    A job with some results names the evaluations it lacks.
+    """
     missing = _missing(job, finished, robustness)
     partly = 0 < len(missing) < len(_wanted(job, robustness))
     lacks = f"; lacks {', '.join(f'{s} {lang}' for s, lang in missing)}" if partly else ""
-    return f"{'to do' if missing else 'done '}  {job.key}  ({job.arm.about}{lacks})"
+    status = _job_status(job, out) if missing and out is not None else ""
+    at = f"  [{status.removeprefix(job.key).strip()}]" if status and not status.endswith("not started") else ""
+    return f"{'to do' if missing else 'done '}  {job.key}{at}  ({job.arm.about}{lacks})"
 
 
 def _seed(text: str) -> int:
@@ -347,20 +404,34 @@ def main(argv: list[str] | None = None) -> int:
     if args.list:
         finished = _finished(results)
         for job in todo:
-            print(_list_line(job, finished, args.robustness))
+            print(_list_line(job, finished, args.robustness, out))
         return 0
     return _drive(todo, suites, args, out, results)
 
 
 def _job_status(job: Job, out: Path) -> str:
-    """``"<job> train 4200/16000"`` while ``job`` trains (its losses file), then ``"<job> evaluating"``."""
+    """``"<job> train 4200/16000"`` while ``job`` trains, then ``"<job> eval LIBERO-10 coarse 57/200"``.
+
+    Read from the job's losses file and its episode journal; ``"<job> not started"`` before either.
+    """
+    import json
+
     from agents.train import training_progress
 
-    progress = training_progress(out / "train" / job.key)
+    folder = out / "train" / job.key
+    progress = training_progress(folder)
     if progress is None:
-        return f"{job.key} starting"
+        return f"{job.key} not started"
     step, total = progress
-    return f"{job.key} train {step}/{total}" if step < total else f"{job.key} evaluating"
+    if step < total:
+        return f"{job.key} train {step}/{total}"
+    try:
+        record = json.loads((folder / "evaluating.json").read_text())
+    except FileNotFoundError:
+        return f"{job.key} trained"
+    journal = Path(record["journal"])
+    done = max(0, len(journal.read_text().splitlines()) - 1) if journal.exists() else 0  # the header line
+    return f"{job.key} eval {record['what']} {done}/{record['episodes']}"
 
 
 def _drive(todo: list[Job], suites: tuple[str, ...], args, out: Path, results: Path) -> int:

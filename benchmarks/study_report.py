@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from benchmarks.comparison import BOOTSTRAP_RESAMPLES, bootstrap_difference, seed_spread
+from benchmarks.comparison import BOOTSTRAP_RESAMPLES, bootstrap_difference, seed_difference, seed_spread
 from benchmarks.results import EpisodeRecord
 from benchmarks.rows import Rate, Row
 from benchmarks.tables import markdown_table, stage_plot
@@ -75,10 +75,15 @@ def _method_cell(row: Row | None, suites: Sequence[str]) -> str:
 def _difference_cell(a: Row | None, b: Row | None, suites: Sequence[str]) -> str:
     if a is None or b is None or any(a.rate(s) is None or b.rate(s) is None for s in suites):
         return "—"
-    diff = _difference(
-        [e for s in suites for e in a.suite_episodes(s)], [e for s in suites for e in b.suite_episodes(s)]
-    )
-    return diff if _same_demos(a, b, suites) else f"{diff} {OTHER_DEMOS}"
+    diff, lo, hi = seed_difference(_by_seed(a, suites), _by_seed(b, suites))
+    cell = f"{diff:+.1f} [{lo:+.1f}, {hi:+.1f}]"
+    return cell if _same_demos(a, b, suites) else f"{cell} {OTHER_DEMOS}"
+
+
+def _by_seed(row: Row, suites: Sequence[str]) -> dict:
+    """``row``'s episodes of ``suites`` by training seed, from the seeds measured on every one of them."""
+    seeds = [k for k in row.seeds if all(k in row.seeds_on(s) for s in suites)]
+    return {k: [e for e in row.seeds[k] if e.suite in suites] for k in seeds}
 
 
 def _same_demos(a: Row, b: Row, suites: Sequence[str], seeds: Sequence | None = None) -> bool:
@@ -131,8 +136,9 @@ def study_section(rows: Sequence[Row]) -> list[str]:
         "are held out), privileged-state observations, the `quick` training preset for every arm, 20 rollouts per "
         "task (n = 200 per suite and seed), suite step limits, coarse language. Each method cell: mean ± s.d. of "
         "the per-seed success rates (%) · the pooled rate over all seeds with its 95% Wilson interval and n. "
-        f"Differences: points, with a 95% bootstrap interval ({BOOTSTRAP_RESAMPLES:,} resamples of tasks, then of "
-        "episodes within each task, pooled over seeds).",
+        "The Wilson interval covers evaluation noise only; the s.d. beside it is the training seeds'. "
+        f"Differences: points, with a 95% hierarchical bootstrap interval ({BOOTSTRAP_RESAMPLES:,} resamples of each "
+        "method's training seeds, then of tasks, then of episodes within each task, paired across methods).",
         "",
         *([table, ""] if table else []),
         *(f"![study stage-wise, {s}]({PLOT.format(suite=s)})" for s in suites),

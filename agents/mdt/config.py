@@ -29,6 +29,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from agents.attention import PRECISIONS
 from agents.language import ENCODERS
 from mugil_envs.constants import CAMERA_KEYS
 
@@ -136,7 +137,9 @@ class MDTConfig:
     epochs: int = 50
     """Training epochs (Table I: 50)."""
     steps_per_epoch: int = 1000
-    """Optimiser steps per epoch (MDT's ``limit_train_batches``: 50 x 1000 = its 50k-step LR schedule)."""
+    """Optimiser steps per epoch (MDT's ``limit_train_batches``: 50 x 1000 = its 50k-step LR schedule); 0 = one
+    pass over the training data (``len(data) // batch_size`` steps, resolved when training starts and stored
+    resolved), so ``epochs`` counts passes over the demo frames."""
     lr_phases: tuple[float, float, float] = (0.02, 0.08, 0.9)
     """Tri-stage LR schedule: shares of warm-up, hold and cosine decay (MDT)."""
     lr_init_scale: float = 0.1
@@ -147,6 +150,10 @@ class MDTConfig:
     """EMA decay ``min(max, 1 - (1 + step)^(-2/3))``; evaluation uses the EMA weights (MDT)."""
     seed: int = 0
     """Seed of initialisation, sampling of data and noise."""
+    precision: str = "fp32"
+    """``fp32``, or ``bf16``: autocast of the networks' matmuls and convolutions to bfloat16 (weights, optimiser
+    state, normalisations, softmax and losses stay float32; ``agents.attention``). 2-5x faster matmuls on CPUs with
+    ``avx512_bf16`` (and GPUs); elsewhere emulated and slow."""
 
     def __post_init__(self) -> None:
         self.cameras = tuple(self.cameras)
@@ -159,6 +166,8 @@ class MDTConfig:
             raise ValueError(f"cameras must be a subset of {list(CAMERA_KEYS)}, got {list(self.cameras)}")
         if self.obs_mode == "rgb" and not self.cameras:
             raise ValueError("obs_mode='rgb' needs at least one camera, got cameras=()")
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"precision must be one of {list(PRECISIONS)}, got {self.precision!r}")
         if self.language_encoder not in ENCODERS:
             raise ValueError(f"language_encoder must be one of {sorted(ENCODERS)}, got {self.language_encoder!r}")
         for name in ("image_size", "latent_dim", "n_heads", "n_enc_layers", "n_dec_layers", "resnet_width"):
@@ -181,16 +190,27 @@ class MDTConfig:
             raise ValueError(f"lr_phases must be three non-negative shares summing to 1, got {self.lr_phases}")
         if not 0 < self.sigma_min < self.sigma_max:
             raise ValueError(f"need 0 < sigma_min < sigma_max, got {self.sigma_min}, {self.sigma_max}")
-        for name in ("chunk", "batch_size", "epochs", "steps_per_epoch", "sampling_steps", "goal_window"):
+        for name in ("chunk", "batch_size", "epochs", "sampling_steps", "goal_window"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.steps_per_epoch < 0:
+            raise ValueError(f"steps_per_epoch must be >= 1, or 0 for one pass over the data; got "
+                             f"{self.steps_per_epoch}")
         if not 1 <= self.execute_steps <= self.chunk:
             raise ValueError(f"execute_steps must lie in [1, chunk={self.chunk}], got {self.execute_steps}")
 
     @property
     def max_steps(self) -> int:
-        """Total optimiser steps, ``epochs * steps_per_epoch``."""
+        """Total optimiser steps, ``epochs * steps_per_epoch`` (0 while ``steps_per_epoch`` awaits the data)."""
         return self.epochs * self.steps_per_epoch
+
+    def for_data(self, num_samples: int) -> MDTConfig:
+        """This config with ``steps_per_epoch = 0`` resolved to one pass over ``num_samples`` (else itself)."""
+        if self.steps_per_epoch:
+            return self
+        if num_samples < self.batch_size:
+            raise ValueError(f"one pass over {num_samples} samples cannot fill a batch of {self.batch_size}")
+        return dataclasses.replace(self, steps_per_epoch=num_samples // self.batch_size)
 
     @property
     def sigma_sample_loc(self) -> float:

@@ -15,6 +15,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from agents.attention import attention
+
 __all__ = ["MaskedForesight", "patchify", "sincos_2d"]
 
 
@@ -52,7 +54,7 @@ class _VoltronBlock(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         b, t, d = x.shape
         q, k, v = self.qkv(self.norm1(x)).view(b, t, 3, self.heads, d // self.heads).permute(2, 0, 3, 1, 4)
-        y = F.scaled_dot_product_attention(q, k, v).transpose(1, 2).reshape(b, t, d)
+        y = attention(q, k, v).transpose(1, 2).reshape(b, t, d)
         x = x + self.scale1 * self.proj(y)
         projected, gate = self.glu(self.norm2(x)).chunk(2, dim=-1)
         return x + self.scale2 * self.out(projected * F.silu(gate))
@@ -108,7 +110,8 @@ class MaskedForesight(nn.Module):
         x = torch.cat([self.context_proj(context), *tokens], dim=1)
         for block in self.blocks:
             x = block(x)
-        pred = self.head(self.norm(x[:, context.shape[1] :])).view(b, self.num_images, self.num_patches, -1)
+        pred = self.head(self.norm(x[:, context.shape[1] :])).float()
+        pred = pred.view(b, self.num_images, self.num_patches, -1)
         losses = []
         for i, image in enumerate(future):
             per_patch = (pred[:, i] - patchify(image, self.patch)).pow(2).mean(-1)  # (B, P)

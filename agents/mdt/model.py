@@ -15,9 +15,9 @@ from __future__ import annotations
 import math
 
 import torch
-import torch.nn.functional as F
 from torch import nn
 
+from agents.attention import attention
 from agents.mdt.config import MDTConfig
 from agents.vision import ResNet18GN
 from mugil_envs.constants import ACTION_DIM, PROPRIO_DIM, STATE_DIM
@@ -62,6 +62,18 @@ class ObservationEncoder(nn.Module):
             return torch.stack([self.cameras[c](inputs[c]) for c in self.keys], dim=1)
         return self.state(torch.cat([inputs["proprio"], inputs["state"]], dim=-1))[:, None]
 
+    def with_goal(self, inputs: dict[str, torch.Tensor],
+                  goal_inputs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:  # fmt: skip
+        """:meth:`forward` and :meth:`encode_goal` in one pass of the static encoder over both batches."""
+        b = len(next(iter(inputs.values())))
+        if self.obs_mode != "rgb":
+            both = self.forward({k: torch.cat([inputs[k], goal_inputs[k]]) for k in inputs})
+            return both[:b], both[b:, 0]
+        static = self.keys[0]
+        joint = self.cameras[static](torch.cat([inputs[static], goal_inputs[static]]))
+        tokens = [joint[:b], *(self.cameras[c](inputs[c]) for c in self.keys[1:])]
+        return torch.stack(tokens, dim=1), joint[b:]
+
     def encode_goal(self, inputs: dict[str, torch.Tensor]) -> torch.Tensor:
         """A goal observation -> ``(B, D)`` with the first (static) encoder: the visual goal of CLA."""
         if self.obs_mode == "rgb":
@@ -84,10 +96,8 @@ class _Attention(nn.Module):
         def split(y: torch.Tensor) -> torch.Tensor:
             return y.view(b, -1, self.heads, d // self.heads).transpose(1, 2)
 
-        y = F.scaled_dot_product_attention(
-            split(self.query(x)), split(self.key(kv)), split(self.value(kv)),
-            dropout_p=self.attn_pdrop if self.training else 0.0, is_causal=self.causal,
-        )  # fmt: skip
+        y = attention(split(self.query(x)), split(self.key(kv)), split(self.value(kv)),
+                      self.attn_pdrop if self.training else 0.0, self.causal)  # fmt: skip
         return self.resid_drop(self.proj(y.transpose(1, 2).reshape(b, t, d)))
 
 

@@ -16,6 +16,7 @@ CLA, as the paper keeps it "for auxiliary objectives introduced in MDT". One ste
 
 from __future__ import annotations
 
+import contextlib
 import math
 from typing import Any
 
@@ -25,6 +26,7 @@ import torch.distributed as dist
 import torch.nn.functional as F
 from torch import nn
 
+from agents.attention import precision_context
 from agents.base import ChunkedAgent
 from agents.data import FUTURE, GOAL, DemoDataset
 from agents.language import Vocabulary
@@ -97,39 +99,76 @@ class MDTPolicy(nn.Module):
                     for cam in cameras or c.cameras}  # fmt: skip
         return {k: self.normalizer.normalize(k, batch[prefix + k].float()) for k in (C.OBS_PROPRIO, C.OBS_STATE)}
 
+    def precision(self) -> contextlib.AbstractContextManager:
+        """The networks' precision context: the config's (``bf16``: autocast) in training mode, float32 in eval mode.
+
+        Acting runs in float32: the weights are float32 either way, and at one observation per call bf16 is
+        slower on a CPU (34 against 30 ms per chunk for the 64 px ``quick`` image network).
+        """
+        return precision_context(self.config.precision if self.training else "fp32", self.sampling_sigmas.device)
+
     def encode(self, obs_features: torch.Tensor, language: torch.Tensor) -> torch.Tensor:
         """Context ``(B, 1 + N, D)`` from observation features ``(B, N, D)`` and language embeddings ``(B, L)``."""
-        return self.transformer.encode(self.transformer.goal_emb(language), obs_features)
+        with self.precision():
+            return self.transformer.encode(self.transformer.goal_emb(language), obs_features).float()
+
+    def features(self, inputs: dict[str, torch.Tensor]) -> torch.Tensor:
+        """Observation features ``(B, N, D)`` (float32) from :meth:`observation_inputs`."""
+        with self.precision():
+            return self.obs_encoder(inputs).float()
+
+    def features_and_goal(self, inputs: dict[str, torch.Tensor],
+                          goal_inputs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:  # fmt: skip
+        """:meth:`features` and CLA's goal features ``(B, D)``, the static encoder run once over both batches."""
+        with self.precision():
+            features, goal = self.obs_encoder.with_goal(inputs, goal_inputs)
+        return features.float(), goal.float()
+
+    def decode(self, x_in: torch.Tensor, c_noise: torch.Tensor, context: torch.Tensor) -> torch.Tensor:
+        """The decoder ``F`` (float32 output): ``c_in x`` ``(B, Ta, 7)``, ``c_noise (B,)``, context."""
+        with self.precision():
+            return self.transformer.decode(x_in, c_noise, context).float()
 
     def loss_terms(
-        self, batch: dict[str, torch.Tensor], obs_features: torch.Tensor, context: torch.Tensor
+        self, batch: dict[str, torch.Tensor], obs_features: torch.Tensor, context: torch.Tensor,
+        goal: torch.Tensor | None = None,
     ) -> LossTerms:
-        """The weighted loss terms of one batch (MuGIL adds its own)."""
+        """The weighted loss terms of one batch (MuGIL adds its own); ``goal``: CLA's goal features, if computed."""
         c = self.config
         actions = batch["action"]
         sigma = sample_log_logistic(len(actions), c.sigma_sample_loc, c.sigma_sample_scale, c.sigma_min, c.sigma_max)
         sigma = sigma.to(actions)
 
         def network(x_in: torch.Tensor, c_noise: torch.Tensor) -> torch.Tensor:
-            return self.transformer.decode(x_in, c_noise, context)
+            return self.decode(x_in, c_noise, context)
 
         terms: LossTerms = {
             "diffusion": (1.0, edm_loss(network, actions, sigma, torch.randn_like(actions), c.sigma_data))
         }
         if self.foresight is not None:
             future = [prepare_images(batch[FUTURE + C.CAMERA_KEYS[cam]], c.mgf_image_size) for cam in c.cameras]
-            terms["mgf"] = (c.mgf_weight, self.foresight(context, future))
+            with self.precision():
+                terms["mgf"] = (c.mgf_weight, self.foresight(context, future).float())
         if self.logit_scale is not None:
-            terms["cla"] = (c.cla_weight, self.cla_loss(batch, obs_features, context))
+            terms["cla"] = (c.cla_weight, self.cla_loss(batch, obs_features, context, goal))
         return terms
 
+    def goal_inputs(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """Encoder inputs of CLA's goal observation (the static camera, shifted in training, or the low-dim state)."""
+        return self.observation_inputs(batch, GOAL, augment=self.training, cameras=self.config.cameras[:1])
+
     def cla_loss(
-        self, batch: dict[str, torch.Tensor], obs_features: torch.Tensor, context: torch.Tensor
+        self, batch: dict[str, torch.Tensor], obs_features: torch.Tensor, context: torch.Tensor,
+        goal: torch.Tensor | None = None,
     ) -> torch.Tensor:
-        """Symmetric InfoNCE between the static-token latents of the language and the visual-goal pass."""
-        inputs = self.observation_inputs(batch, GOAL, augment=self.training, cameras=self.config.cameras[:1])
-        goal = self.obs_encoder.encode_goal(inputs)
-        visual = self.transformer.encode(self.transformer.image_goal_emb(goal), obs_features)
+        """Symmetric InfoNCE between the static-token latents of the language and the visual-goal pass.
+
+        ``goal``: the goal observation's features ``(B, D)`` (:meth:`features_and_goal`); encoded here if None.
+        """
+        with self.precision():
+            if goal is None:
+                goal = self.obs_encoder.encode_goal(self.goal_inputs(batch))
+            visual = self.transformer.encode(self.transformer.image_goal_emb(goal), obs_features).float()
         z_visual, z_language = F.normalize(visual[:, 1], dim=-1), F.normalize(context[:, 1], dim=-1)
         if dist.is_available() and dist.is_initialized() and dist.get_world_size() > 1:
             from torch.distributed.nn.functional import all_gather  # differentiable: negatives from every process
@@ -143,25 +182,30 @@ class MDTPolicy(nn.Module):
 
     def compute_loss(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
         """Total training loss and its terms (unweighted) for a batch from :class:`~agents.data.DemoDataset`."""
-        features = self.obs_encoder(self.observation_inputs(batch, augment=self.training))
+        inputs = self.observation_inputs(batch, augment=self.training)
+        goal = None
+        if self.logit_scale is not None:  # CLA's goal observation through the same encoder pass
+            features, goal = self.features_and_goal(inputs, self.goal_inputs(batch))
+        else:
+            features = self.features(inputs)
         context = self.encode(features, batch["language"])
-        terms = self.loss_terms(batch, features, context)
+        terms = self.loss_terms(batch, features, context, goal)
         loss = sum(weight * value for weight, value in terms.values())
         metrics = {name: float(value.detach()) for name, (_, value) in terms.items()}
         metrics["loss"] = float(loss.detach())
         return loss, metrics
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def sample(
         self, batch: dict[str, torch.Tensor], language: torch.Tensor, generator: torch.Generator | None = None
     ) -> torch.Tensor:
         """Action chunks ``(B, Ta, 7)`` by DDIM from ``N(0, sigma_max^2)``; the encoder runs once for all steps."""
-        context = self.encode(self.obs_encoder(self.observation_inputs(batch)), language)
+        context = self.encode(self.features(self.observation_inputs(batch)), language)
         c = self.config
         noise = torch.randn(len(context), c.chunk, C.ACTION_DIM, generator=generator).to(context)
 
         def network(x_in: torch.Tensor, c_noise: torch.Tensor) -> torch.Tensor:
-            return self.transformer.decode(x_in, c_noise, context)
+            return self.decode(x_in, c_noise, context)
 
         return ddim_sample(network, noise * c.sigma_max, self.sampling_sigmas, c.sigma_data)
 

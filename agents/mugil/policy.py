@@ -63,10 +63,11 @@ class MuGILPolicy(MDTPolicy):
         return self.stage_head(tokens.mean(dim=1))
 
     def loss_terms(
-        self, batch: dict[str, torch.Tensor], obs_features: torch.Tensor, context: torch.Tensor
+        self, batch: dict[str, torch.Tensor], obs_features: torch.Tensor, context: torch.Tensor,
+        goal: torch.Tensor | None = None,
     ) -> LossTerms:
         """MDT's terms plus ``sal`` = cross-entropy of the stage head."""
-        terms = super().loss_terms(batch, obs_features, context)
+        terms = super().loss_terms(batch, obs_features, context, goal)
         if self.stage_head is not None:
             terms["sal"] = (self.config.sal_weight, F.cross_entropy(self.stage_logits(context), batch["stage"]))
         return terms
@@ -91,5 +92,5 @@ class MuGILAgent(MDTAgent):
         the first stage of the class's range (:func:`mugil_envs.annotate.first_segment_of_class`).
         """
         policy = self.policy
-        features = policy.obs_encoder(policy.observation_inputs(self._batch(obs)))
+        features = policy.features(policy.observation_inputs(self._batch(obs)))
         return int(policy.stage_logits(policy.encode(features, self._language(language))).argmax(-1)[0])

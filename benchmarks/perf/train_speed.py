@@ -1,7 +1,7 @@
-"""Training and inference speed of MDT / MuGIL for a preset: samples/s, data-loading share, chunk latency.
+"""Training and inference speed of MDT / MuGIL: samples/s, data-loading share, chunk latency, against older code.
 
 ``python -m benchmarks.perf.train_speed --data DIR [--agent mugil --preset quick --steps 30 --threads 1]
-[--set KEY=VALUE ...]`` prints, after ``--warmup`` steps:
+[--set KEY=VALUE ...]`` measures one configuration in this process and prints, after ``--warmup`` steps:
 
 * ``train samples/s``: optimiser steps of ``batch_size`` samples per second (forward, backward, AdamW, EMA);
 * ``data share``: the share of a step spent fetching the batch from the preloaded dataset
@@ -11,13 +11,26 @@
 * ``inference ms/chunk``: one ``predict_action_chunk`` (encoder once + DDIM steps) of the agent on one
   observation, i.e. per ``chunk`` env steps;
 * ``data load s``: preloading the files into memory (once per run).
+
+``--compare REF --row LABEL=KEY=VALUE,KEY=VALUE ...`` instead measures every row with this checkout's
+code and the first row also with the code at git ``REF`` (a temporary worktree), each measurement in
+its own process, in ``--rounds`` interleaved rounds (so that the machine's load falls on both alike),
+and prints a table of the medians with each row's ratio to ``REF``'s first row; ``--write`` saves it
+as ``results/train_speed.md``.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import platform
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import torch
 
@@ -26,8 +39,11 @@ from agents.data import DemoDataset
 from agents.language import build_vocabulary
 from agents.mdt.config import PRESETS
 from agents.mdt.policy import MDTAgent
-from agents.optim import EMA
+from agents.optim import EMA, make_optimizer
 from agents.train import parse_overrides
+
+ROOT = Path(__file__).resolve().parents[2]
+_LINE = re.compile(r"^(\w+)\s+(-?[\d.]+)$")
 
 
 def measure(agent: str, data: str, preset: str, overrides: dict, steps: int, warmup: int, chunks: int,
@@ -43,8 +59,7 @@ def measure(agent: str, data: str, preset: str, overrides: dict, steps: int, war
     if config.obs_mode == "state":
         policy.normalizer.fit(dataset.low_dim)
     ema = EMA(policy, config.ema_max_decay)
-    optimizer = torch.optim.AdamW(policy.parameters(), lr=config.lr, betas=config.betas,
-                                  weight_decay=config.weight_decay)  # fmt: skip
+    optimizer = make_optimizer(policy, config)
     generator = torch.Generator().manual_seed(0)
     fetch = total = preprocess = 0.0
     policy.train()
@@ -85,8 +100,71 @@ def measure(agent: str, data: str, preset: str, overrides: dict, steps: int, war
     }
 
 
+# --- comparison against older code ----------------------------------------------------------------
+
+
+def _measure_in(tree: Path, args: argparse.Namespace, overrides: list[str]) -> dict[str, float]:
+    """One measurement by the ``train_speed`` of the checkout ``tree``, in a fresh process; its printed numbers."""
+    cmd = [sys.executable, "-m", "benchmarks.perf.train_speed", "--data", args.data, "--agent", args.agent,
+           "--preset", args.preset, "--steps", str(args.steps), "--warmup", str(args.warmup),
+           "--chunks", str(args.chunks), "--threads", str(args.threads or 1),
+           *(["--cache-dir", args.cache_dir] if args.cache_dir else []),
+           *(x for item in overrides for x in ("--set", item))]  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": str(tree), "OMP_NUM_THREADS": str(args.threads or 1)}
+    done = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True)
+    if done.returncode:
+        raise RuntimeError(f"train_speed in {tree} failed ({' '.join(cmd)}):\n{done.stderr[-2000:]}")
+    return {m[1]: float(m[2]) for m in map(_LINE.match, done.stdout.splitlines()) if m}
+
+
+def _parse_row(text: str) -> tuple[str, list[str]]:
+    label, sep, settings = text.partition("=")
+    if not sep or not label:
+        raise ValueError(f"--row expects LABEL=KEY=VALUE,KEY=VALUE (or LABEL= for the preset), got {text!r}")
+    return label, [s for s in settings.split(",") if s]
+
+
+def compare(args: argparse.Namespace) -> str:
+    """Every ``--row`` with this code, the first also with the code at ``--compare``; the Markdown table."""
+    from tqdm import tqdm
+
+    rows = [_parse_row(r) for r in args.row]
+    with tempfile.TemporaryDirectory(prefix="train_speed_") as tmp:
+        base = Path(tmp) / "base"
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(base), args.compare],
+                       check=True, capture_output=True)  # fmt: skip
+        try:
+            plan = [("base", *rows[0])] + [("this", label, sets) for label, sets in rows]
+            runs: dict[tuple[str, str], list[dict[str, float]]] = {}
+            with tqdm(total=args.rounds * len(plan), desc="train_speed", unit="run") as bar:
+                for _ in range(args.rounds):
+                    for code, label, sets in plan:
+                        tree = base if code == "base" else ROOT
+                        runs.setdefault((code, label), []).append(_measure_in(tree, args, sets))
+                        bar.update(1)
+        finally:
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(base)], capture_output=True)
+    reference = statistics.median(r["train_samples_per_s"] for r in runs[("base", rows[0][0])])
+    lines = ["| config | code | train samples/s (median; min-max) | x the old code | step ms | data share | "
+             "inference ms / chunk |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for (code, label), results in runs.items():
+        sps = [r["train_samples_per_s"] for r in results]
+        sets = dict(rows)[label]
+        name = f"{label} (`{' '.join(sets)}`)" if sets else label
+        lines.append(f"| {name} | {args.compare if code == 'base' else 'this'} | {statistics.median(sps):.0f}; "
+                     f"{min(sps):.0f}-{max(sps):.0f} | {statistics.median(sps) / reference:.2f} | "
+                     f"{statistics.median(r['step_ms'] for r in results):.0f} | "
+                     f"{statistics.median(r['data_share'] for r in results):.1%} | "
+                     f"{statistics.median(r['inference_ms_per_chunk'] for r in results):.1f} |")  # fmt: skip
+    bf16 = "avx512_bf16" in Path("/proc/cpuinfo").read_text() if Path("/proc/cpuinfo").exists() else False
+    return "\n".join([
+        f"`{args.agent}` on `{args.data}` (preset `{args.preset}`), {args.steps} steps after {args.warmup} of warm-up, "
+        f"{args.threads or 1} thread(s), {args.rounds} interleaved rounds, each measurement in its own process; "
+        f"torch {torch.__version__}; the CPU {'has' if bf16 else 'lacks'} `avx512_bf16`.", "", *lines])  # fmt: skip
+
+
 def main(argv: list[str] | None = None) -> None:
-    """Parse the CLI, measure, print one line per number."""
+    """Parse the CLI, measure, print one line per number (or, with ``--compare``, the table)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", required=True, help="folder of *_demo.hdf5 files")
     parser.add_argument("--agent", default="mugil", choices=("mdt", "mugil"))
@@ -97,7 +175,19 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--chunks", type=int, default=10)
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--cache-dir", default=None)
+    parser.add_argument("--compare", default=None, metavar="REF", help="git ref of the code to measure against")
+    parser.add_argument("--row", action="append", default=[], metavar="LABEL=KEY=VALUE,...",
+                        help="a configuration of the --compare table (repeatable; the first is also run at REF)")
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--write", action="store_true", help="with --compare: save results/train_speed.md")
     args = parser.parse_args(argv)
+    if args.compare:
+        if not args.row:
+            parser.error("--compare needs at least one --row")
+        from benchmarks.perf.report import emit
+
+        emit("train_speed", "Training and inference speed of MDT / MuGIL", compare(args), args.write)
+        return
     if args.threads:
         torch.set_num_threads(args.threads)
     result = measure(args.agent, args.data, args.preset, parse_overrides(args.set), args.steps, args.warmup,

@@ -19,11 +19,13 @@ from mugil_envs.tasks.suites import EVAL_SUITES, get_task
 def test_jobs_cover_every_arm_and_put_first_seeds_first():
     todo = jobs(("LIBERO-Object",))
     arms = [a for a in ARMS if "LIBERO-Object" in a.suites]
-    assert len(todo) == sum(len(a.seeds) for a in arms)
-    firsts = [j for j in todo if j.seed == j.arm.seeds[0]]
+    assert len(todo) == sum(len(a.seeds_for("LIBERO-Object")) for a in arms)
+    firsts = [j for j in todo if j.seed == j.arm.seeds_for("LIBERO-Object")[0]]
     assert todo[: len(firsts)] == firsts and todo[0].arm.name == "mdt" and todo[1].arm.name == "mugil"
     assert len({j.key for j in todo}) == len(todo)
     assert [j.key for j in jobs(("LIBERO-10",), arms=("mugil",), seeds=(1,))] == ["LIBERO-10-mugil-s1"]
+    sal_off = {s: [j.seed for j in jobs((s,), arms=("mugil-nosal-rgb",))] for s in EVAL_SUITES}  # seeds per suite
+    assert sal_off == {"LIBERO-Goal": [0, 1, 2], "LIBERO-Object": [0], "LIBERO-Spatial": [0], "LIBERO-10": [0, 1, 2]}
     with pytest.raises(ValueError, match="unknown study arms \\['ppo'\\]; known: \\['mdt'"):
         jobs(arms=("ppo",))
     with pytest.raises(ValueError, match="no chosen arm has training seed\\(s\\) \\[1\\]; each arm's seeds: "):
