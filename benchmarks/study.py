@@ -51,6 +51,8 @@ __all__ = ["ARMS", "DEMOS_PER_TASK", "PRESET", "ROBUSTNESS_KINDS", "ROLLOUTS", "
 
 PRESET = "study"
 """The result files' preset name."""
+SMOKE_PRESET = "study-smoke"
+"""The preset of :func:`run_job`'s toy-scale results (``smoke=True``), which the study never reads."""
 TRAIN_PRESET = "quick"
 """The training preset of every arm (``agents.mdt.config.PRESETS``), as ``make run`` trains it."""
 DEMOS_PER_TASK = 20
@@ -264,40 +266,45 @@ def robustness_variants(suite: str) -> tuple[str, ...]:
     return tuple(f"{suite}-{k}" for k in ROBUSTNESS_KINDS if f"{suite}-{k}" in ROBUSTNESS_SUITES)
 
 
-def _spec(job: Job, language: str, checkpoint: Path, extra: dict[str, Any], suite: str | None = None):
+def _spec(job: Job, language: str, checkpoint: Path, extra: dict[str, Any], suite: str | None = None,
+          smoke: bool = False):  # fmt: skip
     from benchmarks.evaluate import AgentFactory, EvalSpec
 
     config = {"arm": job.arm.name, **extra}
     kwargs = {"spec": job.arm.agent, "checkpoint": str(checkpoint)}
     suite = suite or job.suite
+    rollouts = ROLLOUTS if suite == job.suite else ROBUSTNESS_ROLLOUTS
     return EvalSpec(
         agent=AgentFactory("agents.registry:make_agent", kwargs, label=job.arm.name), suites=(suite,),
-        rollouts=ROLLOUTS if suite == job.suite else ROBUSTNESS_ROLLOUTS, seed=EVAL_SEED, language=language,
-        preset=PRESET, config=config, env_kwargs={"render_quality": "fast"},
+        rollouts=1 if smoke else rollouts, task_ids=(0,) if smoke else None, seed=EVAL_SEED, language=language,
+        preset=SMOKE_PRESET if smoke else PRESET, config=config, env_kwargs={"render_quality": "fast"},
     )  # fmt: skip
 
 
-def run_job(job: Job, data: Path, out: Path, results: Path, robustness: bool = False, workers: int = 1) -> list[Path]:
+def run_job(job: Job, data: Path, out: Path, results: Path, robustness: bool = False, workers: int = 1,
+            smoke: bool = False) -> list[Path]:  # fmt: skip
     """Train ``job`` (resuming a checkpoint) and evaluate it; returns its result files.
 
     ``robustness``: also evaluate the checkpoint on :func:`robustness_variants` of its suite (coarse language).
     Order: the coarse base suite, the variants, then the arm's other languages.
     ``workers``: evaluation processes; 1 evaluates in this process (the episodes are the same either way).
+    ``smoke``: the job at a toy scale, to check the pipeline: the ``smoke`` training preset under the arm's
+    overrides, one rollout of the suite's first task, results under the preset ``study-smoke``.
     """
     from agents.checkpoint import load_checkpoint
     from benchmarks.evaluate import evaluate
     from benchmarks.results import load_result
     from benchmarks.run import checkpoint_config, train_or_reuse
 
-    checkpoint = train_or_reuse(job.arm.agent, TRAIN_PRESET, data, out / "train" / job.key, job.overrides(),
-                                progress=False)  # fmt: skip
+    checkpoint = train_or_reuse(job.arm.agent, "smoke" if smoke else TRAIN_PRESET, data, out / "train" / job.key,
+                                job.overrides(), progress=False)  # fmt: skip
     extra = {**checkpoint_config(checkpoint, load_checkpoint(checkpoint)), "data_digest": data_digest(data)}
     languages = job.arm.languages_for(job.suite)
-    specs = [_spec(job, language, checkpoint, extra) for language in languages if language == "coarse"]
+    specs = [_spec(job, language, checkpoint, extra, smoke=smoke) for language in languages if language == "coarse"]
     if robustness:
-        specs += [_spec(job, "coarse", checkpoint, extra, variant) for variant in robustness_variants(job.suite)]
+        specs += [_spec(job, "coarse", checkpoint, extra, variant, smoke) for variant in robustness_variants(job.suite)]
     # the diagnostic languages last, so that a unit cut short has its coarse results first
-    specs += [_spec(job, language, checkpoint, extra) for language in languages if language != "coarse"]
+    specs += [_spec(job, language, checkpoint, extra, smoke=smoke) for language in languages if language != "coarse"]
     paths = []
     for spec in specs:
         _write_evaluating(out / "train" / job.key, spec, results)

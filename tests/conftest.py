@@ -21,3 +21,14 @@ def expert_demos(tmp_path_factory):
     out = tmp_path_factory.mktemp("expert_demos")
     generate_task(task, out, num_demos=2, size=32)
     return out, task
+
+
+@pytest.fixture(scope="session")
+def annotated_demos(expert_demos, tmp_path_factory):
+    """The shared expert demos (LIBERO-Object task 0, 2 demos, 32 px) through ``mugil_envs.annotate`` (S = 4)."""
+    from mugil_envs.annotate.pipeline import annotate_dir
+    from mugil_envs.annotate.template import TemplateGenerator
+
+    out = tmp_path_factory.mktemp("annotated")
+    annotate_dir(expert_demos[0], out, TemplateGenerator())
+    return out

@@ -1,4 +1,4 @@
-"""Fixtures of the agent tests: the shared expert demos annotated, a language cache, one torch thread."""
+"""Fixtures of the agent tests: a language cache, one torch thread."""
 
 from __future__ import annotations
 
@@ -16,17 +16,6 @@ def one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(threads)
-
-
-@pytest.fixture(scope="session")
-def annotated_demos(expert_demos, tmp_path_factory) -> Path:
-    """The shared expert demos (LIBERO-Object task 0, 2 demos, 32 px) through ``mugil_envs.annotate`` (S = 4)."""
-    from mugil_envs.annotate.pipeline import annotate_dir
-    from mugil_envs.annotate.template import TemplateGenerator
-
-    out = tmp_path_factory.mktemp("annotated")
-    annotate_dir(expert_demos[0], out, TemplateGenerator())
-    return out
 
 
 @pytest.fixture(scope="session")

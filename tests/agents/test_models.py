@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 
+from agents.attention import PRECISIONS, attention
 from agents.checkpoint import agent_payload, load_agent, load_checkpoint, save_checkpoint
 from agents.data import DemoDataset
 from agents.language import ENCODER_DIMS, build_vocabulary
@@ -16,7 +17,7 @@ from agents.mugil.policy import MuGILPolicy
 from agents.normalizer import Normalizer
 from agents.optim import tri_stage_factor
 from agents.train import PAPER_PARAMETERS
-from agents.vision import ResNet18GN, prepare_images, random_shift
+from agents.vision import CLIP_MEAN, CLIP_STD, ResNet18GN, prepare_images, random_shift
 
 TINY_STATE = {"obs_mode": "state", "mgf_weight": 0.0, "latent_dim": 64, "n_heads": 4, "n_enc_layers": 1,
               "n_dec_layers": 2, "state_hidden": 64, "attn_pdrop": 0.0, "resid_pdrop": 0.0,
@@ -223,3 +224,65 @@ def test_mugil_without_its_additions_trains_exactly_as_mdt(annotated_demos, lang
                          load_checkpoint(out / "checkpoint.pt")["history"]]  # fmt: skip
     assert len(curves["mdt"]) == 12
     np.testing.assert_allclose(np.array(curves["mugil"]), np.array(curves["mdt"]), rtol=1e-5)
+
+
+def test_shifting_uint8_frames_gives_the_float_pad_and_crop_exactly():
+    """``prepare_images`` shifts the uint8 frames (a quarter of the bytes) with the float path's very draws."""
+    frames = torch.randint(0, 256, (6, 16, 16, 3), dtype=torch.uint8)
+    torch.manual_seed(7)
+    ours = prepare_images(frames, 16, shift_pad=3)
+    torch.manual_seed(7)
+    reference = random_shift(frames.permute(0, 3, 1, 2).float() / 255.0, 3)
+    mean, std = torch.tensor(CLIP_MEAN).view(1, 3, 1, 1), torch.tensor(CLIP_STD).view(1, 3, 1, 1)
+    assert torch.equal(ours, (reference - mean) / std)
+    torch.manual_seed(8)
+    assert not torch.equal(prepare_images(frames, 16, shift_pad=3), ours)  # other draws shift elsewhere
+
+
+@pytest.mark.parametrize("causal", [False, True])
+def test_bf16_attention_is_sdpas_attention(causal):
+    q, k, v = torch.randn(2, 4, 10, 16), torch.randn(2, 4, 3, 16), torch.randn(2, 4, 3, 16)
+    if not causal:
+        k, v = torch.randn(2, 4, 66, 16), torch.randn(2, 4, 66, 16)
+    exact = torch.nn.functional.scaled_dot_product_attention(q, k, v, is_causal=causal)
+    assert torch.equal(attention(q, k, v, causal=causal), exact)  # fp32: SDPA itself
+    ours = attention(q.bfloat16(), k.bfloat16(), v.bfloat16(), causal=causal).float()
+    torch.testing.assert_close(ours, exact, atol=0.03, rtol=0.03)  # bf16: matmuls and a float32 softmax
+    probs = attention(torch.ones(1, 1, 4, 8, dtype=torch.bfloat16), torch.ones(1, 1, 4, 8, dtype=torch.bfloat16),
+                      torch.eye(4, 8, dtype=torch.bfloat16)[None, None], dropout_p=0.0, causal=True)  # fmt: skip
+    torch.testing.assert_close(probs[0, 0, :, :4].float().tril(), probs[0, 0, :, :4].float())  # no key after the query
+
+
+def test_bf16_training_loss_and_gradients_follow_fp32(annotated_demos, language_cache):
+    """The same weights and batch: bf16 autocast changes the losses by under 2% and keeps the gradients' direction."""
+    results = {}
+    for precision in PRECISIONS:
+        config = MuGILConfig.preset("smoke", precision=precision)
+        dataset = DemoDataset(annotated_demos, **MuGILPolicy.dataset_kwargs(config))
+        vocabulary = build_vocabulary(dataset.texts, config.language_encoder, language_cache)
+        dataset.set_vocabulary(vocabulary)
+        torch.manual_seed(0)
+        policy = MuGILPolicy(config, **MuGILPolicy.policy_kwargs(dataset, vocabulary)).train()
+        batch = dataset.__getitems__(list(range(0, len(dataset), len(dataset) // 16))[:16])
+        torch.manual_seed(1)
+        loss, terms = policy.compute_loss(batch)
+        loss.backward()
+        grad = torch.cat([p.grad.flatten() for p in policy.parameters() if p.grad is not None])
+        results[precision] = terms, grad
+    (fp32, g32), (bf16, g16) = results["fp32"], results["bf16"]
+    for name in ("diffusion", "mgf", "cla", "sal"):
+        assert abs(bf16[name] - fp32[name]) < 0.02 * abs(fp32[name]), (name, fp32[name], bf16[name])
+    assert torch.nn.functional.cosine_similarity(g16, g32, dim=0) > 0.98
+    with pytest.raises(ValueError, match="precision must be one of \\['fp32', 'bf16'\\], got 'fp16'"):
+        MDTConfig.preset("smoke", precision="fp16")
+
+
+def test_an_epoch_of_zero_steps_is_one_pass_over_the_data():
+    config = MDTConfig.preset("smoke", steps_per_epoch=0, epochs=50, batch_size=64)
+    assert config.max_steps == 0 and config.for_data(24_800).steps_per_epoch == 387  # 24800 // 64
+    assert config.for_data(24_800).max_steps == 50 * 387
+    assert MDTConfig.preset("smoke").for_data(10).steps_per_epoch == 40  # a fixed epoch stays as it is
+    with pytest.raises(ValueError, match="one pass over 10 samples cannot fill a batch of 64"):
+        config.for_data(10)
+    with pytest.raises(ValueError, match="steps_per_epoch must be >= 1, or 0 for one pass"):
+        MDTConfig.preset("smoke", steps_per_epoch=-1)

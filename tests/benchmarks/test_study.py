@@ -8,7 +8,7 @@ import pytest
 from run_builders import study_run
 
 from benchmarks import leaderboard as lb
-from benchmarks.comparison import bootstrap_difference, seed_spread
+from benchmarks.comparison import bootstrap_difference, seed_difference, seed_spread
 from benchmarks.results import EpisodeRecord, RunResult
 from benchmarks.study import ARMS, jobs
 from benchmarks.study_report import OTHER_DEMOS
@@ -280,3 +280,21 @@ def test_every_arm_the_report_names_is_an_arm_of_the_study():
         a, b = arms[short], arms[long]
         assert a.agent == b.agent and {k: v for k, v in b.overrides.items() if k != "epochs"} == a.overrides
         assert b.overrides["epochs"] == 4 * MDTConfig.preset(TRAIN_PRESET).epochs
+
+
+def test_the_seed_level_interval_widens_with_the_spread_between_seeds():
+    """Equal pooled rates: seeds that disagree give a wider difference interval than seeds that agree."""
+    steady = {s: _episodes("LIBERO-Object", [10] * 10) for s in (0, 1, 2)}
+    spread = {0: _episodes("LIBERO-Object", [4] * 10), 1: _episodes("LIBERO-Object", [10] * 10),
+              2: _episodes("LIBERO-Object", [16] * 10)}  # fmt: skip
+    base = {0: _episodes("LIBERO-Object", [10] * 10)}
+    d_steady, lo_s, hi_s = seed_difference(steady, base, resamples=2000)
+    d_spread, lo_w, hi_w = seed_difference(spread, base, resamples=2000)
+    assert d_steady == d_spread == 0.0
+    assert hi_w - lo_w > 1.5 * (hi_s - lo_s)
+    # one seed each, identical episodes: paired by episode, the difference is exactly 0 in every resample
+    assert seed_difference(base, {7: _episodes("LIBERO-Object", [10] * 10)}, resamples=500) == (0.0, 0.0, 0.0)
+    _, lo_p, hi_p = bootstrap_difference(base[0], _episodes("LIBERO-Object", [10] * 10), resamples=500)
+    assert hi_p - lo_p > 5  # the pooled bootstrap resamples each method's episodes on its own
+    with pytest.raises(ValueError, match="same episodes on every task"):
+        seed_difference({0: base[0], 1: _episodes("LIBERO-Object", [10] * 10, rollouts=10)}, base)

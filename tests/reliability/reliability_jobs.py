@@ -39,3 +39,16 @@ def run_quietly(cmd: list[str], timeout: float = 300) -> subprocess.CompletedPro
                           text=True, timeout=timeout)  # fmt: skip
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     return done
+
+
+STUDY_SCRIPT = """
+import sys
+from pathlib import Path
+from benchmarks.study import Arm, Job, run_job
+ARM = Arm("kill-test", "mdt", {"epochs": 3, "steps_per_epoch": 0, "batch_size": 16}, ("LIBERO-Object",), (0,),
+          "the reliability tests' arm: three passes over the data")
+if __name__ == "__main__":
+    data, out = Path(sys.argv[1]), Path(sys.argv[2])
+    run_job(Job("LIBERO-Object", ARM, 0), data, out, out / "results", smoke=True)
+"""
+"""One ``benchmarks.study`` job at toy scale (``run_job(smoke=True)``): train three passes, evaluate one episode."""

@@ -19,10 +19,19 @@ import h5py
 import numpy as np
 import pytest
 import torch
-from reliability_jobs import EVAL_SPEC, ROOT, TRAIN_SAVE_EVERY, TRAIN_STEPS, run_quietly, train_command
+from reliability_jobs import (
+    EVAL_SPEC,
+    ROOT,
+    STUDY_SCRIPT,
+    TRAIN_SAVE_EVERY,
+    TRAIN_STEPS,
+    run_quietly,
+    train_command,
+)
 
 from agents.checkpoint import load_checkpoint
 from benchmarks.evaluate import evaluate
+from benchmarks.results import load_results
 from mugil_envs.demos.generate import demo_path
 
 pytestmark = pytest.mark.sim
@@ -122,6 +131,7 @@ import sys
 sys.path.insert(0, {str(Path(__file__).parent)!r})
 from reliability_jobs import EVAL_SPEC
 from benchmarks.evaluate import evaluate
+from benchmarks.results import load_results
 if __name__ == "__main__":
     evaluate(EVAL_SPEC, sys.argv[1], workers=1)
 """
@@ -145,3 +155,45 @@ def test_evaluation_killed_mid_run_resumes_to_the_uninterrupted_result(tmp_path)
     assert [e.key for e in resumed.episodes] == [("LIBERO-Spatial", 0, i) for i in range(4)]
     assert _episodes(resumed) == _episodes(uninterrupted)
     assert any(any(e.stages_reached) for e in resumed.episodes)  # the records carry progress, not only zeros
+
+
+def test_training_saves_on_wall_time_and_resumes_from_that_checkpoint(expert_demos, reference_training, tmp_path):
+    """``--save-seconds``: a checkpoint between ``--save-every`` steps, from which the run resumes exactly."""
+    _, cache = reference_training
+    out = tmp_path / "run"
+    cmd = [*train_command(expert_demos[0], out, cache), "--save-every", "1000", "--save-seconds", "0.001"]
+    _kill_when(cmd, (out / "checkpoint.pt").exists)
+    assert load_checkpoint(out / "checkpoint.pt")["step"] < TRAIN_STEPS  # saved on time, not by step count
+    i = cmd.index(f"steps_per_epoch={TRAIN_STEPS}")
+    run_quietly([*cmd[: i - 1], *cmd[i + 1 :], "--resume"])
+    ours, theirs = load_checkpoint(out / "checkpoint.pt"), load_checkpoint(reference_training[0] / "checkpoint.pt")
+    assert [r["loss"] for r in ours["history"]] == [r["loss"] for r in theirs["history"]]
+    for key, value in theirs["ema"].items():
+        assert torch.equal(ours["ema"][key], value), key
+
+
+def test_a_study_job_killed_in_training_resumes_to_the_uninterrupted_result(annotated_demos, tmp_path):
+    """A ``benchmarks.study`` job (train, then evaluate), SIGKILLed after a checkpoint, then run again.
+
+    It ends with the same model and the same episodes as a job never stopped.
+    """
+    script = tmp_path / "study_job.py"
+    script.write_text(STUDY_SCRIPT)
+    runs = {}
+    for name in ("uninterrupted", "killed"):
+        out = tmp_path / name
+        cmd = [sys.executable, str(script), str(annotated_demos), str(out)]
+        if name == "killed":
+            checkpoint = out / "train" / "LIBERO-Object-kill-test-s0" / "checkpoint.pt"
+            _kill_when(cmd, checkpoint.exists)
+            assert not (out / "results").exists() or not list((out / "results").glob("*.json"))  # still training
+        run_quietly(cmd)
+        (result,) = load_results(out / "results")
+        payload = load_checkpoint(out / "train" / "LIBERO-Object-kill-test-s0" / "checkpoint.pt")
+        runs[name] = result, payload
+    (ours, mine), (theirs, ref) = runs["killed"], runs["uninterrupted"]
+    assert mine["step"] == ref["step"] == 3 * mine["config"]["steps_per_epoch"] > 0
+    for key, value in ref["ema"].items():
+        assert torch.equal(mine["ema"][key], value), key
+    assert ours.preset == "study-smoke" and ours.config["arm"] == "kill-test"
+    assert _episodes(ours) == _episodes(theirs) and len(ours.episodes) == 1
