@@ -29,7 +29,7 @@ from benchmarks.robustness_report import robustness_files, robustness_section
 from benchmarks.rows import Rate, Row, ablation_value, ratios, rows_from, stagewise, wilson_interval
 from benchmarks.study_report import study_files, study_section
 from benchmarks.tables import markdown_table, stage_plot
-from mugil_envs.files import write_bytes_atomic
+from mugil_envs.files import write_bytes_atomic, write_text_atomic
 from mugil_envs.tasks.suites import ALL_SUITES, EVAL_SUITES, SUITES
 
 __all__ = ["Rate", "Row", "build", "main", "rows_from", "stagewise", "wilson_interval", "write"]
@@ -249,15 +249,32 @@ def write(files: dict[str, str | bytes], out_dir: str | os.PathLike) -> list[Pat
     return written
 
 
+def write_readme(results: Sequence[RunResult], readme: str | os.PathLike) -> Path:
+    """Replace the study results block of ``readme`` (between its markers) with :func:`readme_results`'s."""
+    from benchmarks.study_report import README_BEGIN, README_END, readme_results
+
+    path = Path(readme)
+    text = path.read_text()
+    start, end = text.find(README_BEGIN), text.find(README_END)
+    if start < 0 or end < start:
+        raise ValueError(f"{path}: expected the study results markers {README_BEGIN!r} ... {README_END!r}")
+    block = readme_results(rows_from(results))
+    return write_text_atomic(path, text[:start] + block + text[end + len(README_END) :])
+
+
 def main(argv: list[str] | None = None) -> int:
     """CLI: regenerate the leaderboard from the result files."""
     parser = argparse.ArgumentParser(prog="python -m benchmarks.leaderboard", description=__doc__.splitlines()[0])
     parser.add_argument("--results", default="leaderboard/results", help="folder of result JSON files")
     parser.add_argument("--out", default="leaderboard", help="folder for README.md, <suite>.md and plots")
+    parser.add_argument("--readme", default="README.md",
+                        help="the project README whose study results block to regenerate ('' to leave it)")
     args = parser.parse_args(argv)
     results = load_results(args.results)
     link = os.path.relpath(Path(args.results).resolve(), Path(args.out).resolve())
     written = write(build(results, results_link=Path(link).as_posix()), args.out)
+    if args.readme:
+        written.append(write_readme(results, args.readme))
     print(f"{len(results)} result files -> {len(written)} files in {args.out}")
     return 0
 

@@ -18,19 +18,23 @@ from benchmarks.rows import Rate, Row
 from benchmarks.tables import markdown_table, stage_plot
 from mugil_envs.tasks.suites import EVAL_SUITES, ROBUSTNESS_SUITES, base_suite
 
-__all__ = ["BASELINE", "METHODS", "study_files", "study_section"]
+__all__ = ["BASELINE", "METHODS", "README_BEGIN", "README_END", "readme_results", "study_files", "study_section"]
 
 PRESET = "study"
 BASELINE = "mdt"
 METHODS = ("mdt", "mugil-nosal", "mugil")
 """The study's main arms, in table order; the others are ablations (their own tables)."""
 IMAGE_METHODS = ("mdt-rgb64", "mugil-rgb64")
-"""The image variant's arms (one suite)."""
+"""The 3000-step image variant's arms (one suite)."""
+PIXEL_METHODS = ("mdt-rgb", "mugil-nosal-rgb", "mugil-rgb")
+"""The pixel study's main arms: the paper's regime (images, 50 passes over the demos), in table order."""
+PIXEL_CHECKS = ("mdt-rgb-fp32", "mdt-rgb128", "mugil-rgb128", "mdt-rgb-50k", "mugil-rgb-50k")
+"""The pixel study's checks on LIBERO-Object: float32, 128 px, the ``paper`` preset's epochs."""
 LONG = "-16k"
 """The name suffix of an arm trained for 16000 steps instead of 4000 (the same arm otherwise)."""
 LONG_METHODS = tuple(m + LONG for m in METHODS)
 """The study's main arms trained for 16000 steps (the training-budget probe, becoming the study's budget)."""
-SAL_PAIRS = (("mugil", "mugil-nosal"), ("mugil" + LONG, "mugil-nosal" + LONG))
+SAL_PAIRS = (("mugil", "mugil-nosal"), ("mugil" + LONG, "mugil-nosal" + LONG), ("mugil-rgb", "mugil-nosal-rgb"))
 """(SAL on, SAL off) at each budget: the comparison tables' ``SAL on − off`` column."""
 BUDGET_PAIRS = tuple((m, m + LONG) for m in (*METHODS, "mugil-sal0.05", "mugil-sal0.1", "mugil-salobs"))
 """(study arm, the same arm trained 4x longer): the training-budget table."""
@@ -42,11 +46,16 @@ PLOT = "study-stagewise-{suite}.png"
 """File name pattern of the 4000-step arms' stage-wise plots."""
 LONG_PLOT = "study16k-stagewise-{suite}.png"
 """File name pattern of the 16000-step arms' stage-wise plots."""
+PIXEL_PLOT = "study-rgb-stagewise-{suite}.png"
+"""File name pattern of the pixel study's stage-wise plots."""
 _NAMES = {"mdt": "MDT", "mugil-nosal": "MuGIL (mixed language)", "mugil": "MuGIL (mixed language + SAL)",
           "mugil-sal0.05": "MuGIL (mixed language + SAL, λ = 0.05)",
           "mugil-sal0.1": "MuGIL (mixed language + SAL, λ = 0.1)",
           "mugil-salobs": "MuGIL (mixed language + SAL on the observation tokens)",
-          "mdt-rgb64": "MDT, 64 px agentview", "mugil-rgb64": "MuGIL, 64 px agentview"}  # fmt: skip
+          "mdt-rgb64": "MDT, 64 px agentview", "mugil-rgb64": "MuGIL, 64 px agentview",
+          "mdt-rgb": "MDT", "mugil-nosal-rgb": "MuGIL (mixed language)", "mugil-rgb": "MuGIL (mixed language + SAL)",
+          "mdt-rgb-fp32": "MDT, float32", "mdt-rgb128": "MDT, 128 px", "mugil-rgb128": "MuGIL, 128 px",
+          "mdt-rgb-50k": "MDT, 50 x 1000 steps", "mugil-rgb-50k": "MuGIL, 50 x 1000 steps"}  # fmt: skip
 _NAMES.update({m + LONG: _NAMES[m] for m, _ in BUDGET_PAIRS})
 
 
@@ -126,7 +135,7 @@ def _comparison_table(main: dict[str, Row], methods: Sequence[str], average: boo
 def study_section(rows: Sequence[Row]) -> list[str]:
     """Markdown lines of the study section (empty without study rows)."""
     main = _study_rows(rows)
-    if not any(m in main for m in METHODS + LONG_METHODS + IMAGE_METHODS):
+    if not any(m in main for m in METHODS + LONG_METHODS + IMAGE_METHODS + PIXEL_METHODS):
         return []
     table, suites = _comparison_table(main, METHODS, average=True) if any(m in main for m in METHODS) else ("", [])
     lines = [
@@ -144,6 +153,15 @@ def study_section(rows: Sequence[Row]) -> list[str]:
         *(f"![study stage-wise, {s}]({PLOT.format(suite=s)})" for s in suites),
         *([""] if suites else []),
     ]
+    lines += _variant_lines(main, PIXEL_METHODS, "From pixels: the paper's regime",
+                            "The policy reads the 64 px agentview frame (`fast` rendering) instead of the privileged "
+                            "state, as the paper's policies read the static camera: the `quick` preset's image network "
+                            "(ResNet-18 of width 16, MGF and CLA on), trained for the paper's budget of 50 passes over "
+                            "the suite's demo frames at batch 64, with bf16 matmuls; measured so far on {suites}.",
+                            plots=PIXEL_PLOT, average=True)  # fmt: skip
+    lines += _variant_lines(main, ("mdt-rgb", *PIXEL_CHECKS), "From pixels: the checks",
+                            "`mdt-rgb` on LIBERO-Object (seed 0) against itself in float32, at 128 px, and trained for "
+                            "the `paper` preset's 50 epochs of 1000 steps (3.2 M samples); and MuGIL likewise.")  # fmt: skip
     lines += _variant_lines(main, LONG_METHODS, "16000 training steps",
                             "The same protocol with four times the training (16000 steps at batch 128), measured so "
                             "far on {suites}.", plots=LONG_PLOT, average=True)  # fmt: skip
@@ -322,9 +340,54 @@ def study_files(rows: Sequence[Row]) -> dict[str, bytes]:
     """``study-stagewise-<suite>.png`` per suite with study rows; :data:`LONG_PLOT` per suite with 16000-step rows."""
     main = _study_rows(rows)
     files = {}
-    for methods, pattern, budget in ((METHODS, PLOT, "4000 steps"),
-                                     (LONG_METHODS, LONG_PLOT, "16000 steps")):  # fmt: skip
+    for methods, pattern, budget in ((METHODS, PLOT, "4000 steps"), (LONG_METHODS, LONG_PLOT, "16000 steps"),
+                                     (PIXEL_METHODS, PIXEL_PLOT, "from pixels, 50 passes")):  # fmt: skip
         for s in EVAL_SUITES:
             if any(m in main and main[m].rate(s) for m in methods):
                 files[pattern.format(suite=s)] = _plot(s, main, methods, budget)
     return files
+
+
+README_BEGIN, README_END = "<!-- study results: generated by python -m benchmarks.leaderboard -->", "<!-- end -->"
+"""The markers around the README's results tables, which :func:`readme_results` writes."""
+
+
+def _paper_difference(suites: Sequence[str]) -> str:
+    from benchmarks.reported import REPORTED
+
+    by = {r.method: r for r in REPORTED if r.table == "Table II"}
+    mugil, mdt = by["MuGIL (mixed language + SAL)"], by["MDT"]
+    return f"{sum(mugil.success[s] - mdt.success[s] for s in suites) / len(suites):+.1f}"
+
+
+def _readme_table(main: dict[str, Row], methods: Sequence[str]) -> str:
+    """Suites and their average: MDT, MuGIL with SAL off, MuGIL, MuGIL − MDT, SAL on − off, the paper's difference."""
+    mdt, nosal, mugil = methods
+    header = ["suite", "MDT", "MuGIL, SAL off", "MuGIL as the paper (SAL λ = 0.2)", "MuGIL − MDT", "SAL on − off",
+              "the paper's MuGIL − MDT"]  # fmt: skip
+    suites = _measured_suites(main, methods)
+    groups = [(s, [s]) for s in suites]
+    if len(suites) == len(EVAL_SUITES):
+        groups.append(("the four suites", list(EVAL_SUITES)))
+    body = [[label, *(_method_cell(main.get(m), group) for m in methods),
+             _difference_cell(main.get(mugil), main.get(mdt), group),
+             _difference_cell(main.get(mugil), main.get(nosal), group), _paper_difference(group)]
+            for label, group in groups]  # fmt: skip
+    return markdown_table(header, body)
+
+
+def readme_results(rows: Sequence[Row]) -> str:
+    """The README's results tables (between :data:`README_BEGIN` and :data:`README_END`): the pixel study, then
+    the privileged-state study at 16000 steps, each as far as it is measured."""
+    main = _study_rows(rows)
+    parts = []
+    if any(m in main for m in PIXEL_METHODS):
+        parts += ["**From pixels** (64 px agentview, 50 passes over the demos at batch 64; the paper's regime):", "",
+                  _readme_table(main, PIXEL_METHODS), ""]  # fmt: skip
+    if any(m in main for m in LONG_METHODS):
+        parts += ["**Privileged state** (proprio + object poses, 16000 steps at batch 128):", "",
+                  _readme_table(main, LONG_METHODS), ""]  # fmt: skip
+    cell = ("Cells: success (%) as the mean ± s.d. over training seeds (k seeds) · the pooled rate with its 95% "
+            "Wilson interval (evaluation noise only) and n. Differences: points with a 95% hierarchical bootstrap "
+            "interval (training seeds, then tasks, then episodes); the paper's from its Table II.")  # fmt: skip
+    return "\n".join([README_BEGIN, *parts, cell, README_END])

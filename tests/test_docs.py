@@ -72,3 +72,25 @@ def test_every_docs_page_is_linked_from_the_readme():
     unlinked = [_rel(page) for page in DOCS if page.resolve() not in linked]
     assert DOCS, "docs/ has no pages"
     assert not unlinked, f"README.md does not link {unlinked}"
+
+
+def test_the_readme_results_are_generated_from_the_committed_result_files():
+    """The README's study tables are ``python -m benchmarks.leaderboard``'s output, not typed by hand."""
+    from benchmarks.results import load_results
+    from benchmarks.rows import rows_from
+    from benchmarks.study_report import README_BEGIN, README_END, readme_results
+
+    text = README.read_text(encoding="utf-8")
+    block = text[text.index(README_BEGIN) : text.index(README_END) + len(README_END)]
+    assert block == readme_results(rows_from(load_results(ROOT / "leaderboard" / "results"))), (
+        "the README's study results are stale: run python -m benchmarks.leaderboard"
+    )
+
+
+def test_regenerating_a_readme_without_the_markers_says_what_it_expected(tmp_path):
+    from benchmarks.leaderboard import write_readme
+
+    readme = tmp_path / "README.md"
+    readme.write_text("# A project\n")
+    with pytest.raises(ValueError, match="expected the study results markers"):
+        write_readme([], readme)

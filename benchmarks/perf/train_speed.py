@@ -100,6 +100,77 @@ def measure(agent: str, data: str, preset: str, overrides: dict, steps: int, war
     }
 
 
+# --- where a step's time goes ----------------------------------------------------------------------
+
+_CATEGORIES = (
+    ("matmuls (mm, addmm, bmm)", ("aten::mm", "aten::addmm", "aten::bmm")),
+    ("convolutions (forward, backward)", ("aten::mkldnn_convolution", "aten::convolution_backward")),
+    ("casts and copies", ("aten::copy_", "aten::_to_copy")),
+)
+
+
+def profile(agent: str, data: str, preset: str, overrides: dict, steps: int = 5, cache_dir: str | None = None) -> str:
+    """Markdown: one training step's FLOPs, the compute bound at this CPU's GEMM rate, and its time by kind of op."""
+    from torch.profiler import ProfilerActivity
+    from torch.profiler import profile as torch_profile
+    from torch.utils.flop_counter import FlopCounterMode
+
+    cls = policy_class(agent)
+    config = cls.config_class.preset(preset, **overrides)
+    torch.manual_seed(config.seed)
+    dataset = DemoDataset(data, seed=config.seed, **cls.dataset_kwargs(config))
+    vocabulary = build_vocabulary(dataset.texts, config.language_encoder, cache_dir)
+    dataset.set_vocabulary(vocabulary)
+    policy = cls(config, **cls.policy_kwargs(dataset, vocabulary)).train()
+    optimizer = make_optimizer(policy, config)
+    ema = EMA(policy, config.ema_max_decay)
+    batch = dataset.__getitems__(list(range(config.batch_size)))
+
+    def step(i: int) -> None:
+        loss, _ = policy.compute_loss(batch)
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+        ema.update(policy, i)
+
+    for i in range(3):
+        step(i)
+    counter = FlopCounterMode(display=False)
+    with counter:
+        step(3)
+    flops = counter.get_total_flops()
+    dtype = torch.bfloat16 if config.precision == "bf16" else torch.float32
+    a, b = torch.randn(4096, 1024, dtype=dtype), torch.randn(1024, 1024, dtype=dtype)
+    a @ b
+    start = time.perf_counter()
+    for _ in range(10):
+        a @ b
+    gemm = 10 * 2 * 4096 * 1024 * 1024 / (time.perf_counter() - start)
+    with torch_profile(activities=[ProfilerActivity.CPU]) as prof:
+        start = time.perf_counter()
+        for i in range(steps):
+            step(i)
+        wall = (time.perf_counter() - start) / steps
+    self_ms: dict[str, float] = {}
+    for event in prof.key_averages():
+        self_ms[event.key] = self_ms.get(event.key, 0.0) + event.self_cpu_time_total / 1e3 / steps
+    total = sum(self_ms.values())
+    rows = []
+    for label, names in _CATEGORIES:
+        ms = sum(self_ms.pop(n, 0.0) for n in names)
+        rows.append((label, ms))
+    top = sorted(self_ms.items(), key=lambda kv: -kv[1])[:4]
+    rows.append((f"the other ops (top: {', '.join(f'`{k}`' for k, _ in top)})", sum(self_ms.values())))
+    lines = [f"One step of `{agent}` (`{' '.join(f'{k}={v}' for k, v in overrides.items())}`, batch "
+             f"{config.batch_size}): {flops / 1e9:.1f} GFLOP of matmuls and convolutions (forward and backward, "
+             f"PyTorch's FLOP counter). This CPU core multiplies {dtype} 4096x1024 by 1024x1024 at "
+             f"{gemm / 1e9:.0f} GFLOP/s, so those FLOPs alone need {1e3 * flops / gemm:.0f} ms; the step takes "
+             f"{1e3 * wall:.0f} ms under the profiler ({total:.0f} ms of it in ops' own time):", "",
+             "| ops | ms per step | share of the ops' time |", "|---|---|---|"]  # fmt: skip
+    lines += [f"| {label} | {ms:.0f} | {ms / total:.0%} |" for label, ms in rows]
+    return "\n".join(lines)
+
+
 # --- comparison against older code ----------------------------------------------------------------
 
 
@@ -180,16 +251,24 @@ def main(argv: list[str] | None = None) -> None:
                         help="a configuration of the --compare table (repeatable; the first is also run at REF)")
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--write", action="store_true", help="with --compare: save results/train_speed.md")
+    parser.add_argument("--note", default="", help="with --write: a sentence on the conditions (e.g. the load)")
+    parser.add_argument("--profile", action="store_true",
+                        help="with --compare: add where the last row's step spends its time (FLOPs and ops)")
     args = parser.parse_args(argv)
+    if args.threads:
+        torch.set_num_threads(args.threads)
     if args.compare:
         if not args.row:
             parser.error("--compare needs at least one --row")
         from benchmarks.perf.report import emit
 
-        emit("train_speed", "Training and inference speed of MDT / MuGIL", compare(args), args.write)
+        body = compare(args)
+        if args.profile:
+            torch.set_num_threads(args.threads or 1)
+            last = parse_overrides(_parse_row(args.row[-1])[1])
+            body += "\n\n" + profile(args.agent, args.data, args.preset, last, cache_dir=args.cache_dir)
+        emit("train_speed", "Training and inference speed of MDT / MuGIL", body, args.write, args.note)
         return
-    if args.threads:
-        torch.set_num_threads(args.threads)
     result = measure(args.agent, args.data, args.preset, parse_overrides(args.set), args.steps, args.warmup,
                      args.chunks, args.cache_dir)  # fmt: skip
     print(f"# {args.agent} {args.preset} {' '.join(args.set)} | torch {torch.__version__}, "
