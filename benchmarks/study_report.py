@@ -160,8 +160,8 @@ def study_section(rows: Sequence[Row]) -> list[str]:
                             "the suite's demo frames at batch 64, with bf16 matmuls; measured so far on {suites}.",
                             plots=PIXEL_PLOT, average=True)  # fmt: skip
     lines += _variant_lines(main, ("mdt-rgb", *PIXEL_CHECKS), "From pixels: the checks",
-                            "`mdt-rgb` on LIBERO-Object (seed 0) against itself in float32, at 128 px, and trained for "
-                            "the `paper` preset's 50 epochs of 1000 steps (3.2 M samples); and MuGIL likewise.")  # fmt: skip
+                            "`mdt-rgb` on LIBERO-Object (seed 0) against itself in float32, at 128 px, and trained "
+                            "for the `paper` preset's 50 epochs of 1000 steps (3.2 M samples); MuGIL likewise.")  # fmt: skip
     lines += _variant_lines(main, LONG_METHODS, "16000 training steps",
                             "The same protocol with four times the training (16000 steps at batch 128), measured so "
                             "far on {suites}.", plots=LONG_PLOT, average=True)  # fmt: skip
@@ -377,8 +377,10 @@ def _readme_table(main: dict[str, Row], methods: Sequence[str]) -> str:
 
 
 def readme_results(rows: Sequence[Row]) -> str:
-    """The README's results tables (between :data:`README_BEGIN` and :data:`README_END`): the pixel study, then
-    the privileged-state study at 16000 steps, each as far as it is measured."""
+    """The README's results tables, between :data:`README_BEGIN` and :data:`README_END`.
+
+    The pixel study, then the privileged-state study at 16000 steps, each as far as it is measured.
+    """
     main = _study_rows(rows)
     parts = []
     if any(m in main for m in PIXEL_METHODS):
