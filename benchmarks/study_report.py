@@ -161,7 +161,7 @@ def study_section(rows: Sequence[Row]) -> list[str]:
                             plots=PIXEL_PLOT, average=True)  # fmt: skip
     lines += _variant_lines(main, ("mdt-rgb", *PIXEL_CHECKS), "From pixels: the checks",
                             "`mdt-rgb` on LIBERO-Object (seed 0) against itself in float32, at 128 px, and trained "
-                            "for the `paper` preset's 50 epochs of 1000 steps (3.2 M samples); MuGIL likewise.")  # fmt: skip
+                            "for the `paper` preset's 50 epochs of 1000 steps (3.2 M samples).")  # fmt: skip
     lines += _variant_lines(main, LONG_METHODS, "16000 training steps",
                             "The same protocol with four times the training (16000 steps at batch 128), measured so "
                             "far on {suites}.", plots=LONG_PLOT, average=True)  # fmt: skip
