@@ -45,10 +45,11 @@ STUDY_SCRIPT = """
 import sys
 from pathlib import Path
 from benchmarks.study import Arm, Job, run_job
-ARM = Arm("kill-test", "mdt", {"epochs": 3, "steps_per_epoch": 0, "batch_size": 16}, ("LIBERO-Object",), (0,),
-          "the reliability tests' arm: three passes over the data")
+ARM = Arm("kill-test", "mdt", {"epochs": 3, "steps_per_epoch": 0, "batch_size": 16, "precision": "bf16"},
+          ("LIBERO-Object",), (0,), "the reliability tests' arm: three passes over the data, in bf16 as the pixel arms")
 if __name__ == "__main__":
     data, out = Path(sys.argv[1]), Path(sys.argv[2])
     run_job(Job("LIBERO-Object", ARM, 0), data, out, out / "results", smoke=True)
 """
-"""One ``benchmarks.study`` job at toy scale (``run_job(smoke=True)``): train three passes, evaluate one episode."""
+"""One ``benchmarks.study`` job at toy scale (``run_job(smoke=True)``, the smoke image model in bf16, as the pixel
+study trains): train three passes, evaluate one episode."""
