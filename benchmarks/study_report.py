@@ -102,7 +102,15 @@ def _same_demos(a: Row, b: Row, suites: Sequence[str], seeds: Sequence | None = 
 
 
 def _difference(a: Sequence[EpisodeRecord], b: Sequence[EpisodeRecord]) -> str:
+    """Two pools of episodes of the same checkpoints (no seed level): the difference and its interval."""
     diff, lo, hi = bootstrap_difference(a, b)
+    return f"{diff:+.1f} [{lo:+.1f}, {hi:+.1f}]"
+
+
+def _seed_level(a: Row, b: Row, suite: str, seeds: Sequence) -> str:
+    """``a − b`` on ``suite`` from their training ``seeds``, with the seed-level interval (:func:`seed_difference`)."""
+    diff, lo, hi = seed_difference({k: a.seed_episodes(suite, [k]) for k in seeds},
+                                   {k: b.seed_episodes(suite, [k]) for k in seeds})  # fmt: skip
     return f"{diff:+.1f} [{lo:+.1f}, {hi:+.1f}]"
 
 
@@ -243,7 +251,7 @@ def _budget_lines(main: dict[str, Row]) -> list[str]:
                 shared = _shared_seeds(main[long], main[short], s)
                 demos = "same" if _same_demos(main[long], main[short], [s], shared) else "other draw"
                 body.append([f"{_NAMES[short]} · {s}", ", ".join(map(str, shared)), demos, Rate.of(b).cell(),
-                             Rate.of(a).cell(), _difference(a, b)])  # fmt: skip
+                             Rate.of(a).cell(), _seed_level(main[long], main[short], s, shared)])  # fmt: skip
     if not body:
         return []
     return [
@@ -309,10 +317,10 @@ def _perturbation_lines(main: dict[str, Row]) -> list[str]:
             key = (base_suite(variant), tuple(seeds))
             if key not in on_base:
                 base_a, base_b = (main[mugil].seed_episodes(key[0], seeds), main[mdt].seed_episodes(key[0], seeds))
-                on_base[key] = _difference(base_a, base_b) if base_a and base_b else ""
+                on_base[key] = _seed_level(main[mugil], main[mdt], key[0], seeds) if base_a and base_b else ""
             if on_base[key]:
-                body.append([f"{variant} · {mdt} vs {mugil}", Rate.of(b).cell(), Rate.of(a).cell(), _difference(a, b),
-                             on_base[key]])  # fmt: skip
+                body.append([f"{variant} · {mdt} vs {mugil}", Rate.of(b).cell(), Rate.of(a).cell(),
+                             _seed_level(main[mugil], main[mdt], variant, seeds), on_base[key]])  # fmt: skip
     if not body:
         return []
     return [
