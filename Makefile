@@ -23,10 +23,13 @@ install: $(STAMP)
 run: install
 	$(BIN)/python -m benchmarks.run --agent mugil
 
-# Two pytest workers (one per core of the 2-core CI machine), a test module per worker; the slowest tests listed.
+# First the one-task-per-suite physics identity check (a BLAS or numba build that breaks it fails in a minute);
+# then two pytest workers (one per core of the 2-core CI machine), a test module per worker; the slowest tests listed.
 test: install
 	$(BIN)/ruff check .
-	$(BIN)/python -m pytest -n 2 --dist loadscope --durations=15
+	$(BIN)/python -m pytest -q -x -p no:cacheprovider "tests/envs/test_physics.py::test_exact_physics_is_bit_identical_on_one_task_per_suite"
+	$(BIN)/python -m pytest -n 2 --dist loadscope --durations=15 \
+		--deselect "tests/envs/test_physics.py::test_exact_physics_is_bit_identical_on_one_task_per_suite"
 
 bench: install
 	$(BIN)/python -m pytest tests/benchmarks --benchmark-enable -n 0

@@ -21,7 +21,12 @@ not free of side effects (it rewrites ``qacc_warmstart`` and renormalises free-j
 so dropping it would change the trajectory.
 
 The result is bit-identical ``qpos``/``qvel`` to LIBERO's own env for the same init state and
-actions (``tests/envs/test_physics.py``, every evaluation task). Only the configuration LIBERO uses
+actions (``tests/envs/test_physics.py``, every evaluation task), with two conditions. LIBERO's env
+must soft-reset (``hard_reset=False``): its default hard reset rebuilds the model and adds another
+``OpenCloseSampler`` on every reset, so later placements take extra random draws (with the same seed
+the microwave of LIBERO-10 task 9 lands 3-16 mm elsewhere). And numba's ``np.dot`` in the compiled
+kernel must round as numpy's does in robosuite, which holds while both run on the same BLAS build;
+``make test`` checks one task per suite before anything else, so a build that breaks it fails early. Only the configuration LIBERO uses
 is supported (one single-arm robot, ``OSC_POSE`` with fixed impedance, no interpolators, delta
 actions, a one-dof gripper); :func:`supports` says whether a scene qualifies, and the scene falls
 back to robosuite's own step otherwise.
@@ -237,15 +242,18 @@ class ExactStep:
 
 
 class LeanStep(ExactStep):
-    """One MuJoCo pipeline per substep (``physics="lean"``): not bit-identical to LIBERO, not comparable with it.
+    """One MuJoCo pipeline per substep (``physics="lean"``): not bit-identical to LIBERO, validated by outcomes.
 
     ``mj_step1`` (positions, velocities, collisions, the mass matrix, the bias forces), the OSC torques
     computed on exactly that state in one compiled call (:func:`mugil_envs.sim.osc.osc_torques`, the
     same control law as robosuite's controller), then ``mj_step2`` (constraint forces and integration),
     in place of robosuite's ``mj_forward``, ``mj_forward``, ``mj_step``. The physics is the same model
-    and integrator; the controller sees the state one solver warm start earlier and the constraint solve
-    runs once per substep, so trajectories part from exact mode's within a few steps and agree only
-    statistically, which is how this mode is validated (``docs/environments.md``).
+    and integrator, and the first substep after a reset is robosuite's (the controller's goal and torques
+    from its state before the init state was loaded, as in exact mode). What remains different is
+    floating point: the controller reads the state ``mj_step1`` computed rather than a second
+    ``mj_forward``'s (the same positions; accelerations from another solver warm start), so
+    trajectories agree to within rounding for a while and then drift apart as contact chains amplify
+    it; lean is validated by outcomes (``docs/environments.md``).
     """
 
     def _substeps_of(self, arm: np.ndarray, grip: np.ndarray) -> None:
@@ -257,6 +265,16 @@ class LeanStep(ExactStep):
         timer = self._timer()
         for i in range(self._substeps):
             mujoco.mj_step1(model, data)
+            if i == 0 and not c.new_update:  # the first step after a reset: robosuite's, on the controller's state
+                c.set_goal(arm)
+                torques = np.clip(c.run_controller(), self._torque_low, self._torque_high)
+                goal_pos = np.asarray(c.goal_pos, dtype=np.float64)
+                goal_ori = np.ascontiguousarray(c.goal_ori, dtype=np.float64)
+                ctrl[grip_act] = grip_ctrl[i]
+                ctrl[arm_act] = torques
+                mujoco.mj_step2(model, data)
+                timer = self._observe(dt, timer)
+                continue
             if i == 0:  # the goal from the pose this control step starts in
                 c.ee_pos, c.ee_ori_mat = site_xpos[site].copy(), site_xmat[site].reshape(3, 3).copy()
                 self._set_goal(c, arm)

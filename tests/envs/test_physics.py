@@ -88,6 +88,34 @@ def test_exact_physics_is_bit_identical_to_liberos_env_on_every_evaluation_task(
     assert len(results) == 40 and not diverged, f"(suite, task, first differing step): {diverged}"
 
 
+def test_exact_physics_is_bit_identical_on_one_task_per_suite():
+    """The quick guard ``make test`` runs first: a numpy, scipy or numba build whose ``dot`` rounds otherwise
+    than robosuite's breaks identity, and this fails within a minute of the install (all 40 tasks: above)."""
+    results = [_first_divergence(suite, 0, steps=90) for suite in EVAL_SUITES]
+    assert not [r for r in results if r[2] is not None], f"(suite, task, first differing step): {results}"
+
+
+def test_lean_physics_starts_like_exact_and_tracks_it_to_rounding():
+    """Lean's first step after a reset is robosuite's, as exact's: 50 random steps later the sites agree to 1 mm."""
+    import mugil_envs  # noqa: F401
+    from mugil_envs.sim.scene import LiberoScene
+    from mugil_envs.tasks.suites import get_task
+
+    for suite, task_id in (("LIBERO-Object", 6), ("LIBERO-10", 9)):
+        exact, lean = (LiberoScene(get_task(suite, task_id), physics=p) for p in ("exact", "lean"))
+        try:
+            for scene in (exact, lean):
+                scene.reset(0, placement_seed=0)
+            for action in np.random.default_rng([task_id, 7, 0]).uniform(-1, 1, (50, 7)):
+                exact.step(action)
+                lean.step(action)
+                assert np.abs(exact.data.site_xpos - lean.data.site_xpos).max() < 1e-3
+            assert not np.array_equal(exact.flat_state(), lean.flat_state())  # another pipeline, not a copy
+        finally:
+            exact.close()
+            lean.close()
+
+
 def test_the_comparison_sees_a_difference():
     """The same check fails when one side differs by one ulp in one joint, so an equality above means something."""
     import mugil_envs  # noqa: F401
