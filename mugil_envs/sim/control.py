@@ -26,9 +26,9 @@ must soft-reset (``hard_reset=False``): its default hard reset rebuilds the mode
 ``OpenCloseSampler`` on every reset, so later placements take extra random draws (with the same seed
 the microwave of LIBERO-10 task 9 lands 3-16 mm elsewhere). And numba's ``np.dot`` in the compiled
 kernel must round as numpy's does in robosuite, which holds while both run on the same BLAS build;
-``make test`` checks one task per suite before anything else, so a build that breaks it fails early. Only the configuration LIBERO uses
-is supported (one single-arm robot, ``OSC_POSE`` with fixed impedance, no interpolators, delta
-actions, a one-dof gripper); :func:`supports` says whether a scene qualifies, and the scene falls
+``make test`` checks one task per suite before anything else, so a build that breaks it fails early.
+Only the configuration LIBERO uses is supported (one single-arm robot, ``OSC_POSE`` with fixed
+impedance, no interpolators, delta actions, a one-dof gripper); :func:`supports` says whether a scene qualifies, and the scene falls
 back to robosuite's own step otherwise.
 
 What robosuite does per policy step that nothing here reads is skipped: the robot's history buffers

@@ -89,8 +89,10 @@ def test_exact_physics_is_bit_identical_to_liberos_env_on_every_evaluation_task(
 
 
 def test_exact_physics_is_bit_identical_on_one_task_per_suite():
-    """The quick guard ``make test`` runs first: a numpy, scipy or numba build whose ``dot`` rounds otherwise
-    than robosuite's breaks identity, and this fails within a minute of the install (all 40 tasks: above).
+    """The quick guard ``make test`` runs first (all 40 tasks: above).
+
+    A numpy, scipy or numba build whose ``dot`` rounds otherwise than robosuite's breaks identity, and
+    this fails within a minute of the install.
     """
     results = [_first_divergence(suite, 0, steps=90) for suite in EVAL_SUITES]
     assert not [r for r in results if r[2] is not None], f"(suite, task, first differing step): {results}"
