@@ -28,8 +28,8 @@ the microwave of LIBERO-10 task 9 lands 3-16 mm elsewhere). And numba's ``np.dot
 kernel must round as numpy's does in robosuite, which holds while both run on the same BLAS build;
 ``make test`` checks one task per suite before anything else, so a build that breaks it fails early.
 Only the configuration LIBERO uses is supported (one single-arm robot, ``OSC_POSE`` with fixed
-impedance, no interpolators, delta actions, a one-dof gripper); :func:`supports` says whether a scene qualifies, and the scene falls
-back to robosuite's own step otherwise.
+impedance, no interpolators, delta actions, a one-dof gripper); :func:`supports` says whether a
+scene qualifies, and the scene falls back to robosuite's own step otherwise.
 
 What robosuite does per policy step that nothing here reads is skipped: the robot's history buffers
 (``recent_qpos``, ``recent_ee_*``, the end-effector acceleration estimate) and the dense reward
