@@ -159,7 +159,7 @@ class RunResult:
         seeds: ``{"seed": base seed, "episode_seed": how each episode's reset seed derives from it}``.
         versions: installed versions of :data:`TRACKED_PACKAGES` plus ``python``.
         git: ``{"commit", "dirty"}`` of the source tree that ran.
-        hardware: ``{"host", "platform", "cpu", "cores", "gpus"}`` of the driver machine
+        hardware: ``{"host", "platform", "cpu", "cpu_id", "cpu_vector_flags", "cores", "gpus"}`` of the driver machine
             (each episode records its own ``host``).
         started: ISO-8601 UTC time of the first start (kept across resumes).
         finished: ISO-8601 UTC time the file was written.
@@ -313,14 +313,45 @@ def capture_git(repo: str | os.PathLike | None = None) -> dict[str, Any]:
 
 
 def capture_hardware() -> dict[str, Any]:
-    """Host, platform, CPU model, logical cores and GPUs (``nvidia-smi`` names, ``[]`` if none)."""
+    """Host, platform, CPU model, its family/model/stepping and vector flags, logical cores and GPUs.
+
+    Machines of one model name can differ (an "AMD EPYC" may be a Zen 4 or a Zen 5): the family
+    and model numbers and the vector flags say which kernels oneDNN picks, so which float rounding a
+    training run on this machine had.
+    """
     return {
         "host": socket.gethostname(),
         "platform": platform.platform(),
         "cpu": _cpu_model(),
+        "cpu_id": _cpu_field(("cpu family", "model", "stepping")),
+        "cpu_vector_flags": _vector_flags(),
         "cores": os.cpu_count(),
         "gpus": _gpus(),
     }
+
+
+def _cpuinfo_first_block() -> dict[str, str]:
+    cpuinfo = Path("/proc/cpuinfo")
+    if not cpuinfo.exists():
+        return {}
+    out: dict[str, str] = {}
+    for line in cpuinfo.read_text().split("\n\n", 1)[0].splitlines():
+        key, sep, value = line.partition(":")
+        if sep:
+            out.setdefault(key.strip(), value.strip())
+    return out
+
+
+def _cpu_field(keys: tuple[str, ...]) -> str:
+    """``"family 26 model 2 stepping 1"``-style identification from /proc/cpuinfo ('' where absent)."""
+    block = _cpuinfo_first_block()
+    return " ".join(f"{k.split()[-1]} {block[k]}" for k in keys if k in block)
+
+
+def _vector_flags() -> list[str]:
+    """The CPU's AVX, AVX-512 and AMX flags (what decides PyTorch's and oneDNN's kernels), sorted."""
+    flags = _cpuinfo_first_block().get("flags", "").split()
+    return sorted(f for f in flags if f.startswith(("avx", "amx", "fma")))
 
 
 def _cpu_model() -> str:
