@@ -14,11 +14,20 @@ import contextlib
 import torch
 import torch.nn.functional as F
 
-__all__ = ["PRECISIONS", "attention", "precision_context"]
+__all__ = ["PRECISIONS", "attention", "cpu_has_bf16", "precision_context"]
 
 PRECISIONS = ("fp32", "bf16")
 """Training and inference precisions: ``fp32``, or ``bf16`` autocast (matmuls and convolutions in bf16;
 weights, optimiser state, normalisations, softmax and losses in float32)."""
+
+
+def cpu_has_bf16() -> bool:
+    """Whether this CPU computes bf16 dot products natively (``avx512_bf16`` or ``amx_bf16``); else oneDNN emulates."""
+    from pathlib import Path
+
+    cpuinfo = Path("/proc/cpuinfo")
+    flags = cpuinfo.read_text().split() if cpuinfo.exists() else []
+    return "avx512_bf16" in flags or "amx_bf16" in flags
 
 
 def precision_context(precision: str, device: torch.device | str = "cpu") -> contextlib.AbstractContextManager:

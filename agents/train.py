@@ -35,6 +35,7 @@ from torch import nn
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
+from agents.attention import cpu_has_bf16
 from agents.checkpoint import agent_payload, load_checkpoint, policy_class, save_checkpoint
 from agents.data import DemoDataset, EpochBatchSampler, collate_batch
 from agents.language import build_vocabulary
@@ -175,6 +176,9 @@ def train(
     rank, world, dev = _setup_distributed(device)
     if threads or dev.type == "cpu":
         torch.set_num_threads(threads or 1)
+    if config.precision == "bf16" and dev.type == "cpu" and not cpu_has_bf16() and rank == 0:
+        print("warning: precision='bf16' on a CPU without avx512_bf16 or amx_bf16 is emulated, and slower than "
+              "fp32; --set precision=fp32 trains the same model in float32", flush=True)
     try:
         job = _Job(agent, cls, config, preset, Path(data), out, payload, rank, world, dev, cache_dir, log_every,
                    save_every, progress, save_seconds)  # fmt: skip
