@@ -267,14 +267,16 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.leaderboard", description=__doc__.splitlines()[0])
     parser.add_argument("--results", default="leaderboard/results", help="folder of result JSON files")
     parser.add_argument("--out", default="leaderboard", help="folder for README.md, <suite>.md and plots")
-    parser.add_argument("--readme", default="README.md",
-                        help="the project README whose study results block to regenerate ('' to leave it)")
+    parser.add_argument("--readme", default=None,
+                        help="a README whose study results block to regenerate (default: README.md when --results "
+                             "is the project's leaderboard/results, else none)")
     args = parser.parse_args(argv)
     results = load_results(args.results)
     link = os.path.relpath(Path(args.results).resolve(), Path(args.out).resolve())
     written = write(build(results, results_link=Path(link).as_posix()), args.out)
-    if args.readme:
-        written.append(write_readme(results, args.readme))
+    readme = args.readme if args.readme is not None else "README.md" if args.results == "leaderboard/results" else ""
+    if readme:
+        written.append(write_readme(results, readme))
     print(f"{len(results)} result files -> {len(written)} files in {args.out}")
     return 0
 
