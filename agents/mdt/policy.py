@@ -197,12 +197,18 @@ class MDTPolicy(nn.Module):
 
     @torch.inference_mode()
     def sample(
-        self, batch: dict[str, torch.Tensor], language: torch.Tensor, generator: torch.Generator | None = None
+        self, batch: dict[str, torch.Tensor], language: torch.Tensor, generator: torch.Generator | None = None,
+        noise: torch.Tensor | None = None,
     ) -> torch.Tensor:
-        """Action chunks ``(B, Ta, 7)`` by DDIM from ``N(0, sigma_max^2)``; the encoder runs once for all steps."""
+        """Action chunks ``(B, Ta, 7)`` by DDIM from ``N(0, sigma_max^2)``; the encoder runs once for all steps.
+
+        ``noise``: the standard normal draws ``(B, Ta, 7)`` to start from (default: drawn from ``generator``).
+        """
         context = self.encode(self.features(self.observation_inputs(batch)), language)
         c = self.config
-        noise = torch.randn(len(context), c.chunk, C.ACTION_DIM, generator=generator).to(context)
+        if noise is None:
+            noise = torch.randn(len(context), c.chunk, C.ACTION_DIM, generator=generator)
+        noise = noise.to(context)
 
         def network(x_in: torch.Tensor, c_noise: torch.Tensor) -> torch.Tensor:
             return self.decode(x_in, c_noise, context)
@@ -256,3 +262,21 @@ class MDTAgent(ChunkedAgent):
         """float32 ``(chunk, 7)`` for one unbatched observation dict and instruction string."""
         chunk = self.policy.sample(self._batch(obs), self._language(language), self._generator)
         return chunk[0].float().cpu().numpy()
+
+    def predict_action_chunks(self, observations: list[dict[str, np.ndarray]], languages: list[str],
+                              generators: list[torch.Generator | None]) -> np.ndarray:  # fmt: skip
+        """float32 ``(B, chunk, 7)``: one policy pass over ``B`` observations of ``B`` episodes.
+
+        Each episode's noise comes from its own generator (``None``: torch's global one), drawn as
+        :meth:`predict_action_chunk` draws it, so a chunk is what that episode would have got alone, up to
+        the float rounding of a batched pass.
+        """
+        if not len(observations) == len(languages) == len(generators) > 0:
+            raise ValueError(f"need as many observations, languages and generators (>= 1), got "
+                             f"{len(observations)}, {len(languages)}, {len(generators)}")  # fmt: skip
+        c = self.policy.config
+        batches = [self._batch(obs) for obs in observations]
+        batch = {k: torch.cat([b[k] for b in batches]) for k in batches[0]}
+        language = torch.cat([self._language(text) for text in languages])
+        noise = torch.cat([torch.randn(1, c.chunk, C.ACTION_DIM, generator=g) for g in generators])
+        return self.policy.sample(batch, language, noise=noise).float().cpu().numpy()

@@ -286,3 +286,24 @@ def test_an_epoch_of_zero_steps_is_one_pass_over_the_data():
         config.for_data(10)
     with pytest.raises(ValueError, match="steps_per_epoch must be >= 1, or 0 for one pass"):
         MDTConfig.preset("smoke", steps_per_epoch=-1)
+
+
+def test_a_batched_chunk_is_what_each_episode_gets_alone(annotated_demos, language_cache):
+    """``predict_action_chunks``: one pass over several episodes' observations, each with its own noise stream."""
+    config = MDTConfig.preset("smoke")
+    dataset = DemoDataset(annotated_demos, **MDTPolicy.dataset_kwargs(config))
+    vocabulary = build_vocabulary(dataset.texts, config.language_encoder, language_cache)
+    torch.manual_seed(0)
+    agent = MDTAgent(MDTPolicy(config, vocabulary.dim), vocabulary, {})
+    keys = ("agentview_rgb", "eye_in_hand_rgb")
+    observations = [{k: dataset[i][k].numpy() for k in keys} for i in (0, 40, 80)]
+    alone = []
+    for seed, obs in zip((11, 12, 13), observations, strict=True):
+        torch.manual_seed(seed)  # the evaluator seeds torch's global generator per episode
+        alone.append(agent.predict_action_chunk(obs, dataset.texts[0]))
+    generators = [torch.Generator().manual_seed(seed) for seed in (11, 12, 13)]
+    batched = agent.predict_action_chunks(observations, [dataset.texts[0]] * 3, generators)
+    np.testing.assert_allclose(batched, np.stack(alone), atol=1e-5, rtol=0)
+    assert not np.allclose(batched[0], batched[1])  # other observations and noise, other chunks
+    with pytest.raises(ValueError, match="need as many observations, languages and generators"):
+        agent.predict_action_chunks(observations, [dataset.texts[0]], generators)
