@@ -33,7 +33,6 @@ import torch
 import torch.distributed as dist
 from torch import nn
 from torch.utils.data import DataLoader
-from tqdm import tqdm
 
 from agents.attention import cpu_has_bf16
 from agents.checkpoint import agent_payload, load_checkpoint, policy_class, save_checkpoint
@@ -42,6 +41,7 @@ from agents.language import build_vocabulary
 from agents.mdt.config import PRESETS, MDTConfig
 from agents.optim import EMA, make_optimizer, tri_stage_factor
 from mugil_envs.files import write_bytes_atomic, write_text_atomic
+from mugil_envs.progress import progress
 
 __all__ = ["CHECKPOINT", "PAPER_PARAMETERS", "env_kwargs", "main", "parse_overrides", "train", "training_progress"]
 
@@ -311,7 +311,7 @@ def _loop(job: _Job, state: _State) -> None:
     window = state.window
     data_time = step_time = 0.0
     saved = time.monotonic()
-    bar = tqdm(total=config.max_steps, initial=state.step, desc=f"{job.agent} {job.preset}",
+    bar = progress(total=config.max_steps, initial=state.step, desc=f"{job.agent} {job.preset}",
                disable=job.rank != 0 or not job.progress, dynamic_ncols=True)  # fmt: skip
     policy.train()
     while state.step < config.max_steps:

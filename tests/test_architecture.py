@@ -163,6 +163,27 @@ def test_one_atomic_writer():
     assert not writers, writers
 
 
+def test_one_progress_bar():
+    """Only :mod:`mugil_envs.progress` builds tqdm bars, so every long loop suits a log file too."""
+    users = [
+        f"{path.relative_to(ROOT)}:{node.lineno}"
+        for path in MODULES.values()
+        if path.relative_to(ROOT).as_posix() != "mugil_envs/progress.py"
+        for node in ast.walk(ast.parse(path.read_text()))
+        if isinstance(node, ast.ImportFrom | ast.Import)
+        and any(a.name.split(".")[0] == "tqdm" for a in node.names) or getattr(node, "module", None) == "tqdm"
+    ]  # fmt: skip
+    assert not users, users
+
+
+def test_a_bar_in_a_log_file_updates_every_half_minute():
+    from mugil_envs.progress import LOG_INTERVAL, progress
+
+    with progress(total=3) as bar:  # pytest captures stderr: not a terminal
+        assert bar.mininterval == LOG_INTERVAL
+        bar.update(3)
+
+
 def test_package_files_stay_short():
     long = {str(p.relative_to(ROOT)): n for p in MODULES.values() if (n := len(p.read_text().splitlines())) > MAX_LINES}
     assert not long, f"files over {MAX_LINES} lines: {long}"

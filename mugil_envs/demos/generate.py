@@ -161,11 +161,11 @@ def generate_tasks(
     Returns ``(suite, task index, result)`` per task; a task whose expert fails too often has
     ``{"error": message}`` as its result.
     """
-    from tqdm import tqdm
+    from mugil_envs.progress import progress
 
     jobs = [(task, out, num_demos, size, render_quality, tuple(cameras)) for task in tasks]
     with mp.get_context("spawn").Pool(workers) as pool:  # EGL contexts are not fork-safe
-        return list(tqdm(pool.imap(_worker, jobs), total=len(jobs), desc="demos: tasks", unit="task"))
+        return list(progress(pool.imap(_worker, jobs), total=len(jobs), desc="demos: tasks", unit="task"))
 
 
 def parse_cameras(text: str) -> tuple[str, ...]:

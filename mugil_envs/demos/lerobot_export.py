@@ -158,7 +158,7 @@ def write_lerobot(src: str | os.PathLike, out: str | os.PathLike, repo_id: str =
     Returns:
         ``out``.
     """
-    from tqdm import tqdm
+    from mugil_envs.progress import progress
 
     files = find_demo_files(src)
     out = Path(out)
@@ -168,7 +168,7 @@ def write_lerobot(src: str | os.PathLike, out: str | os.PathLike, repo_id: str =
     shutil.rmtree(tmp, ignore_errors=True)
     writer = _DatasetWriter(tmp)
     try:
-        with tqdm(total=len(files), desc="export lerobot", unit="file", disable=not progress) as bar:
+        with progress(total=len(files), desc="export lerobot", unit="file", disable=not progress) as bar:
             done = set()
             for episode in _episodes(files):
                 writer.add(episode)
