@@ -12,6 +12,7 @@ from contextlib import closing
 from pathlib import Path
 from typing import Any
 
+from benchmarks.evaluate.batched import can_batch, run_batched
 from benchmarks.evaluate.journal import EpisodeJournal
 from benchmarks.evaluate.runner import EpisodeRunner, RecorderFactory, init_worker, run_in_worker
 from benchmarks.evaluate.spec import EvalSpec, check_env_kwargs
@@ -43,6 +44,7 @@ def evaluate(
     recorder: RecorderFactory | None = None,
     mp_context: str = "forkserver",
     progress: Callable[[EpisodeRecord, int, int], None] | None = None,
+    batched: bool = False,
 ) -> RunResult:
     """Run (or resume) ``spec`` and write ``results_dir/<run_id>.json``.
 
@@ -55,6 +57,9 @@ def evaluate(
         recorder: per-episode hook factory (picklable), e.g. rerun recordings.
         mp_context: ``"forkserver"`` or ``"spawn"``.
         progress: called as ``progress(record, done, total)`` after each finished episode.
+        batched: with ``workers >= 1``, envs in the workers and one policy call per round over every due
+            episode in this process (:mod:`benchmarks.evaluate.batched`), where the agent qualifies; the
+            same episodes and seeds as the unbatched path.
 
     Returns:
         The run's result, as written.
@@ -67,7 +72,7 @@ def evaluate(
         )
     if ray_address is not None and workers == 0:
         raise ValueError("ray_address needs workers >= 1 (the number of Ray actors), got workers=0")
-    env_kwargs, agent_info = _probe_agent(spec)
+    env_kwargs, agent_info, probe = _probe_agent(spec)
     env_info = _describe_env(spec, env_kwargs)
 
     results_dir = Path(results_dir)
@@ -88,7 +93,9 @@ def evaluate(
             for record in previous.episodes:
                 journal.append(record)
         todo = [e for e in episodes if e.key not in journal.records]
-        if workers == 0:
+        if batched and workers >= 1 and ray_address is None and can_batch(probe, spec, recorder):
+            stream = run_batched(todo, spec, env_kwargs, workers, mp_context)
+        elif workers == 0:
             stream = _run_inline(todo, spec, env_kwargs, recorder)
         elif ray_address is not None:
             stream = _run_ray(todo, spec, env_kwargs, recorder, workers, ray_address)
@@ -110,10 +117,10 @@ def evaluate(
     return result
 
 
-def _probe_agent(spec: EvalSpec) -> tuple[dict[str, Any], dict[str, Any]]:
+def _probe_agent(spec: EvalSpec) -> tuple[dict[str, Any], dict[str, Any], Any]:
     """Build the agent once here, so a bad factory, checkpoint or language fails before any worker starts.
 
-    Returns the env kwargs (the agent's, then the spec's) and the result file's ``agent`` record.
+    Returns the env kwargs (the agent's, then the spec's), the result file's ``agent`` record and the agent.
     """
     probe = spec.agent()
     if spec.language == "predicted" and not (
@@ -127,7 +134,7 @@ def _probe_agent(spec: EvalSpec) -> tuple[dict[str, Any], dict[str, Any]]:
     check_env_kwargs(f"agent {probe.name!r} env_kwargs", agent_env)
     agent_info = {"label": spec.agent.row_label, "name": probe.name, "target": spec.agent.target,
                   "kwargs": spec.agent.kwargs}  # fmt: skip
-    return {**agent_env, **spec.env_kwargs}, agent_info
+    return {**agent_env, **spec.env_kwargs}, agent_info, probe
 
 
 def _result(spec: EvalSpec, agent: dict, env: dict, started: str, episodes: list[EpisodeRecord]) -> RunResult:

@@ -17,7 +17,8 @@ from benchmarks.results import EpisodeRecord
 from mugil_envs import env_id
 from mugil_envs.annotate.assign import first_segment_of_class
 
-__all__ = ["EpisodeRecorder", "EpisodeRunner", "RecorderFactory", "init_worker", "run_in_worker"]
+__all__ = ["LANGUAGE_KEYS", "MAX_CHUNK", "EpisodeRecorder", "EpisodeRunner", "EpisodeTally", "RecorderFactory",
+           "init_worker", "language_for", "make_env", "run_in_worker", "seed_globals"]
 
 class EpisodeRecorder(Protocol):
     """Per-episode hook, called in the worker (e.g. a rerun recording)."""
@@ -40,6 +41,14 @@ MAX_CHUNK = 256
 """The longest open-loop action chunk the evaluator steps at once."""
 
 
+def make_env(spec: EvalSpec, suite: str, env_kwargs: dict[str, Any]):
+    """The env ``spec`` evaluates ``suite`` in: its step limit and settle steps, the agent's and spec's kwargs."""
+    import gymnasium as gym
+
+    return gym.make(env_id(suite), max_episode_steps=spec.step_limit(suite), settle_steps=spec.settle_steps,
+                    **env_kwargs)  # fmt: skip
+
+
 class EpisodeRunner:
     """One agent and one env (rebuilt when the suite changes) in one process; runs episodes."""
 
@@ -59,15 +68,8 @@ class EpisodeRunner:
 
     def _env_for(self, suite: str):
         if self._suite != suite:
-            import gymnasium as gym
-
             self.close()
-            self._env = gym.make(
-                env_id(suite),
-                max_episode_steps=self.spec.step_limit(suite),
-                settle_steps=self.spec.settle_steps,
-                **self.env_kwargs,
-            )
+            self._env = make_env(self.spec, suite, self.env_kwargs)
             self._suite = suite
         return self._env
 
@@ -81,13 +83,11 @@ class EpisodeRunner:
     def _run(self, episode: EpisodeSpec) -> EpisodeRecord:
         start = time.perf_counter()
         env = self._env_for(episode.suite)
-        _seed_globals(episode.seed)
+        seed_globals(episode.seed)
         obs, info = env.reset(seed=episode.seed, options={"task_id": episode.task_id, "init_state": episode.init_state})
         self.agent.reset(env)
         recorder = self.recorder(episode, env) if self.recorder is not None else None
-        premise = info.get("premise_ok")
-        first: list[int | None] = [0 if f else None for f in info["stages_reached"]]
-        steps, success = 0, bool(info["is_success"])
+        tally = EpisodeTally(episode, info)
         # a chunking agent executes its chunks open loop: the frames inside a chunk are never read, so they are not
         # rendered (ActionChunk); every frame is read by a recorder, and by the stage head of 'predicted'
         chunked = isinstance(self.agent, ChunkedAgent) and recorder is None and self.spec.language != "predicted"
@@ -100,33 +100,13 @@ class EpisodeRunner:
             else:
                 action = np.asarray(self.agent.select_action(obs, language), np.float32)
                 if recorder is not None:
-                    recorder.step(steps, obs, info, language, action)
+                    recorder.step(tally.steps, obs, info, language, action)
                 obs, _, terminated, truncated, info = env.step(action)
                 step_infos = [info]
-            for step_info in step_infos:
-                steps += 1
-                success = success or bool(step_info["is_success"])
-                first = [s if s is not None or not f else steps
-                         for s, f in zip(first, step_info["stages_reached"], strict=True)]  # fmt: skip
+            tally.add(step_infos)
             if terminated or truncated:
                 break
-        record = EpisodeRecord(
-            suite=episode.suite,
-            task_id=episode.task_id,
-            task_name=info["task_name"],
-            episode=episode.episode,
-            init_state=episode.init_state,
-            seed=episode.seed,
-            success=success,
-            steps=steps,
-            num_stages=int(info["num_stages"]),
-            stages_reached=[bool(f) for f in info["stages_reached"]],
-            furthest_stage=int(info["stage"]),
-            stage_first_step=first,
-            premise_ok=None if premise is None else bool(premise),
-            host=socket.gethostname(),
-            wall_s=round(time.perf_counter() - start, 3),
-        )
+        record = tally.record(info, time.perf_counter() - start)
         if recorder is not None:
             recorder.finish(obs, info, record)
         return record
@@ -140,12 +120,8 @@ class EpisodeRunner:
 
     def _language(self, env, obs: dict[str, np.ndarray], info: dict[str, Any]) -> str:
         mode = self.spec.language
-        if mode == "coarse":
-            return info["instruction"]["coarse"]
-        if mode == "oracle-fine":
-            return info["instruction"]["fine"]
-        if mode == "oracle-both":
-            return info["instruction"]["both"]
+        if mode != "predicted":
+            return language_for(mode, info)
         classes = int(self.agent.num_stage_classes)
         stage_class = self.agent.predict_stage(obs, info["instruction"]["coarse"])
         if isinstance(stage_class, bool) or not isinstance(stage_class, int | np.integer) \
@@ -163,7 +139,51 @@ class EpisodeRunner:
             self._env, self._suite = None, None
 
 
-def _seed_globals(seed: int) -> None:
+LANGUAGE_KEYS = {"coarse": "coarse", "oracle-fine": "fine", "oracle-both": "both"}
+"""Evaluation languages read from the env's ``info["instruction"]`` (``predicted`` asks the agent)."""
+
+
+def language_for(mode: str, info: dict[str, Any]) -> str:
+    """The instruction ``mode`` feeds at a step whose ``info`` is given (every mode but ``predicted``)."""
+    return info["instruction"][LANGUAGE_KEYS[mode]]
+
+
+class EpisodeTally:
+    """One episode's running record: steps, success and the first step of every stage, from the env's infos.
+
+    Args:
+        episode: the episode.
+        info: the ``info`` of its ``reset``.
+    """
+
+    def __init__(self, episode: EpisodeSpec, info: dict[str, Any]):
+        self.episode = episode
+        self.premise = info.get("premise_ok")
+        self.first: list[int | None] = [0 if f else None for f in info["stages_reached"]]
+        self.steps, self.success = 0, bool(info["is_success"])
+
+    def add(self, step_infos: list[dict[str, Any]]) -> None:
+        """Count env steps, each with its info (``is_success``, ``stages_reached``)."""
+        for step_info in step_infos:
+            self.steps += 1
+            self.success = self.success or bool(step_info["is_success"])
+            self.first = [s if s is not None or not f else self.steps
+                          for s, f in zip(self.first, step_info["stages_reached"], strict=True)]  # fmt: skip
+
+    def record(self, info: dict[str, Any], wall_s: float) -> EpisodeRecord:
+        """The finished episode's record, from its last ``info``."""
+        e = self.episode
+        return EpisodeRecord(
+            suite=e.suite, task_id=e.task_id, task_name=info["task_name"], episode=e.episode, init_state=e.init_state,
+            seed=e.seed, success=self.success, steps=self.steps, num_stages=int(info["num_stages"]),
+            stages_reached=[bool(f) for f in info["stages_reached"]], furthest_stage=int(info["stage"]),
+            stage_first_step=self.first, premise_ok=None if self.premise is None else bool(self.premise),
+            host=socket.gethostname(), wall_s=round(wall_s, 3),
+        )  # fmt: skip
+
+
+def seed_globals(seed: int) -> None:
+    """Seed Python's, NumPy's and (when imported) torch's global generators with an episode's seed."""
     random.seed(seed)
     np.random.seed(seed)
     if "torch" in sys.modules:  # only agents that use torch import it

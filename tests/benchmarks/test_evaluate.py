@@ -319,3 +319,25 @@ def test_ray_local_cluster_runs_the_same_episodes(tmp_path):
     assert [e.seed for e in result.episodes] == [e.seed for e in spec.episodes()]
     assert load_result(tmp_path / f"{spec.run_id()}.json").episodes == result.episodes
     np.testing.assert_array_equal([e.init_state for e in result.episodes], [0, 1, 2])
+
+
+@pytest.mark.sim
+def test_batched_inference_meets_the_same_episodes_as_one_policy_per_episode(annotated_demos, tmp_path):
+    """``batched=True``: envs in two workers, one policy call per round here; the episodes are the unbatched ones."""
+    from agents.train import train
+    from benchmarks.evaluate.batched import can_batch
+
+    checkpoint = train("mdt", annotated_demos, tmp_path / "run", preset="smoke",
+                       overrides={"epochs": 1, "steps_per_epoch": 4}, progress=False, cache_dir=tmp_path / "cache")
+    agent = AgentFactory("agents.registry:make_agent", {"spec": "mdt", "checkpoint": str(checkpoint)}, label="mdt")
+    spec = _spec(agent=agent, rollouts=4, max_steps=30, env_kwargs={"render_quality": "fast"})
+    alone = evaluate(spec, tmp_path / "alone", workers=0)
+    batched = evaluate(spec, tmp_path / "batched", workers=2, batched=True)
+
+    def key(e):
+        return e.key, e.seed, e.success, e.steps, e.stages_reached, e.furthest_stage, e.stage_first_step
+
+    assert [key(e) for e in batched.episodes] == [key(e) for e in alone.episodes]
+    assert all(e.steps == 30 for e in alone.episodes)  # an untrained policy runs to the limit: every round ran
+    assert can_batch(spec.agent(), spec) and not can_batch(RANDOM(), spec)  # RandomAgent: no batched call
+    assert not can_batch(spec.agent(), _spec(agent=agent, language="predicted"))
