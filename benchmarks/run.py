@@ -215,7 +215,7 @@ def run(args: argparse.Namespace) -> Path:
 
     try:
         result = evaluate(spec, args.results, workers=args.workers, ray_address=args.ray, recorder=recorder,
-                          progress=progress)  # fmt: skip
+                          progress=progress, batched=args.batched)  # fmt: skip
     finally:
         bar.close()
     path = Path(args.results) / f"{spec.run_id()}.json"
@@ -264,6 +264,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--rollouts", type=int, default=None, help="episodes per task (default: the preset's)")
     p.add_argument("--workers", type=int, default=2, help="worker processes for demos and evaluation")
     p.add_argument("--ray", default=None, metavar="ADDRESS", help="'local' or a Ray cluster address")
+    p.add_argument("--batched", action="store_true",
+                   help="envs in the --workers processes, the policy here, one call per round over every due episode "
+                        "(MDT and MuGIL; the same episodes)")
     p.add_argument("--eval-language", default="coarse", choices=LANGUAGES)
     p.add_argument("--physics", default="exact", choices=PHYSICS_MODES,
                    help="exact: LIBERO's trajectories bit for bit (comparable with published numbers); lean: faster, "
