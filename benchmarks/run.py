@@ -167,7 +167,11 @@ def run(args: argparse.Namespace) -> Path:
     if args.agent_arg and not plugin:
         raise ValueError(f"--agent-arg is for plug-in agents (--agent package.module:factory), got {args.agent}")
     config: dict[str, Any] = {}
-    env_kwargs: dict[str, Any] = {"render_quality": preset.render_quality}
+    outside = plugin or args.agent.startswith(("openpi:", "sb3:"))
+    # frames: the flag; else an outside agent's declared quality (LIBERO's `full` meshes unless it declares one),
+    # a learned agent's training quality (below) and the preset's for the rest
+    quality = args.render_quality or (None if outside else preset.render_quality)
+    env_kwargs: dict[str, Any] = {"render_quality": quality} if quality else {}
     if args.physics != "exact":  # the default stays out of the run's identity, so earlier runs still resume
         env_kwargs["physics"] = args.physics
     if args.agent in LEARNED:
@@ -178,6 +182,8 @@ def run(args: argparse.Namespace) -> Path:
         from agents.checkpoint import load_checkpoint
 
         payload = load_checkpoint(checkpoint)
+        if not args.render_quality:  # the frames it was trained on
+            env_kwargs["render_quality"] = payload["env_kwargs"].get("render_quality") or preset.render_quality
         agent_kwargs["checkpoint"] = str(checkpoint)
         config = checkpoint_config(checkpoint, payload)
     elif args.agent == "random":
@@ -264,6 +270,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--rollouts", type=int, default=None, help="episodes per task (default: the preset's)")
     p.add_argument("--workers", type=int, default=2, help="worker processes for demos and evaluation")
     p.add_argument("--ray", default=None, metavar="ADDRESS", help="'local' or a Ray cluster address")
+    p.add_argument("--render-quality", choices=("full", "fast"), default=None,
+                   help="the frames' meshes (default: a learned agent's training quality; an outside agent's declared "
+                        "one, else LIBERO's full meshes; the preset's for the rest)")
     p.add_argument("--batched", action="store_true",
                    help="envs in the --workers processes, the policy here, one call per round over every due episode "
                         "(MDT and MuGIL; the same episodes)")

@@ -62,6 +62,7 @@ def test_a_policy_from_a_module_outside_the_repo_is_evaluated_in_a_worker(policy
     result = json.loads(path.read_text())
     assert result["agent"]["label"] == "my_policy:make" and result["agent"]["kwargs"] == {"gripper": 1.0}
     assert result["agent"]["name"] == "hold-still" and result["env"]["obs_mode"] == "state"
+    assert result["env"]["render_quality"] == "full"  # an outside agent gets LIBERO's meshes unless it asks
     assert [e["steps"] for e in result["episodes"]] == [280, 280] and not any(e["success"] for e in result["episodes"])
     assert "my_policy:make" in (policy_dir / "board" / "README.md").read_text()
 
@@ -82,3 +83,11 @@ def test_plugin_errors_say_what_was_expected(policy_dir, agent, message):
 def test_agent_args_are_only_for_plugins(tmp_path):
     with pytest.raises(ValueError, match="--agent-arg is for plug-in agents"):
         main(_args(tmp_path, "random", "--agent-arg", "seed=3"))
+
+
+@pytest.mark.sim
+def test_the_render_quality_flag_is_honoured_and_recorded(policy_dir):
+    args = _args(policy_dir, "my_policy:make", "--render-quality", "fast", "--workers", "0")
+    assert main([*args[:-8], "--rollouts", "1", *args[-6:]]) == 0
+    (path,) = (policy_dir / "results").glob("*.json")
+    assert json.loads(path.read_text())["env"]["render_quality"] == "fast"
