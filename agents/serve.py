@@ -15,8 +15,11 @@ checkpoint (:func:`agents.checkpoint.load_agent`) and answers openpi's websocket
 openpi's 8-d ``observation/state`` holds neither our privileged 78-d ``state`` nor our joint
 positions, so a state checkpoint needs two extra keys, ``observation/mugil_state`` (78,) and
 ``observation/mugil_proprio`` (16,) (``OpenpiAgent(privileged=True)`` sends both). An observation
-that cannot be mapped gets ``{"error": message}`` and the connection stays open; an exception inside
-the agent gets openpi's answer, the traceback as a text frame, and the connection is closed.
+that cannot be mapped gets the message as a text frame, which openpi's client raises as its error
+(``RuntimeError: Error in inference server: ...``), and the connection stays open; an exception inside
+the agent gets openpi's answer, the traceback as a text frame, and the connection is closed. Served
+actions are clipped to the action space, [-1, 1]; a reply whose chunk needed it says by how much
+(``actions_unclipped_range``).
 
 :func:`serve` runs the server on a background thread; it also serves any openpi-style policy (an
 object with ``infer(obs) -> dict``) as it is, without the mapping.
@@ -58,7 +61,7 @@ DEFAULT_CAMERA_SIZE = 128
 
 
 class ObservationError(ValueError):
-    """An observation the served agent cannot read; answered with ``{"error": message}``."""
+    """An observation the served agent cannot read; answered with its message as a text frame."""
 
 
 class AgentPolicy:
@@ -126,7 +129,10 @@ class AgentPolicy:
         """The agent's chunk for one openpi observation."""
         obs, prompt = self.observation(element)
         chunk = np.asarray(self.agent.predict_action_chunk(obs, prompt), np.float32)
-        return {"actions": chunk}
+        clipped = np.clip(chunk, -1.0, 1.0)
+        if np.array_equal(clipped, chunk):
+            return {"actions": chunk}
+        return {"actions": clipped, "actions_unclipped_range": [float(chunk.min()), float(chunk.max())]}
 
     def reset(self) -> None:
         """Forget the agent's episode."""
@@ -171,8 +177,9 @@ class PolicyServer:
                     with self._lock:
                         reply = self.policy.infer(element)
                     reply = {**reply, "server_timing": {"infer_ms": 1000 * (time.monotonic() - start)}}
-                except ObservationError as e:
-                    reply = {"error": str(e)}
+                except ObservationError as e:  # a text frame: openpi's client raises it; the connection stays open
+                    connection.send(f"observation error: {e}")
+                    continue
                 except Exception:  # openpi's convention: the traceback as text, then close
                     logger.exception("policy server: inference failed")
                     connection.send(traceback.format_exc())

@@ -151,8 +151,8 @@ def test_a_state_checkpoint_needs_the_extra_keys_and_says_so():
         client = _client(server.port)
         openpi_only = {"observation/image": _frame(rng, 224), "observation/wrist_image": _frame(rng, 224),
                        "observation/state": np.zeros(8, np.float32), "prompt": "go"}  # fmt: skip
-        reply = client.infer(openpi_only)
-        assert "actions" not in reply and "observation/mugil_state" in reply["error"]
+        with pytest.raises(RuntimeError, match="observation error: .*observation/mugil_state"):
+            client.infer(openpi_only)  # openpi's own client raises our message
         assert not agent.seen
         # the connection stays open; our client sends the extra keys when privileged
         ours = OpenpiAgent("127.0.0.1", server.port, privileged=True, image_flip="none")
@@ -163,7 +163,7 @@ def test_a_state_checkpoint_needs_the_extra_keys_and_says_so():
         seen, language = agent.seen[-1]
         np.testing.assert_array_equal(seen["proprio"], obs["proprio"])
         np.testing.assert_array_equal(seen["state"], obs["state"])
-        assert language == "go" and "error" not in client.infer({**openpi_only, **{
+        assert language == "go" and "actions" in client.infer({**openpi_only, **{
             "observation/mugil_state": obs["state"], "observation/mugil_proprio": obs["proprio"]}})  # fmt: skip
 
 
@@ -231,7 +231,7 @@ def test_the_openpi_client_drives_a_served_checkpoint(smoke_checkpoint):
                               "observation/wrist_image": np.ascontiguousarray(wrist[:, ::-1]),
                               "observation/state": np.zeros(8, np.float32), "prompt": prompt})  # fmt: skip
         assert reply["actions"].shape == (10, 7) and reply["actions"].dtype == np.float32
-        np.testing.assert_array_equal(reply["actions"], expected)
+        np.testing.assert_array_equal(reply["actions"], np.clip(expected, -1.0, 1.0))  # the action space's range
         big = client.infer({"observation/image": _frame(rng, 224), "observation/wrist_image": _frame(rng, 224),
                             "prompt": prompt})  # fmt: skip
         assert big["actions"].shape == (10, 7)
@@ -444,3 +444,20 @@ def test_benchmarks_run_evaluates_a_served_policy_onto_the_leaderboard(tmp_path)
     assert result["agent"]["name"] == "openpi" and result["env"]["image_flip"] == "horizontal"
     assert [e["steps"] for e in result["episodes"]] == [280] and len(policy.seen) == 56  # 5 actions of each chunk
     assert spec in (tmp_path / "board" / "README.md").read_text()
+
+
+class LoudAgent(StubAgent):
+    """A chunk outside the action space."""
+
+    def predict_action_chunk(self, obs, language):
+        """Actions in [-1.66, 0.6], as a served checkpoint once answered."""
+        super().predict_action_chunk(obs, language)
+        return np.linspace(-1.66, 0.6, 28, dtype=np.float32).reshape(4, 7)
+
+
+def test_served_actions_are_clipped_to_the_action_space_and_say_so():
+    rng = np.random.default_rng(5)
+    with serve(LoudAgent({"obs_mode": "rgb", "cameras": ["agentview"], "camera_size": 32}), port=0) as server:
+        reply = _client(server.port).infer({"observation/image": _frame(rng, 224), "prompt": "go"})
+    assert reply["actions"].min() == -1.0 and reply["actions"].max() == pytest.approx(0.6)
+    assert reply["actions_unclipped_range"] == [pytest.approx(-1.66), pytest.approx(0.6)]
