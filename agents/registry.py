@@ -71,5 +71,6 @@ def make_agent(spec: str, checkpoint: str | None = None, **kw) -> Agent:
         host, port = parse_spec(spec)
         return OpenpiAgent(host, port, **kw)
     if spec not in AGENTS:
-        raise ValueError(f"unknown agent {spec!r}; expected one of {sorted(AGENTS)}, sb3:PATH or openpi:HOST:PORT")
+        raise ValueError(f"unknown agent {spec!r}; expected one of {sorted(AGENTS)}, sb3:PATH, openpi:HOST:PORT, "
+                         "or a plug-in's package.module:factory")  # fmt: skip
     return AGENTS[spec](checkpoint, **kw)

@@ -163,11 +163,14 @@ def run(args: argparse.Namespace) -> Path:
     suite_key = "all" if len(suites) > 1 else suites[0]
     out = Path(args.out)
     plugin = _is_plugin(args.agent)
-    agent_kwargs: dict[str, Any] = dict(args.agent_arg) if plugin else {"spec": args.agent}
-    if args.agent_arg and not plugin:
-        raise ValueError(f"--agent-arg is for plug-in agents (--agent package.module:factory), got {args.agent}")
-    config: dict[str, Any] = {}
     outside = plugin or args.agent.startswith(("openpi:", "sb3:"))
+    agent_kwargs: dict[str, Any] = dict(args.agent_arg) if plugin else {"spec": args.agent}
+    if args.agent_arg and not outside:
+        raise ValueError(f"--agent-arg is for outside agents (package.module:factory, openpi:HOST:PORT, sb3:PATH), "
+                         f"got --agent {args.agent}")  # fmt: skip
+    if args.agent_arg and not plugin:  # openpi: and sb3: take them as constructor keywords
+        agent_kwargs.update(dict(args.agent_arg))
+    config: dict[str, Any] = {}
     # frames: the flag; else an outside agent's declared quality (LIBERO's `full` meshes unless it declares one),
     # a learned agent's training quality (below) and the preset's for the rest
     quality = args.render_quality or (None if outside else preset.render_quality)

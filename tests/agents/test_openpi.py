@@ -437,11 +437,12 @@ def test_benchmarks_run_evaluates_a_served_policy_onto_the_leaderboard(tmp_path)
         spec = f"openpi:127.0.0.1:{server.port}"
         where = ["--results", str(tmp_path / "results"), "--leaderboard", str(tmp_path / "board"), "--out",
                  str(tmp_path / "runs")]  # fmt: skip
-        assert main(["--agent", spec, "--suite", "LIBERO-Object", "--tasks", "0", "--rollouts", "1", "--workers", "0",
-                     *where]) == 0  # fmt: skip
+        assert main(["--agent", spec, "--agent-arg", "request_timeout=30", "--suite", "LIBERO-Object", "--tasks", "0",
+                     "--rollouts", "1", "--workers", "0", *where]) == 0  # fmt: skip
     (path,) = (tmp_path / "results").glob("*.json")
     result = json.loads(path.read_text())
     assert result["agent"]["name"] == "openpi" and result["env"]["image_flip"] == "horizontal"
+    assert result["agent"]["kwargs"]["request_timeout"] == 30 and result["env"]["render_quality"] == "full"
     assert [e["steps"] for e in result["episodes"]] == [280] and len(policy.seen) == 56  # 5 actions of each chunk
     assert spec in (tmp_path / "board" / "README.md").read_text()
 

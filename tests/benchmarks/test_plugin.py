@@ -80,8 +80,8 @@ def test_plugin_errors_say_what_was_expected(policy_dir, agent, message):
         main(_args(policy_dir, agent, "--workers", "0"))
 
 
-def test_agent_args_are_only_for_plugins(tmp_path):
-    with pytest.raises(ValueError, match="--agent-arg is for plug-in agents"):
+def test_agent_args_are_only_for_outside_agents(tmp_path):
+    with pytest.raises(ValueError, match="--agent-arg is for outside agents"):
         main(_args(tmp_path, "random", "--agent-arg", "seed=3"))
 
 
