@@ -195,8 +195,13 @@ def run(args: argparse.Namespace) -> Path:
         env_kwargs["obs_mode"] = "state"  # no frames needed: privileged or blind
     if args.checkpoint and args.agent not in LEARNED:
         raise ValueError(f"--checkpoint is for the learned agents {LEARNED}, got --agent {args.agent}")
-    factory = (AgentFactory(args.agent, agent_kwargs, label=args.agent) if plugin
-               else AgentFactory("agents.registry:make_agent", agent_kwargs, label=args.agent))  # fmt: skip
+    label = args.agent_label or args.agent
+    if args.agent.startswith("openpi:"):  # the policy behind the address is part of the run: its metadata
+        config["server_metadata"] = server_metadata(args.agent, {k: v for k, v in agent_kwargs.items() if k != "spec"})
+        if not args.agent_label and config["server_metadata"]:
+            label = f"{args.agent} [{_digest(config['server_metadata'])}]"
+    factory = (AgentFactory(args.agent, agent_kwargs, label=label) if plugin
+               else AgentFactory("agents.registry:make_agent", agent_kwargs, label=label))  # fmt: skip
     spec = EvalSpec(
         agent=factory,
         suites=suites, task_ids=preset.task_ids, rollouts=preset.rollouts, seed=args.seed,
@@ -246,6 +251,27 @@ def _agent_arg(item: str) -> tuple[str, Any]:
     return key, value
 
 
+def server_metadata(spec: str, kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The metadata an ``openpi:HOST:PORT`` server sends on connect, as JSON (what names the policy it serves)."""
+    import json
+
+    from agents.registry import make_agent
+
+    agent = make_agent(spec, **kwargs)
+    try:
+        agent.connect()
+        return json.loads(json.dumps(agent.server_metadata or {}, default=str))
+    finally:
+        agent.close()
+
+
+def _digest(value: Any) -> str:
+    """Six hex digits naming ``value`` (JSON) in a row label."""
+    import json
+
+    return hashlib.sha256(json.dumps(value, sort_keys=True).encode()).hexdigest()[:6]
+
+
 def _is_plugin(agent: str) -> bool:
     """``package.module:factory`` (the gymnasium entry-point form), not a built-in name or ``sb3:PATH``."""
     import re
@@ -273,6 +299,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--rollouts", type=int, default=None, help="episodes per task (default: the preset's)")
     p.add_argument("--workers", type=int, default=2, help="worker processes for demos and evaluation")
     p.add_argument("--ray", default=None, metavar="ADDRESS", help="'local' or a Ray cluster address")
+    p.add_argument("--agent-label", default=None,
+                   help="the leaderboard row's name and part of the run's identity (default: --agent; an openpi "
+                        "server's adds a digest of its metadata)")
     p.add_argument("--render-quality", choices=("full", "fast"), default=None,
                    help="the frames' meshes (default: a learned agent's training quality; an outside agent's declared "
                         "one, else LIBERO's full meshes; the preset's for the rest)")

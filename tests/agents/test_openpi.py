@@ -462,3 +462,25 @@ def test_served_actions_are_clipped_to_the_action_space_and_say_so():
         reply = _client(server.port).infer({"observation/image": _frame(rng, 224), "prompt": "go"})
     assert reply["actions"].min() == -1.0 and reply["actions"].max() == pytest.approx(0.6)
     assert reply["actions_unclipped_range"] == [pytest.approx(-1.66), pytest.approx(0.6)]
+
+
+@pytest.mark.sim
+def test_another_policy_behind_the_same_address_is_another_run(tmp_path):
+    """The run's identity holds the server's metadata: pi0 then pi0.5 on one port are two runs, two rows."""
+    from benchmarks.run import main
+
+    where = ["--results", str(tmp_path / "results"), "--leaderboard", str(tmp_path / "board"), "--out",
+             str(tmp_path / "runs")]  # fmt: skip
+    port, queried = None, []
+    for name in ("policy-a", "policy-b", "policy-a"):  # the third: the first server again, its run already done
+        policy = RecordingPolicy()
+        with serve(policy, port=port or 0, metadata={"policy": name}) as server:
+            port = server.port
+            assert main(["--agent", f"openpi:127.0.0.1:{port}", "--suite", "LIBERO-Object", "--tasks", "0",
+                         "--rollouts", "1", "--workers", "0", *where]) == 0  # fmt: skip
+        queried.append(bool(policy.seen))
+    assert queried == [True, True, False]  # the second server was asked; the first one's result came back only once
+    results = [json.loads(p.read_text()) for p in sorted((tmp_path / "results").glob("*.json"))]
+    assert sorted(r["config"]["server_metadata"]["policy"] for r in results) == ["policy-a", "policy-b"]
+    labels = {r["agent"]["label"] for r in results}
+    assert len(labels) == 2 and all(label in (tmp_path / "board" / "README.md").read_text() for label in labels)
