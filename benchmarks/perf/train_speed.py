@@ -46,9 +46,8 @@ ROOT = Path(__file__).resolve().parents[2]
 _LINE = re.compile(r"^(\w+)\s+(-?[\d.]+)$")
 
 
-def measure(agent: str, data: str, preset: str, overrides: dict, steps: int, warmup: int, chunks: int,
-            cache_dir: str | None = None) -> dict[str, float]:  # fmt: skip
-    """Run ``warmup + steps`` training steps and ``chunks`` inferences; return the timings."""
+def _setup(agent: str, data: str, preset: str, overrides: dict, cache_dir: str | None):
+    """``(config, dataset, vocabulary, policy)`` of one configuration, as ``agents.train`` builds them."""
     cls = policy_class(agent)
     config = cls.config_class.preset(preset, **overrides)
     torch.manual_seed(config.seed)
@@ -58,6 +57,13 @@ def measure(agent: str, data: str, preset: str, overrides: dict, steps: int, war
     policy = cls(config, **cls.policy_kwargs(dataset, vocabulary))
     if config.obs_mode == "state":
         policy.normalizer.fit(dataset.low_dim)
+    return config, dataset, vocabulary, policy
+
+
+def measure(agent: str, data: str, preset: str, overrides: dict, steps: int, warmup: int, chunks: int,
+            cache_dir: str | None = None) -> dict[str, float]:  # fmt: skip
+    """Run ``warmup + steps`` training steps and ``chunks`` inferences; return the timings."""
+    config, dataset, vocabulary, policy = _setup(agent, data, preset, overrides, cache_dir)
     ema = EMA(policy, config.ema_max_decay)
     optimizer = make_optimizer(policy, config)
     generator = torch.Generator().manual_seed(0)
@@ -115,13 +121,8 @@ def profile(agent: str, data: str, preset: str, overrides: dict, steps: int = 5,
     from torch.profiler import profile as torch_profile
     from torch.utils.flop_counter import FlopCounterMode
 
-    cls = policy_class(agent)
-    config = cls.config_class.preset(preset, **overrides)
-    torch.manual_seed(config.seed)
-    dataset = DemoDataset(data, seed=config.seed, **cls.dataset_kwargs(config))
-    vocabulary = build_vocabulary(dataset.texts, config.language_encoder, cache_dir)
-    dataset.set_vocabulary(vocabulary)
-    policy = cls(config, **cls.policy_kwargs(dataset, vocabulary)).train()
+    config, dataset, _, policy = _setup(agent, data, preset, overrides, cache_dir)
+    policy.train()
     optimizer = make_optimizer(policy, config)
     ema = EMA(policy, config.ema_max_decay)
     batch = dataset.__getitems__(list(range(config.batch_size)))
