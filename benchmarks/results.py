@@ -319,12 +319,13 @@ def capture_hardware() -> dict[str, Any]:
     and model numbers and the vector flags say which kernels oneDNN picks, so which float rounding a
     training run on this machine had.
     """
+    block = _cpuinfo_first_block()
     return {
         "host": socket.gethostname(),
         "platform": platform.platform(),
         "cpu": _cpu_model(),
-        "cpu_id": _cpu_field(("cpu family", "model", "stepping")),
-        "cpu_vector_flags": _vector_flags(),
+        "cpu_id": " ".join(f"{k.split()[-1]} {block[k]}" for k in ("cpu family", "model", "stepping") if k in block),
+        "cpu_vector_flags": sorted(f for f in block.get("flags", "").split() if f.startswith(("avx", "amx", "fma"))),
         "cores": os.cpu_count(),
         "gpus": _gpus(),
     }
@@ -340,18 +341,6 @@ def _cpuinfo_first_block() -> dict[str, str]:
         if sep:
             out.setdefault(key.strip(), value.strip())
     return out
-
-
-def _cpu_field(keys: tuple[str, ...]) -> str:
-    """``"family 26 model 2 stepping 1"``-style identification from /proc/cpuinfo ('' where absent)."""
-    block = _cpuinfo_first_block()
-    return " ".join(f"{k.split()[-1]} {block[k]}" for k in keys if k in block)
-
-
-def _vector_flags() -> list[str]:
-    """The CPU's AVX, AVX-512 and AMX flags (what decides PyTorch's and oneDNN's kernels), sorted."""
-    flags = _cpuinfo_first_block().get("flags", "").split()
-    return sorted(f for f in flags if f.startswith(("avx", "amx", "fma")))
 
 
 def _cpu_model() -> str:

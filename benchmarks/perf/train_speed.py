@@ -228,11 +228,14 @@ def compare(args: argparse.Namespace) -> str:
                      f"{statistics.median(r['step_ms'] for r in results):.0f} | "
                      f"{statistics.median(r['data_share'] for r in results):.1%} | "
                      f"{statistics.median(r['inference_ms_per_chunk'] for r in results):.1f} |")  # fmt: skip
-    bf16 = "avx512_bf16" in Path("/proc/cpuinfo").read_text() if Path("/proc/cpuinfo").exists() else False
+    from agents.attention import cpu_has_bf16
+
+    bf16 = cpu_has_bf16()
     return "\n".join([
         f"`{args.agent}` on `{args.data}` (preset `{args.preset}`), {args.steps} steps after {args.warmup} of warm-up, "
         f"{args.threads or 1} thread(s), {args.rounds} interleaved rounds, each measurement in its own process; "
-        f"torch {torch.__version__}; the CPU {'has' if bf16 else 'lacks'} `avx512_bf16`.", "", *lines])  # fmt: skip
+        f"torch {torch.__version__}; the CPU {'has' if bf16 else 'lacks'} native bf16 (`avx512_bf16` or `amx_bf16`).",
+        "", *lines])  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> None:
