@@ -17,7 +17,7 @@ import shutil
 import socket
 import subprocess
 import sys
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import MISSING, asdict, dataclass, field, fields
 from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
@@ -83,6 +83,8 @@ class EpisodeRecord:
         premise_ok: the env's ``info["premise_ok"]`` after settling, ``None`` when the env has no such key.
         host: machine that ran it.
         wall_s: wall-clock seconds for the episode (reset included).
+        batched: its actions came from policy calls over several episodes' observations
+            (:mod:`benchmarks.evaluate.batched`); ``False`` in files written before the field existed.
     """
 
     suite: str
@@ -100,6 +102,7 @@ class EpisodeRecord:
     premise_ok: bool | None
     host: str
     wall_s: float
+    batched: bool = False
 
     @property
     def key(self) -> tuple[str, int, int]:
@@ -116,14 +119,17 @@ class EpisodeRecord:
         if not isinstance(data, dict):
             raise ResultFileError(f"{where}: expected an object, got {type(data).__name__}")
         names = [f.name for f in fields(cls)]
-        missing = [n for n in names if n not in data]
+        optional = {f.name: f.default for f in fields(cls) if f.default is not MISSING}
+        missing = [n for n in names if n not in data and n not in optional]
         if missing:
             raise ResultFileError(f"{where}: missing fields {missing}")
         for name in ("suite", "task_name", "host"):
             _expect(data, name, str, where)
         for name in ("task_id", "episode", "init_state", "seed", "steps", "num_stages", "furthest_stage"):
             _expect_int(data, name, where)
+        data = {**optional, **data}
         _expect(data, "success", bool, where)
+        _expect(data, "batched", bool, where)
         _expect(data, "wall_s", (int, float), where)
         if data["premise_ok"] is not None:
             _expect(data, "premise_ok", bool, where)
@@ -199,7 +205,8 @@ class RunResult:
                 f"{where}: schema_version must be {SCHEMA_VERSION}, got {data.get('schema_version')!r}"
             )
         names = [f.name for f in fields(cls)]
-        missing = [n for n in names if n not in data]
+        optional = {f.name: f.default for f in fields(cls) if f.default is not MISSING}
+        missing = [n for n in names if n not in data and n not in optional]
         if missing:
             raise ResultFileError(f"{where}: missing fields {missing}")
         for name in ("run_id", "identity", "preset", "started", "finished"):

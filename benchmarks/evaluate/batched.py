@@ -1,11 +1,15 @@
-"""Batched inference: envs in worker processes, the policy once per round in this process, over every due episode.
+"""Batched inference: envs in worker processes, the policy in this process, one call over a group's due episodes.
 
 LeRobot's ``lerobot-eval`` batches one policy call over a vector of envs; this is the same for the
-evaluator's episodes. Each of ``workers`` processes holds one env and runs one episode at a time; in
-every round each running episode sends its observation, this process predicts the chunks of all of
-them in one call (:meth:`agents.mdt.policy.MDTAgent.predict_action_chunks`), and each worker executes
-its chunk open loop (``ActionChunk``: the frames inside a chunk are not rendered) while the others do
-theirs. An episode that ends frees its worker for the next one.
+evaluator's episodes, pipelined. Each of ``workers`` processes holds one env and runs one episode at a
+time. The workers form two fixed groups (even and odd slots) that take turns: while one group executes
+its chunks open loop (``ActionChunk``: the frames inside a chunk are not rendered), this process
+predicts the next chunks of the other group's episodes in one call
+(:meth:`agents.mdt.policy.MDTAgent.predict_action_chunks`). So inference overlaps physics instead of
+stopping every env while it runs, and which episodes share a call is fixed by the slots, not by timing:
+a rerun batches the same way. An episode that ends frees its worker for the next one: one of its own
+task's while any remain (:class:`~benchmarks.evaluate.queue.TaskAffineQueue`), so that it keeps the
+scene it has built.
 
 The episodes and seeds are the unbatched path's: each episode's sampling noise comes from a generator
 seeded with its episode seed, which is where the unbatched path's torch global generator stands after
@@ -23,13 +27,13 @@ from __future__ import annotations
 import multiprocessing as mp
 import time
 import traceback
-from collections import deque
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from benchmarks.evaluate.queue import TaskAffineQueue
 from benchmarks.evaluate.runner import MAX_CHUNK, EpisodeTally, language_for, make_env, seed_globals
 from benchmarks.evaluate.spec import EpisodeSpec, EvalSpec
 from benchmarks.results import EpisodeRecord
@@ -88,7 +92,7 @@ def _worker(conn, spec: EvalSpec, env_kwargs: dict[str, Any]) -> None:
 
 @dataclass
 class _Slot:
-    """A worker and the episode it runs."""
+    """A worker, the episode it runs and the reply it owes (``"start"``, ``"chunk"`` or ``None``)."""
 
     conn: Any
     process: Any
@@ -98,10 +102,12 @@ class _Slot:
     info: dict[str, Any] = field(default_factory=dict)
     generator: Any = None
     started: float = 0.0
+    pending: str | None = None
+    finished: bool = False
 
-    def call(self, command: str, arg: Any) -> Any:
+    def send(self, command: str, arg: Any) -> None:
         self.conn.send((command, arg))
-        return self.receive()
+        self.pending = command
 
     def receive(self) -> Any:
         try:
@@ -111,6 +117,7 @@ class _Slot:
                 f"the worker running {self.episode} died (a crash or out of memory); finished episodes are in the "
                 "journal: rerun to resume"
             ) from e
+        self.pending = None
         if status == "error":
             raise RuntimeError(f"{self.episode} failed: {value}")
         return value
@@ -118,7 +125,7 @@ class _Slot:
 
 def run_batched(todo: list[EpisodeSpec], spec: EvalSpec, env_kwargs: dict[str, Any], workers: int,
                 mp_context: str = "forkserver") -> Iterator[EpisodeRecord]:  # fmt: skip
-    """Run ``todo`` on ``workers`` env processes with one batched policy call per round; yield each record."""
+    """Run ``todo`` on ``workers`` env processes, one batched policy call per group and turn; yield each record."""
     if not todo:
         return
     import torch
@@ -134,36 +141,52 @@ def run_batched(todo: list[EpisodeSpec], spec: EvalSpec, env_kwargs: dict[str, A
         process.start()
         child.close()
         slots.append(_Slot(parent, process))
-    queue = deque(todo)
+    queue = TaskAffineQueue(todo)
+    groups = [slots[0::2], slots[1::2]] if len(slots) > 1 else [slots]
 
-    def begin(slot: _Slot) -> None:
-        slot.episode = queue.popleft()
-        slot.started = time.perf_counter()
-        slot.obs, slot.info = slot.call("start", slot.episode)
-        slot.tally = EpisodeTally(slot.episode, slot.info)
-        slot.generator = torch.Generator().manual_seed(slot.episode.seed)
+    def start(slot: _Slot) -> None:
+        """Send the slot its next episode (one of its task's while any remain), or mark it finished."""
+        episode = queue.take(slot.episode)
+        if episode is None:
+            slot.finished = True
+            return
+        slot.episode, slot.started = episode, time.perf_counter()
+        slot.send("start", episode)
+
+    def collect(slot: _Slot) -> EpisodeRecord | None:
+        """Take the slot's reply; the record of the episode it finished (the next one then started), if any."""
+        if slot.pending == "start":
+            slot.obs, slot.info = slot.receive()
+            slot.tally = EpisodeTally(slot.episode, slot.info, batched=True)
+            slot.generator = torch.Generator().manual_seed(slot.episode.seed)
+            return None
+        slot.obs, done, flags, slot.info = slot.receive()
+        slot.tally.add(flags)
+        if not done:
+            return None
+        record = slot.tally.record(slot.info, time.perf_counter() - slot.started)
+        start(slot)
+        return record
 
     try:
         for slot in slots:
-            begin(slot)
-        active = list(slots)
-        while active:
-            languages = [language_for(spec.language, s.info) for s in active]
-            chunks = agent.predict_action_chunks([s.obs for s in active], languages, [s.generator for s in active])
-            for slot, chunk in zip(active, chunks, strict=True):
-                slot.conn.send(("chunk", np.clip(np.asarray(chunk, np.float32)[:execute], -1.0, 1.0)))
-            running = []
-            for slot in active:
-                slot.obs, done, flags, slot.info = slot.receive()
-                slot.tally.add(flags)
-                if not done:
-                    running.append(slot)
-                    continue
-                yield slot.tally.record(slot.info, time.perf_counter() - slot.started)
-                if queue:
-                    begin(slot)
-                    running.append(slot)
-            active = running
+            start(slot)
+        turn = 0
+        while not all(slot.finished for slot in slots):
+            group = groups[turn % len(groups)]
+            turn += 1
+            for slot in group:  # the replies to this group's last chunks (the other group steps meanwhile)
+                while slot.pending is not None:
+                    record = collect(slot)
+                    if record is not None:
+                        yield record
+            ready = [slot for slot in group if not slot.finished]
+            if not ready:
+                continue
+            languages = [language_for(spec.language, s.info) for s in ready]
+            chunks = agent.predict_action_chunks([s.obs for s in ready], languages, [s.generator for s in ready])
+            for slot, chunk in zip(ready, chunks, strict=True):
+                slot.send("chunk", np.clip(np.asarray(chunk, np.float32)[:execute], -1.0, 1.0))
     finally:
         for slot in slots:
             try:

@@ -154,10 +154,11 @@ class EpisodeTally:
     Args:
         episode: the episode.
         info: the ``info`` of its ``reset``.
+        batched: its actions come from policy calls shared with other episodes (recorded).
     """
 
-    def __init__(self, episode: EpisodeSpec, info: dict[str, Any]):
-        self.episode = episode
+    def __init__(self, episode: EpisodeSpec, info: dict[str, Any], batched: bool = False):
+        self.episode, self.batched = episode, batched
         self.premise = info.get("premise_ok")
         self.first: list[int | None] = [0 if f else None for f in info["stages_reached"]]
         self.steps, self.success = 0, bool(info["is_success"])
@@ -178,7 +179,7 @@ class EpisodeTally:
             seed=e.seed, success=self.success, steps=self.steps, num_stages=int(info["num_stages"]),
             stages_reached=[bool(f) for f in info["stages_reached"]], furthest_stage=int(info["stage"]),
             stage_first_step=self.first, premise_ok=None if self.premise is None else bool(self.premise),
-            host=socket.gethostname(), wall_s=round(wall_s, 3),
+            host=socket.gethostname(), wall_s=round(wall_s, 3), batched=self.batched,
         )  # fmt: skip
 
 

@@ -1,35 +1,48 @@
-"""Where an evaluation's time goes, per env step: construction, reset, physics, tracker, frames, inference, the rest.
+"""Where an evaluation's time goes, per env step, and how close each evaluator layout comes to the physics floor.
 
-``python -m benchmarks.perf.eval_profile --agent SPEC [--checkpoint PATH] [--suite LIBERO-Object]
-[--episodes 10] [--write]`` runs episodes of the study's protocol (its init states, seeds, step limits
-and settle steps; coarse language, ``fast`` frames) in this process, the way ``benchmarks.evaluate``
-runs them with ``workers=0``, with a timer around each part:
+``python -m benchmarks.perf.eval_profile --run LABEL=CHECKPOINT [--run ...] [--suite LIBERO-Object]
+[--tasks 0 1 2 3 4] [--rollouts 8] [--profile-rollouts 2] [--workers 2 4 8] [--write]``
 
-* env construction (``gymnasium.make``) and ``reset`` (besides the physics and frames inside it:
-  the settle steps and the first observation are counted under those);
-* physics (``LiberoScene.step``), the stage tracker (``StageTracker.update``), frames
-  (``LiberoScene.render``: the cameras the agent reads);
-* policy inference (the agent's ``predict_action_chunk``);
-* the rest: observation assembly, wrappers, the episode loop.
+For each checkpoint (an MDT or MuGIL run; its own observation mode, ``fast`` frames, coarse language, the
+study's init states, seeds, step limits and settle steps):
 
-Each part's time is exclusive (a timed part inside another counts once, under the inner one). In
-this layout nothing crosses processes; with worker processes the records of finished episodes do,
-once per episode. The "physics only" line is what the same env steps cost in physics alone, the
-floor any layout of this evaluation on one core has, and "frames" the floor for the frames the agent
-reads; the ratios say how far the whole evaluation is from them.
+1. **The profile.** ``--profile-rollouts`` episodes per task run in this process, the way
+   ``benchmarks.evaluate`` runs them with ``workers=0``, with a timer around each part: scene
+   construction (``LiberoScene``: the MuJoCo model from LIBERO's XML, once per task), ``reset`` (besides
+   the physics and frames inside it: the settle steps and the first observation count under those),
+   physics (``LiberoScene.step``), the stage tracker (``StageTracker.update``), frames
+   (``LiberoScene.render``: the cameras the agent reads), policy inference (``predict_action_chunk``)
+   and the rest (observation assembly, wrappers, the episode loop). Each part's time is exclusive: a
+   timed part inside another counts once, under the inner one.
+2. **The layouts.** ``--rollouts`` episodes per task, evaluated whole (worker start-up, inter-process
+   traffic and all) by ``benchmarks.evaluate.evaluate`` into a scratch folder: per-episode workers
+   (each with its own policy copy; the unbatched path) with 2 workers, and the batched path (envs in the
+   workers, one policy call per round in the parent) with each of ``--workers``. Workers are spawned, so
+   that their CPU seconds (user and system, all processes) are counted: the cost of a layout on a machine
+   that other jobs keep busy.
+
+The **floor** of a layout is its env steps' physics, plus for an image policy the frames it reads, at
+the profile's cost per step, spread over the machine's cores: no layout of the same episodes on this
+machine can take less. Each layout's wall time is reported against it.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import os
+import sys
+import tempfile
 import time
 from collections import defaultdict
 from collections.abc import Iterator
+from typing import Any
 
-__all__ = ["main", "profile_evaluation"]
+__all__ = ["main", "profile_evaluation", "time_layouts"]
 
 _PARTS = ("construction", "reset", "physics", "tracker", "frames", "inference")
+TARGETS = {"state": 1.5, "rgb": 2.0}
+"""Wall time against the floor that an evaluation on the machine's cores should stay within, by observation mode."""
 
 
 class _Timers:
@@ -60,20 +73,19 @@ class _Timers:
 @contextlib.contextmanager
 def _instrumented(timers: _Timers, agent_cls) -> Iterator[None]:
     """Time the parts' methods on their classes for the duration (restored afterwards)."""
-    import gymnasium
-
     from mugil_envs.env import LiberoEnv
     from mugil_envs.sim.scene import LiberoScene
     from mugil_envs.tasks.tracker import StageTracker
 
-    patches = [(LiberoScene, "step", "physics"), (LiberoScene, "render", "frames"), (StageTracker, "update", "tracker"),
-               (LiberoEnv, "reset", "reset"), (agent_cls, "predict_action_chunk", "inference")]  # fmt: skip
+    patches = [(LiberoScene, "__init__", "construction"), (LiberoScene, "step", "physics"),
+               (LiberoScene, "render", "frames"), (StageTracker, "update", "tracker"), (LiberoEnv, "reset", "reset"),
+               (agent_cls, "predict_action_chunk", "inference"),
+               (agent_cls, "predict_action_chunks", "inference")]  # fmt: skip
+    patches = [(owner, name, part) for owner, name, part in patches if hasattr(owner, name)]
     originals = [(owner, name, owner.__dict__.get(name)) for owner, name, _ in patches]
-    make = gymnasium.make
     try:
         for owner, name, part in patches:
             setattr(owner, name, timers.wrap(part, getattr(owner, name)))
-        gymnasium.make = timers.wrap("construction", make)
         yield
     finally:
         for owner, name, original in originals:
@@ -81,70 +93,150 @@ def _instrumented(timers: _Timers, agent_cls) -> Iterator[None]:
                 delattr(owner, name)
             else:
                 setattr(owner, name, original)
-        gymnasium.make = make
 
 
-def profile_evaluation(agent: str, checkpoint: str | None, suite: str, episodes: int) -> dict[str, float]:
-    """Run ``episodes`` (the study's first ones of ``suite``: task by task) and time their parts (seconds)."""
+def _spec(checkpoint: str, label: str, suite: str, tasks: tuple[int, ...], rollouts: int):
+    from benchmarks.evaluate import AgentFactory, EvalSpec
+    from benchmarks.study import EVAL_SEED
+
+    factory = AgentFactory("agents.registry:make_agent", {"spec": "mdt", "checkpoint": checkpoint}, label=label)
+    return EvalSpec(agent=factory, suites=(suite,), task_ids=tasks, rollouts=rollouts, seed=EVAL_SEED,
+                    env_kwargs={"render_quality": "fast"}, preset="eval-profile")  # fmt: skip
+
+
+def profile_evaluation(spec) -> dict[str, Any]:
+    """Run ``spec``'s episodes in this process and time their parts (seconds), with the env steps and frames."""
     import torch
 
-    from benchmarks.evaluate import AgentFactory, EvalSpec
     from benchmarks.evaluate.runner import EpisodeRunner
-    from benchmarks.study import EVAL_SEED, ROLLOUTS
 
     torch.set_num_threads(1)
-    kwargs = {"spec": agent, **({"checkpoint": checkpoint} if checkpoint else {})}
-    spec = EvalSpec(agent=AgentFactory("agents.registry:make_agent", kwargs, label=agent), suites=(suite,),
-                    rollouts=ROLLOUTS, seed=EVAL_SEED, env_kwargs={"render_quality": "fast"})  # fmt: skip
     probe = spec.agent()
     env_kwargs = {**dict(getattr(probe, "env_kwargs", None) or {}), **spec.env_kwargs}
-    todo = spec.episodes()[::ROLLOUTS][:episodes]  # the first episode of each task, then further ones
-    if len(todo) < episodes:
-        todo += [e for e in spec.episodes() if e not in todo][: episodes - len(todo)]
     timers = _Timers()
     steps = 0
     with _instrumented(timers, type(probe)):
         start = time.perf_counter()
         runner = EpisodeRunner(spec, env_kwargs)
         try:
-            for episode in todo:
+            for episode in spec.episodes():
                 steps += runner.run(episode)["steps"]
         finally:
             runner.close()
         total = time.perf_counter() - start
-    out = {part: timers.seconds.get(part, 0.0) for part in _PARTS}
+    out: dict[str, Any] = {part: timers.seconds.get(part, 0.0) for part in _PARTS}
     out["rest"] = total - sum(out.values())
-    return {**out, "total": total, "steps": float(steps), "episodes": float(len(todo)),
-            "frames_rendered": float(timers.calls.get("frames", 0))}  # fmt: skip
+    obs_mode = env_kwargs.get("obs_mode", "state")
+    return {**out, "total": total, "steps": steps, "episodes": len(spec.episodes()), "obs_mode": obs_mode,
+            "frames_rendered": timers.calls.get("frames", 0),
+            "builds": timers.calls.get("construction", 0)}  # fmt: skip
+
+
+def time_layouts(spec, layouts: list[tuple[str, int, bool]]) -> list[dict[str, Any]]:
+    """Evaluate ``spec`` whole once per ``(label, workers, batched)``; wall seconds, env steps, parent inference."""
+    from benchmarks.evaluate import evaluate
+
+    rows = []
+    probe_cls = type(spec.agent())
+    for label, workers, batched in layouts:
+        timers = _Timers()
+        with tempfile.TemporaryDirectory() as results, _instrumented(timers, probe_cls):
+            start, cpu = time.perf_counter(), _cpu_seconds()
+            # spawned workers are this process's children, so that their CPU time is counted once they are joined
+            result = evaluate(spec, results, workers=workers, batched=batched, mp_context="spawn")
+            wall, cpu = time.perf_counter() - start, _cpu_seconds() - cpu
+        rows.append({"label": label, "workers": workers, "batched": batched, "wall": wall, "cpu": cpu,
+                     "steps": sum(e.steps for e in result.episodes),
+                     "successes": sum(e.success for e in result.episodes),
+                     "parent_inference": timers.seconds.get("inference", 0.0)})  # fmt: skip
+        _say(f"{label}: {wall:.1f} s wall, {cpu:.0f} CPU s, {rows[-1]['steps']} env steps")
+    return rows
+
+
+def _say(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+def _cpu_seconds() -> float:
+    """User and system CPU seconds of this process and its joined children."""
+    import resource
+
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def report(label: str, checkpoint: str, profile: dict[str, Any], layouts: list[dict[str, Any]], cores: int) -> str:
+    """One checkpoint's section: the parts table and the layouts against the floor."""
+    from benchmarks.tables import markdown_table
+
+    steps, total = profile["steps"], profile["total"]
+    rows = [[part, f"{profile[part]:.1f}", f"{1e3 * profile[part] / steps:.2f}", f"{profile[part] / total:.0%}"]
+            for part in (*_PARTS, "rest")]  # fmt: skip
+    rows.append(["total", f"{total:.1f}", f"{1e3 * total / steps:.2f}", "100%"])
+    image = profile["obs_mode"] != "state"
+    per_step = (profile["physics"] + (profile["frames"] if image else 0.0)) / steps
+    target = TARGETS["rgb" if image else "state"]
+    floor_name = "physics and frames" if image else "physics"
+    lrows = []
+    for r in layouts:
+        floor = per_step * r["steps"] / cores
+        ratio = r["wall"] / floor
+        lrows.append([r["label"], f"{r['wall']:.1f}", f"{r['cpu']:.0f}", str(r["steps"]), f"{floor:.1f}",
+                      f"**{ratio:.2f}x**",
+                      "yes" if ratio <= target else "no", f"{r['parent_inference']:.1f}" if r["batched"] else "-",
+                      str(r["successes"])])  # fmt: skip
+    return "\n".join([
+        f"## {label}", "",
+        f"`{checkpoint}` ({profile['obs_mode']} observations). The profile: {profile['episodes']} episodes in one "
+        f"process, one torch thread, {steps} env steps, {profile['frames_rendered']} frame renders, "
+        f"{profile['builds']} scene builds.", "",
+        markdown_table(["part", "seconds", "ms per env step", "share"], rows), "",
+        "The layouts: the same checkpoint on more episodes, each layout "
+        f"a whole `evaluate` call (start-up included). Floor: their env steps' {floor_name} at the profile's "
+        f"{1e3 * per_step:.2f} ms per step, over {cores} cores. Target: within {target}x.", "",
+        markdown_table(["layout", "wall s", "CPU s", "env steps", "floor s", "vs floor", f"within {target}x",
+                        "parent inference s", "successes"], lrows),  # fmt: skip
+    ])  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Profile one agent's evaluation; print (and with ``--write`` save) the table."""
+    """Profile each ``--run`` checkpoint and time the layouts; print (and with ``--write`` save) the tables."""
     from benchmarks.perf.report import emit
-    from benchmarks.tables import markdown_table
 
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--agent", required=True, help="an agent spec (mdt, mugil, scripted, random, ...)")
-    parser.add_argument("--checkpoint", default=None)
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.perf.eval_profile",
+                                     description=__doc__.splitlines()[0])  # fmt: skip
+    parser.add_argument("--run", action="append", required=True, metavar="LABEL=CHECKPOINT",
+                        help="an MDT or MuGIL checkpoint and its section's name; repeatable")
     parser.add_argument("--suite", default="LIBERO-Object")
-    parser.add_argument("--episodes", type=int, default=10)
-    parser.add_argument("--name", default="eval_profile", help="with --write: results/NAME.md")
-    parser.add_argument("--write", action="store_true")
+    parser.add_argument("--tasks", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    parser.add_argument("--rollouts", type=int, default=8, help="episodes per task for the layouts")
+    parser.add_argument("--profile-rollouts", type=int, default=2, help="episodes per task for the profile")
+    parser.add_argument("--workers", type=int, nargs="+", default=[2, 4, 8], help="batched layouts' worker counts")
+    parser.add_argument("--note", default="", help="a sentence for the table's header")
+    parser.add_argument("--write", action="store_true", help="save as benchmarks/perf/results/eval_profile.md")
     args = parser.parse_args(argv)
-    t = profile_evaluation(args.agent, args.checkpoint, args.suite, args.episodes)
-    steps, total = t["steps"], t["total"]
-    rows = [[part, f"{t[part]:.1f}", f"{1e3 * t[part] / steps:.2f}", f"{t[part] / total:.0%}"]
-            for part in (*_PARTS, "rest")]  # fmt: skip
-    rows.append(["total", f"{total:.1f}", f"{1e3 * total / steps:.2f}", "100%"])
-    body = "\n".join([
-        f"`{args.agent}`{f' (`{args.checkpoint}`)' if args.checkpoint else ''} on {args.suite}, {int(t['episodes'])} "
-        f"episodes of the study's protocol in one process, one torch thread: {int(steps)} env steps, "
-        f"{int(t['frames_rendered'])} frame renders.", "",
-        markdown_table(["part", "seconds", "ms per env step", "share"], rows), "",
-        f"Against physics alone (the same env steps): **{total / t['physics']:.2f}x**; against physics plus the "
-        f"frames: **{total / (t['physics'] + t['frames']):.2f}x**.",
-    ])  # fmt: skip
-    emit(args.name, "Where an evaluation's time goes", body, args.write)
+    runs = []
+    for item in args.run:
+        label, sep, checkpoint = item.partition("=")
+        if not sep or not label or not os.path.isfile(checkpoint):
+            parser.error(f"--run expects LABEL=CHECKPOINT with an existing checkpoint file, got {item!r}")
+        runs.append((label, checkpoint))
+    cores = os.cpu_count() or 1
+    layouts = [("per-episode workers, 2 workers", 2, False)]
+    layouts += [(f"batched, {w} workers", w, True) for w in args.workers]
+    sections = []
+    for label, checkpoint in runs:
+        tasks = tuple(args.tasks)
+        profile = profile_evaluation(_spec(checkpoint, label, args.suite, tasks, args.profile_rollouts))
+        _say(f"{label}: profiled {profile['episodes']} episodes in {profile['total']:.1f} s")
+        timed = time_layouts(_spec(checkpoint, label, args.suite, tasks, args.rollouts), layouts)
+        sections.append(report(label, checkpoint, profile, timed, cores))
+        _say(sections[-1])  # a long run cut short keeps what it measured
+    body = "\n\n".join([
+        f"{args.suite} tasks {args.tasks}: the profile on {args.profile_rollouts} episodes per task, the layouts on "
+        f"{args.rollouts} (the study's seeds and init states, coarse language, `fast` frames).",
+        *sections])  # fmt: skip
+    emit("eval_profile", "Where an evaluation's time goes", body, args.write, args.note)
 
 
 if __name__ == "__main__":

@@ -330,14 +330,38 @@ def test_batched_inference_meets_the_same_episodes_as_one_policy_per_episode(ann
     checkpoint = train("mdt", annotated_demos, tmp_path / "run", preset="smoke",
                        overrides={"epochs": 1, "steps_per_epoch": 4}, progress=False, cache_dir=tmp_path / "cache")
     agent = AgentFactory("agents.registry:make_agent", {"spec": "mdt", "checkpoint": str(checkpoint)}, label="mdt")
-    spec = _spec(agent=agent, rollouts=4, max_steps=30, env_kwargs={"render_quality": "fast"})
+    spec = _spec(agent=agent, task_ids=(0, 1), rollouts=3, max_steps=30, env_kwargs={"render_quality": "fast"})
     alone = evaluate(spec, tmp_path / "alone", workers=0)
-    batched = evaluate(spec, tmp_path / "batched", workers=2, batched=True)
+    batched = evaluate(spec, tmp_path / "batched", workers=3, batched=True)  # 3 workers on 2 tasks: one shares
 
     def key(e):
         return e.key, e.seed, e.success, e.steps, e.stages_reached, e.furthest_stage, e.stage_first_step
 
     assert [key(e) for e in batched.episodes] == [key(e) for e in alone.episodes]
     assert all(e.steps == 30 for e in alone.episodes)  # an untrained policy runs to the limit: every round ran
+    assert all(e.batched for e in batched.episodes) and not any(e.batched for e in alone.episodes)
     assert can_batch(spec.agent(), spec) and not can_batch(RANDOM(), spec)  # RandomAgent: no batched call
     assert not can_batch(spec.agent(), _spec(agent=agent, language="predicted"))
+
+
+def test_the_task_affine_queue_keeps_a_worker_on_its_task_and_hands_out_every_episode_once():
+    """Own task first, then a task nobody holds, then the one with the most left; nothing lost or repeated."""
+    from benchmarks.evaluate.queue import TaskAffineQueue
+
+    episodes = _spec(task_ids=(0, 1, 2), rollouts=4).episodes()
+    queue = TaskAffineQueue(episodes)
+    a, b = queue.take(), queue.take()  # two new workers: two tasks, no shared build
+    assert (a.task_id, b.task_id) == (0, 1)
+    taken, last, builds = [a, b], {"a": a, "b": b}, 2
+    while len(queue):
+        for worker in ("a", "b"):
+            episode = queue.take(last[worker])
+            if episode is None:
+                continue
+            builds += episode.task_id != last[worker].task_id
+            taken.append(episode)
+            last[worker] = episode
+    assert sorted(e.key for e in taken) == sorted(e.key for e in episodes)  # each episode once
+    assert builds <= 3 + 2  # tasks + workers, not one build per task per worker
+    assert [e.episode for e in taken if e.task_id == 0] == [0, 1, 2, 3]  # a task's episodes keep their order
+    assert queue.take(last["a"]) is None
