@@ -15,10 +15,11 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("mugil_envs", "agents", "benchmarks")
 LAYERS = {"mugil_envs": 0, "agents": 1, "benchmarks": 2}
 """A package may import only packages of a lower or equal layer: benchmarks -> agents -> mugil_envs."""
-THIRD_PARTY_WRAPPER = {"mugil_envs/sim/scene.py", "mugil_envs/sim/control.py"}
+THIRD_PARTY_WRAPPER = {"mugil_envs/sim/scene.py", "mugil_envs/sim/control.py", "mugil_envs/sim/mjv_arrays.py"}
 """The modules that touch robosuite's and LIBERO's private attributes, so that nothing else has to: the scene
-(``sim.model._model``, ``_eval_predicate``, ``_check_grasp``, ``_get_observations``) and the exact control loop,
-which replays robosuite's step and so keeps its controller's, gripper's and observables' state."""
+(``sim.model._model``, ``_eval_predicate``, ``_check_grasp``, ``_get_observations``), the exact control loop,
+which replays robosuite's step and so keeps its controller's, gripper's and observables' state, and the
+mujoco#1808 guard, which wraps robosuite's ``_reset_internal`` (its geom-group write)."""
 MAX_LINES = 500
 
 

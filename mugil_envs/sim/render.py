@@ -17,6 +17,7 @@ from mujoco import gl_context  # EGL / OSMesa / GLFW from MUJOCO_GL; registers i
 
 from mugil_envs.constants import MUJOCO_CAMERAS
 from mugil_envs.sim.gl import caller_context_kept, gl_error
+from mugil_envs.sim.mjv_arrays import writable
 
 __all__ = ["SceneRenderer"]
 
@@ -58,7 +59,7 @@ class SceneRenderer:
             mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
         self._scene = mujoco.MjvScene(model, maxgeom=10_000)
         self._option = mujoco.MjvOption()
-        self._option.geomgroup[0] = 0
+        writable(self._option.geomgroup)[0] = 0  # group 0: robosuite's collision geoms
         self._perturb = mujoco.MjvPerturb()
         self._camera = mujoco.MjvCamera()
         self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
