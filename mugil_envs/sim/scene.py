@@ -6,7 +6,9 @@ the process that steps the env (EGL contexts are not fork-safe).
 
 from __future__ import annotations
 
+import contextlib
 import xml.etree.ElementTree as ET
+from collections.abc import Iterator
 
 import mujoco
 import numpy as np
@@ -31,11 +33,52 @@ except ImportError as _error:  # pragma: no cover - exercised only without the d
 mjv_arrays.check()
 mjv_arrays.guard_robosuite()  # LIBERO's own env, built in this process, draws the white Panda too
 
-__all__ = ["ROBOT_INIT_NOISE", "LiberoScene", "descends", "is_collision_geom"]
+__all__ = ["ROBOT_INIT_NOISE", "LiberoScene", "descends", "is_collision_geom", "textureless_compile",
+           "without_textures"]
 
 ROBOT_INIT_NOISE = 0.02
 """robosuite's ``initialization_noise="default"``: s.d. (rad) of the Gaussian noise on the arm's initial joint
 positions. LIBERO's fixed init states have it; sampled scenes add it (LIBERO's ``ControlEnv`` passes none)."""
+
+
+_TEXTURE_FILES = ("file", "fileright", "fileleft", "fileup", "filedown", "filefront", "fileback", "gridsize",
+                  "gridlayout", "content_type")  # fmt: skip
+
+
+def without_textures(xml: str) -> str:
+    """``xml`` with every file texture replaced by a 1x1 flat one: the same names and materials, no image data."""
+    root = ET.fromstring(xml)
+    for texture in root.iter("texture"):
+        if any(texture.get(key) for key in _TEXTURE_FILES[:7]):
+            for key in _TEXTURE_FILES:
+                texture.attrib.pop(key, None)
+            texture.attrib.update(builtin="flat", width="1", height="1", rgb1="1 1 1")
+    return ET.tostring(root, encoding="unicode")
+
+
+@contextlib.contextmanager
+def textureless_compile() -> Iterator[None]:
+    """Compile scene models without their textures for the duration (robosuite's `MjSim.from_xml_string`).
+
+    At ``fast`` quality nothing draws the physics model (its decimated twin, compiled from the full MJCF,
+    draws the frames), and decoding LIBERO's texture images is 1.1 s of a 1.9 s compile (150 MB). Textures
+    are read by no physics computation: the physics is the same (``tests/envs/test_physics.py`` compares
+    with LIBERO's env).
+    """
+    import robosuite.environments.base as robosuite_base
+
+    original = robosuite_base.MjSim
+
+    class _TexturelessSim(original):
+        @classmethod
+        def from_xml_string(cls, xml: str):
+            return original.from_xml_string(without_textures(xml))
+
+    robosuite_base.MjSim = _TexturelessSim
+    try:
+        yield
+    finally:
+        robosuite_base.MjSim = original
 
 
 class LiberoScene:
@@ -60,14 +103,15 @@ class LiberoScene:
         self.physics = physics
         bddl = task_file(task, "bddl")
         self.init_states = load_initial_states(task_file(task, "init"))
-        self._env = ControlEnv(
-            bddl_file_name=bddl,
-            has_offscreen_renderer=False,
-            use_camera_obs=False,
-            ignore_done=True,  # episode ends belong to TimeLimit, not robosuite's horizon
-            hard_reset=hard_reset,
-            camera_names=["agentview"],
-        )
+        with self._compiling():
+            self._env = ControlEnv(
+                bddl_file_name=bddl,
+                has_offscreen_renderer=False,
+                use_camera_obs=False,
+                ignore_done=True,  # episode ends belong to TimeLimit, not robosuite's horizon
+                hard_reset=hard_reset,
+                camera_names=["agentview"],
+            )
         self._obs: dict[str, np.ndarray] = {}
         self._success = False
         self._renderers: dict[tuple, SceneRenderer] = {}
@@ -80,6 +124,10 @@ class LiberoScene:
             if why is not None:
                 raise ValueError(f"physics={physics!r} runs LIBERO's Panda with OSC_POSE only; this scene has {why}")
             self._exact = (ExactStep if physics == "exact" else LeanStep)(self.base)
+
+    def _compiling(self):
+        """Where robosuite compiles this scene's model: without textures at ``fast`` (:func:`textureless_compile`)."""
+        return textureless_compile() if self.render_quality == "fast" else contextlib.nullcontext()
 
     @property
     def base(self):
@@ -164,7 +212,8 @@ class LiberoScene:
             # reset's model rebuild, after which LIBERO's samplers place them as its init states have them.
             self.base.hard_reset = hard or init_state is None
             np.random.seed(placement_seed)
-            self._obs = self._env.reset()
+            with self._compiling():  # a hard reset compiles the model anew
+                self._obs = self._env.reset()
         finally:
             self.base.hard_reset = hard
             np.random.set_state(saved)

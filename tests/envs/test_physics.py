@@ -2,7 +2,8 @@
 
 For each of the 40 tasks: LIBERO's ``ControlEnv`` (no renderer, no camera observations, its soft
 reset) and our scene start from the same fixture placement and fixed init state 0, then take the
-same 300 seeded random actions, then both reset to init state 1 and take 100 more (a reset must leave
+same 300 seeded random actions (our scene at ``fast`` quality, whose physics model is compiled without
+textures), then both reset to init state 1 and take 100 more (a reset must leave
 nothing stale); ``[time, qpos, qvel]`` must be equal bit for bit after every step, the success
 checks must agree, and so must the observations (proprio and object poses, which robosuite's
 observables sample once per control step). Any difference in a single MuJoCo call or float operation shows
@@ -30,9 +31,13 @@ STEPS = 300
 
 
 def _first_divergence(
-    suite: str, task_id: int, steps: int = STEPS, physics: str = "exact"
+    suite: str, task_id: int, steps: int = STEPS, physics: str = "exact", quality: str = "fast"
 ) -> tuple[str, int, int | None]:
-    """``(suite, task_id, first step whose state differs, or None)`` for LIBERO's env against ours."""
+    """``(suite, task_id, first step whose state differs, or None)`` for LIBERO's env against ours.
+
+    ``quality="fast"`` (what evaluations use) compiles our physics model without textures
+    (``mugil_envs.sim.scene.textureless_compile``); ``full`` compiles LIBERO's MJCF as LIBERO does.
+    """
     os.environ.setdefault("MUJOCO_GL", "egl")
     from libero.libero import get_libero_path
     from libero.libero.envs.env_wrapper import ControlEnv
@@ -42,7 +47,7 @@ def _first_divergence(
     from mugil_envs.tasks.suites import get_task
 
     task = get_task(suite, task_id)
-    ours = LiberoScene(task, physics=physics)
+    ours = LiberoScene(task, physics=physics, render_quality=quality)
     upstream = ControlEnv(bddl_file_name=os.path.join(get_libero_path("bddl_files"), task.bddl_file),
                           has_offscreen_renderer=False, use_camera_obs=False, ignore_done=True,
                           hard_reset=False)  # fmt: skip
@@ -95,6 +100,7 @@ def test_exact_physics_is_bit_identical_on_one_task_per_suite():
     this fails within a minute of the install.
     """
     results = [_first_divergence(suite, 0, steps=90) for suite in EVAL_SUITES]
+    results.append(_first_divergence("LIBERO-10", 9, steps=90, quality="full"))
     assert not [r for r in results if r[2] is not None], f"(suite, task, first differing step): {results}"
 
 
