@@ -8,14 +8,16 @@ study's init states, seeds, step limits and settle steps):
 
 1. **The profile.** ``--profile-rollouts`` episodes per task run in this process, the way
    ``benchmarks.evaluate`` runs them with ``workers=0``, with a timer around each part: scene
-   construction (``LiberoScene``: the MuJoCo model from LIBERO's XML, once per task), ``reset`` (besides
+   construction (once per task: ``LiberoScene``, the MuJoCo model from LIBERO's XML; for image policies
+   also the ``fast`` render twin and the renderer's GL context, built at the first frame), ``reset`` (besides
    the physics and frames inside it: the settle steps and the first observation count under those),
    physics (``LiberoScene.step``), the stage tracker (``StageTracker.update``), frames
-   (``LiberoScene.render``: the cameras the agent reads), policy inference (``predict_action_chunk``)
-   and the rest (observation assembly, wrappers, the episode loop). Each part's time is exclusive: a
-   timed part inside another counts once, under the inner one.
+   (``LiberoScene.render`` besides those builds: the cameras the agent reads), policy inference
+   (``predict_action_chunk``) and the rest (observation assembly, wrappers, the episode loop). Each
+   part's time is exclusive: a timed part inside another counts once, under the inner one.
 2. **The layouts.** ``--rollouts`` episodes per task, evaluated whole (worker start-up, inter-process
-   traffic and all) by ``benchmarks.evaluate.evaluate`` into a scratch folder: per-episode workers
+   traffic and all) by ``benchmarks.evaluate.evaluate`` into a scratch folder: with ``--inline`` in this
+   process (one core: how a study job evaluates beside another job's training), then per-episode workers
    (each with its own policy copy; the unbatched path) with 2 workers, and the batched path (envs in the
    workers, one policy call per round in the parent) with each of ``--workers``. Workers are spawned, so
    that their CPU seconds (user and system, all processes) are counted: the cost of a layout on a machine
@@ -74,10 +76,13 @@ class _Timers:
 def _instrumented(timers: _Timers, agent_cls) -> Iterator[None]:
     """Time the parts' methods on their classes for the duration (restored afterwards)."""
     from mugil_envs.env import LiberoEnv
+    from mugil_envs.sim.fast_render import FastRenderModel
+    from mugil_envs.sim.render import SceneRenderer
     from mugil_envs.sim.scene import LiberoScene
     from mugil_envs.tasks.tracker import StageTracker
 
-    patches = [(LiberoScene, "__init__", "construction"), (LiberoScene, "step", "physics"),
+    patches = [(LiberoScene, "__init__", "construction"), (FastRenderModel, "__init__", "construction"),
+               (SceneRenderer, "__init__", "construction"), (LiberoScene, "step", "physics"),
                (LiberoScene, "render", "frames"), (StageTracker, "update", "tracker"), (LiberoEnv, "reset", "reset"),
                (agent_cls, "predict_action_chunk", "inference"),
                (agent_cls, "predict_action_chunks", "inference")]  # fmt: skip
@@ -211,7 +216,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--tasks", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     parser.add_argument("--rollouts", type=int, default=8, help="episodes per task for the layouts")
     parser.add_argument("--profile-rollouts", type=int, default=2, help="episodes per task for the profile")
-    parser.add_argument("--workers", type=int, nargs="+", default=[2, 4, 8], help="batched layouts' worker counts")
+    parser.add_argument("--workers", type=int, nargs="+", default=[4, 8], help="batched layouts' worker counts")
+    parser.add_argument("--inline", action="store_true", help="also time the in-process layout (workers=0)")
     parser.add_argument("--note", default="", help="a sentence for the table's header")
     parser.add_argument("--write", action="store_true", help="save as benchmarks/perf/results/eval_profile.md")
     args = parser.parse_args(argv)
@@ -222,7 +228,8 @@ def main(argv: list[str] | None = None) -> None:
             parser.error(f"--run expects LABEL=CHECKPOINT with an existing checkpoint file, got {item!r}")
         runs.append((label, checkpoint))
     cores = os.cpu_count() or 1
-    layouts = [("per-episode workers, 2 workers", 2, False)]
+    layouts = [("in process (workers=0)", 0, False)] if args.inline else []
+    layouts += [("per-episode workers, 2 workers", 2, False)]
     layouts += [(f"batched, {w} workers", w, True) for w in args.workers]
     sections = []
     for label, checkpoint in runs:

@@ -2,7 +2,8 @@
 
 ``python -m benchmarks.perf.libero_frames [--suite eval] [--size 128] [--init-state 0] [--write]`` loads the
 same fixed init state of each task into LIBERO's env (robosuite's geom-group write guarded:
-:mod:`mugil_envs.sim.mjv_arrays`) and into our scene, at ``full`` and at ``fast``, and compares the
+:mod:`mugil_envs.sim.mjv_arrays`; soft reset, fixtures placed from the same seed, since a fixed init
+state holds no fixture placement) and into our scene, at ``full`` and at ``fast``, and compares the
 agentview and wrist frames (LIBERO's observation images flipped upright, as its users flip them). The
 physics state is the same in all three, so what differs is what is drawn and how. The column
 "LIBERO unguarded" compares LIBERO's frame with robosuite's collision geoms drawn, as LIBERO's env draws
@@ -29,8 +30,9 @@ CAMERAS = ("agentview", "eye_in_hand")
 
 def libero_frames(task, init_state: int, size: int, guarded: bool = True) -> dict[str, np.ndarray]:
     """LIBERO's upright frames of ``task`` at ``init_state``: camera -> uint8 (size, size, 3)."""
-    env = libero_env(task, size, CAMERAS, guarded=guarded)
+    env = libero_env(task, size, CAMERAS, guarded=guarded, hard_reset=False)
     try:
+        np.random.seed(0)  # LIBERO places the fixtures from the global generator: as our scene's placement_seed=0
         env.reset()
         obs = env.set_init_state(libero_init_states(task)[init_state])
         return {c: np.ascontiguousarray(obs[f"{C.MUJOCO_CAMERAS[c]}_image"][::-1]) for c in CAMERAS}

@@ -16,11 +16,12 @@ __all__ = ["libero_env", "libero_init_states"]
 
 
 def libero_env(task: TaskSpec, size: int | None = None, cameras: tuple[str, ...] = ("agentview",),
-               guarded: bool = True):  # fmt: skip
+               guarded: bool = True, hard_reset: bool = True):  # fmt: skip
     """LIBERO's ``ControlEnv`` (no renderer), or with ``size`` its ``OffScreenRenderEnv`` with ``cameras`` (ours).
 
     ``guarded=False`` leaves group 0 (robosuite's collision geoms) drawn, as LIBERO's env draws under numpy 2
-    without the guard.
+    without the guard. ``hard_reset`` is LIBERO's default; ``False`` places fixtures as our scenes do (with
+    the same seed, the same placement: ``docs/environments.md``).
     """
     from libero.libero.envs.env_wrapper import ControlEnv, OffScreenRenderEnv
 
@@ -28,10 +29,11 @@ def libero_env(task: TaskSpec, size: int | None = None, cameras: tuple[str, ...]
 
     bddl = task_file(task, "bddl")
     if not size:
-        return ControlEnv(bddl_file_name=bddl, has_offscreen_renderer=False, use_camera_obs=False)
+        return ControlEnv(bddl_file_name=bddl, has_offscreen_renderer=False, use_camera_obs=False,
+                          hard_reset=hard_reset)  # fmt: skip
     guard_robosuite()
     env = OffScreenRenderEnv(bddl_file_name=bddl, camera_names=[C.MUJOCO_CAMERAS[c] for c in cameras],
-                             camera_heights=size, camera_widths=size)  # fmt: skip
+                             camera_heights=size, camera_widths=size, hard_reset=hard_reset)  # fmt: skip
     if not guarded:  # what robosuite's two writes leave under numpy 2 without the guard: groups 0 and 1 drawn
         show_geom_groups(env.env, collision=True)
     return env
