@@ -151,6 +151,7 @@ def time_layouts(spec, layouts: list[tuple[str, int, bool]]) -> list[dict[str, A
             result = evaluate(spec, results, workers=workers, batched=batched, mp_context="spawn")
             wall, cpu = time.perf_counter() - start, _cpu_seconds() - cpu
         rows.append({"label": label, "workers": workers, "batched": batched, "wall": wall, "cpu": cpu,
+                     "outcomes": {e.key: e.success for e in result.episodes},
                      "steps": sum(e.steps for e in result.episodes),
                      "successes": sum(e.success for e in result.episodes),
                      "parent_inference": timers.seconds.get("inference", 0.0)})  # fmt: skip
@@ -183,13 +184,16 @@ def report(label: str, checkpoint: str, profile: dict[str, Any], layouts: list[d
     target = TARGETS["rgb" if image else "state"]
     floor_name = "physics and frames" if image else "physics"
     lrows = []
+    reference = layouts[0]["outcomes"]
     for r in layouts:
+        gained = sum(r["outcomes"][k] and not reference[k] for k in reference)
+        lost = sum(reference[k] and not r["outcomes"][k] for k in reference)
         floor = per_step * r["steps"] / cores
         ratio = r["wall"] / floor
         lrows.append([r["label"], f"{r['wall']:.1f}", f"{r['cpu']:.0f}", str(r["steps"]), f"{floor:.1f}",
                       f"**{ratio:.2f}x**",
                       "yes" if ratio <= target else "no", f"{r['parent_inference']:.1f}" if r["batched"] else "-",
-                      str(r["successes"])])  # fmt: skip
+                      str(r["successes"]), f"+{gained} / -{lost}"])  # fmt: skip
     return "\n".join([
         f"## {label}", "",
         f"`{checkpoint}` ({profile['obs_mode']} observations). The profile: {profile['episodes']} episodes in one "
@@ -198,9 +202,11 @@ def report(label: str, checkpoint: str, profile: dict[str, Any], layouts: list[d
         markdown_table(["part", "seconds", "ms per env step", "share"], rows), "",
         "The layouts: the same checkpoint on more episodes, each layout "
         f"a whole `evaluate` call (start-up included). Floor: their env steps' {floor_name} at the profile's "
-        f"{1e3 * per_step:.2f} ms per step, over {cores} cores. Target: within {target}x.", "",
+        f"{1e3 * per_step:.2f} ms per step, over {cores} cores. Target: within {target}x. *vs first layout*: "
+        "episodes that succeeded here and failed in the first layout, and the reverse (the same episodes and "
+        "seeds; a batched call may round otherwise).", "",
         markdown_table(["layout", "wall s", "CPU s", "env steps", "floor s", "vs floor", f"within {target}x",
-                        "parent inference s", "successes"], lrows),  # fmt: skip
+                        "parent inference s", "successes", "vs first layout"], lrows),  # fmt: skip
     ])  # fmt: skip
 
 
