@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import importlib
+import inspect
 import json
 import re
 from dataclasses import asdict, dataclass, field
@@ -74,6 +75,16 @@ class AgentFactory:
             obj = getattr(obj, part)
         if not callable(obj):
             raise ValueError(f"agent {self.target!r}: expected a callable returning an Agent, got {type(obj).__name__}")
+        try:
+            signature = inspect.signature(obj)
+        except (TypeError, ValueError):  # a builtin without one: let the call say
+            signature = None
+        if signature is not None:
+            try:
+                signature.bind(**self.kwargs)
+            except TypeError as e:
+                raise ValueError(f"agent {self.target!r}: {e} (its signature: {name}{signature}; got keyword "
+                                 f"arguments {sorted(self.kwargs)})") from e  # fmt: skip
         agent = obj(**self.kwargs)
         if not isinstance(agent, Agent):
             raise ValueError(

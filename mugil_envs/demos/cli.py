@@ -24,7 +24,7 @@ def main(argv: list[str] | None = None) -> None:
     gen.add_argument("--tasks", type=int, nargs="*", help="task ids (default: all of the suite)")
     gen.add_argument("--demos-per-task", type=int, default=20)
     gen.add_argument("--out", required=True)
-    gen.add_argument("--workers", type=int, default=1)
+    gen.add_argument("--workers", type=int, default=1, help="processes (0: in this one; default 1)")
     gen.add_argument("--size", type=int, default=128)
     gen.add_argument("--render-quality", default="fast", choices=("full", "fast"))
     gen.add_argument("--cameras", default=",".join(DEFAULT_CAMERAS),
@@ -42,10 +42,15 @@ def main(argv: list[str] | None = None) -> None:
             out = write_lerobot(args.src, args.out, repo_id=args.repo_id)
         except (FileNotFoundError, FileExistsError, DemoFileError) as error:
             parser.error(str(error))
-        print(f"wrote a LeRobotDataset v3.0 to {out}")
+        import json
+
+        info = json.loads((out / "meta" / "info.json").read_text())
+        print(f"wrote a LeRobotDataset v3.0 to {out.resolve()}: {info['total_episodes']} episodes, "
+              f"{info['total_frames']} frames, {info['total_tasks']} tasks")  # fmt: skip
         return
-    if args.demos_per_task <= 0 or args.workers <= 0 or args.size <= 0:
-        parser.error("--demos-per-task, --workers and --size must be positive")
+    if args.demos_per_task <= 0 or args.workers < 0 or args.size <= 0:
+        parser.error(f"--demos-per-task and --size must be positive and --workers >= 0, got "
+                     f"{args.demos_per_task}, {args.size} and {args.workers}")
     try:
         cameras = parse_cameras(args.cameras)
     except ValueError as error:

@@ -156,14 +156,18 @@ def generate_tasks(
     workers: int,
     cameras: tuple[str, ...] = DEFAULT_CAMERAS,
 ) -> list[tuple[str, int, dict]]:
-    """:func:`generate_task` for each task on ``workers`` processes, with a progress bar.
+    """:func:`generate_task` for each task on ``workers`` processes (``0``: in this one), with a progress bar.
 
     Returns ``(suite, task index, result)`` per task; a task whose expert fails too often has
     ``{"error": message}`` as its result.
     """
     from mugil_envs.progress import progress
 
+    if not isinstance(workers, int) or isinstance(workers, bool) or workers < 0:
+        raise ValueError(f"workers must be a non-negative int (0: in this process), got {workers!r}")
     jobs = [(task, out, num_demos, size, render_quality, tuple(cameras)) for task in tasks]
+    if workers == 0:  # the evaluator's meaning of 0, so that one --workers serves both
+        return list(progress(map(_worker, jobs), total=len(jobs), desc="demos: tasks", unit="task"))
     with mp.get_context("spawn").Pool(workers) as pool:  # EGL contexts are not fork-safe
         return list(progress(pool.imap(_worker, jobs), total=len(jobs), desc="demos: tasks", unit="task"))
 

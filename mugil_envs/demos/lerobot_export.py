@@ -31,6 +31,7 @@ from mugil_envs.demos.lerobot import (
     QUANTILES,
     STATE_NAMES,
 )
+from mugil_envs.demos.schema import OBS_CONVENTION_OFFICIAL
 from mugil_envs.files import write_json_atomic
 from mugil_envs.frames import flip, png_bytes
 from mugil_envs.tasks.suites import TaskSpec
@@ -73,6 +74,8 @@ def _episodes(files: list[Path]) -> Iterable[_Episode]:
                     columns["observation.environment_state"] = obs["object_state"][()].astype(np.float32)
                 kept = {k: demos.attrs[k] for k in FILE_ATTRS if k in demos.attrs}
                 kept.setdefault("render_quality", "full")  # official files: LIBERO's own meshes
+                # which observation each action is paired with: ours the one before it, official files the one after
+                kept["obs_convention"] = str(demos.attrs.get("obs_convention", OBS_CONVENTION_OFFICIAL))
                 episode = _Episode(demos.task, f"{path.name}:{demos.demo_keys[i]}", columns, attrs=kept)
                 for ours, theirs in CAMERAS.items():
                     if ours in obs:
@@ -209,9 +212,9 @@ class _DatasetWriter:
                                 f"{self.signature[:2]}; export files of one kind (all annotated or none, all with "
                                 "frames or none, one frame size)")  # fmt: skip
         for key, value in episode.attrs.items():
-            if self.attrs.setdefault(key, value) != value and key == "render_quality":
-                raise DemoFileError(f"{episode.source}: render_quality {value!r}, earlier files "
-                                    f"{self.attrs[key]!r}; export files of one rendering")  # fmt: skip
+            if self.attrs.setdefault(key, value) != value and key in ("render_quality", "obs_convention"):
+                raise DemoFileError(f"{episode.source}: {key} {value!r}, earlier files {self.attrs[key]!r}; "
+                                    "export files of one rendering and one observation convention")  # fmt: skip
 
     def _columns(self, episode: _Episode) -> dict[str, np.ndarray]:
         """LeRobot's per-frame columns of ``episode``: its own, the subtask index, then the index features."""

@@ -49,4 +49,7 @@ LABEL_DATASETS = ("stage", "primitive")
 
 OBS_CONVENTION_OURS = "pre-action"
 """Ours pair (o_t, a_t): the observation recorded before the action. Official files pair the
-observation *after* the action with it (``post-action``, LIBERO's ``create_dataset.py``)."""
+observation *after* the action with it (:data:`OBS_CONVENTION_OFFICIAL`, LIBERO's ``create_dataset.py``)."""
+
+OBS_CONVENTION_OFFICIAL = "post-action"
+"""What a file without ``obs_convention`` (an official LIBERO file) pairs with each action."""

@@ -14,6 +14,7 @@ import shutil
 import subprocess
 import textwrap
 
+import h5py
 import numpy as np
 import pytest
 
@@ -50,6 +51,7 @@ def _hdf5_demos(folder):
 
 def test_the_export_follows_lerobots_v3_layout(exported):
     assert is_lerobot_dataset(exported) and not (exported.parent / f".{exported.name}.partial").exists()
+    assert json.loads((exported / "meta" / "mugil.json").read_text())["obs_convention"] == "pre-action"
     info = json.loads((exported / "meta" / "info.json").read_text())
     assert info["codebase_version"] == CODEBASE_VERSION and info["fps"] == FPS == 20
     features = info["features"]
@@ -198,3 +200,15 @@ def test_bad_input_says_what_was_expected(exported, annotated_demos, expert_demo
     with pytest.raises(DemoFileError, match="differ from the first episode's"):
         write_lerobot(mixed, tmp_path / "out", progress=False)
     assert not (tmp_path / "out").exists() and not (tmp_path / ".out.partial").exists()
+    # a file without obs_convention is an official one (the observation after each action): recorded, never mixed
+    official = tmp_path / "official"
+    shutil.copytree(annotated_demos, official / "a")
+    (path,) = find_demo_files(official / "a")
+    with h5py.File(path, "r+") as f:
+        del f["data"].attrs["obs_convention"]
+    meta = json.loads((write_lerobot(official / "a", tmp_path / "post", progress=False) / "meta" / "mugil.json")
+                      .read_text())  # fmt: skip
+    assert meta["obs_convention"] == "post-action"
+    shutil.copytree(annotated_demos, official / "b")
+    with pytest.raises(DemoFileError, match="one observation convention"):
+        write_lerobot(official, tmp_path / "both", progress=False)

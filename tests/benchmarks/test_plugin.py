@@ -80,6 +80,11 @@ def test_plugin_errors_say_what_was_expected(policy_dir, agent, message):
         main(_args(policy_dir, agent, "--workers", "0"))
 
 
+def test_a_bad_factory_keyword_names_the_factory_and_its_signature(policy_dir):
+    with pytest.raises(ValueError, match=r"'my_policy:make'.*'grip'.*make\(gripper=-1\.0\)"):
+        main(_args(policy_dir, "my_policy:make", "--agent-arg", "grip=1.0", "--workers", "0"))
+
+
 def test_agent_args_are_only_for_outside_agents(tmp_path):
     with pytest.raises(ValueError, match="--agent-arg is for outside agents"):
         main(_args(tmp_path, "random", "--agent-arg", "seed=3"))

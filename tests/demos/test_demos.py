@@ -127,9 +127,13 @@ def test_bad_files_give_clear_errors(demo_dir, tmp_path):
 
 
 def test_state_only_demos_record_no_frames_and_train_a_state_policy(tmp_path):
+    """Made in this process (``workers=0``, as `benchmarks.run --workers 0` makes them)."""
     from agents.data import DemoDataset
+    from mugil_envs.demos.generate import generate_tasks
 
-    result = generate_task(TASK, tmp_path, num_demos=1, cameras=())
+    with pytest.raises(ValueError, match="non-negative int"):
+        generate_tasks([TASK], tmp_path, 1, 128, "fast", workers=-1)
+    [(_, _, result)] = generate_tasks([TASK], tmp_path, 1, 128, "fast", workers=0, cameras=())
     with load(result["path"], expect_task=TASK) as f:
         assert f.attrs["cameras"] == [] and f.attrs["env_args"]["env_kwargs"]["obs_mode"] == "state"
         obs = f.demo(0)["obs"]
