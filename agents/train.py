@@ -41,7 +41,7 @@ from agents.language import build_vocabulary
 from agents.mdt.config import PRESETS, MDTConfig
 from agents.optim import EMA, make_optimizer, tri_stage_factor
 from mugil_envs.files import write_bytes_atomic, write_text_atomic
-from mugil_envs.progress import progress
+from mugil_envs.progress import progress_bar
 
 __all__ = ["CHECKPOINT", "PAPER_PARAMETERS", "env_kwargs", "main", "parse_overrides", "train", "training_progress"]
 
@@ -311,8 +311,8 @@ def _loop(job: _Job, state: _State) -> None:
     window = state.window
     data_time = step_time = 0.0
     saved = time.monotonic()
-    bar = progress(total=config.max_steps, initial=state.step, desc=f"{job.agent} {job.preset}",
-               disable=job.rank != 0 or not job.progress, dynamic_ncols=True)  # fmt: skip
+    bar = progress_bar(total=config.max_steps, initial=state.step, desc=f"{job.agent} {job.preset}",
+                   disable=job.rank != 0 or not job.progress, dynamic_ncols=True)  # fmt: skip
     policy.train()
     while state.step < config.max_steps:
         t0 = time.perf_counter()

@@ -62,6 +62,15 @@ class ResultFileError(ValueError):
     """A result file (or record) is missing a field, has a wrong type or an inconsistent value."""
 
 
+def _check_fields(cls, data: dict[str, Any], where: str) -> dict[str, Any]:
+    """Raise :class:`ResultFileError` naming the fields of dataclass ``cls`` that ``data`` lacks; its defaults."""
+    optional = {f.name: f.default for f in fields(cls) if f.default is not MISSING}
+    missing = [f.name for f in fields(cls) if f.name not in data and f.name not in optional]
+    if missing:
+        raise ResultFileError(f"{where}: missing fields {missing}")
+    return optional
+
+
 @dataclass(frozen=True)
 class EpisodeRecord:
     """One evaluated episode.
@@ -119,10 +128,7 @@ class EpisodeRecord:
         if not isinstance(data, dict):
             raise ResultFileError(f"{where}: expected an object, got {type(data).__name__}")
         names = [f.name for f in fields(cls)]
-        optional = {f.name: f.default for f in fields(cls) if f.default is not MISSING}
-        missing = [n for n in names if n not in data and n not in optional]
-        if missing:
-            raise ResultFileError(f"{where}: missing fields {missing}")
+        optional = _check_fields(cls, data, where)
         for name in ("suite", "task_name", "host"):
             _expect(data, name, str, where)
         for name in ("task_id", "episode", "init_state", "seed", "steps", "num_stages", "furthest_stage"):
@@ -205,10 +211,7 @@ class RunResult:
                 f"{where}: schema_version must be {SCHEMA_VERSION}, got {data.get('schema_version')!r}"
             )
         names = [f.name for f in fields(cls)]
-        optional = {f.name: f.default for f in fields(cls) if f.default is not MISSING}
-        missing = [n for n in names if n not in data and n not in optional]
-        if missing:
-            raise ResultFileError(f"{where}: missing fields {missing}")
+        _check_fields(cls, data, where)
         for name in ("run_id", "identity", "preset", "started", "finished"):
             _expect(data, name, str, where)
         for name in ("agent", "config", "protocol", "env", "seeds", "versions", "git", "hardware"):

@@ -215,9 +215,9 @@ def run(args: argparse.Namespace) -> Path:
         recorder = RerunRecorder(str(args.rerun))
     episodes = len(spec.episodes())
     _say(f"evaluate: {args.agent} on {', '.join(suites)}, {episodes} episodes, {args.workers} workers")
-    from mugil_envs.progress import progress
+    from mugil_envs.progress import progress_bar
 
-    bar = progress(total=episodes, desc="evaluate", unit="episode", dynamic_ncols=True)
+    bar = progress_bar(total=episodes, desc="evaluate", unit="episode", dynamic_ncols=True)
 
     def progress(record, done: int, total: int) -> None:
         if bar.n == 0:  # resumed from a journal: the rate counts only the episodes run now

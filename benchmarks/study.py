@@ -444,13 +444,13 @@ def _job_status(job: Job, out: Path) -> str:
 def _drive(todo: list[Job], suites: tuple[str, ...], args, out: Path, results: Path) -> int:
     from benchmarks.leaderboard import build, write
     from benchmarks.results import load_results
-    from mugil_envs.progress import progress
+    from mugil_envs.progress import progress_bar
 
     start = time.perf_counter()
     logs = out / "logs"
     logs.mkdir(parents=True, exist_ok=True)
     failures = []
-    bar = progress(total=len(todo), desc="study jobs", unit="job", dynamic_ncols=True)
+    bar = progress_bar(total=len(todo), desc="study jobs", unit="job", dynamic_ncols=True)
     for suite in suites:
         finished = _finished(results)
         pending = [j for j in todo if j.suite == suite and not _done(j, finished, args.robustness)]

@@ -151,36 +151,37 @@ def test_private_reach_finder_sees_one(tmp_path):
         probe.unlink()
 
 
-def test_one_atomic_writer():
-    """Only :mod:`mugil_envs.files` moves temporary files into place."""
-    writers = [
+def _nodes_outside(owner: str, matches) -> list[str]:
+    """``file:line`` of every AST node that ``matches`` in the package modules but ``owner``."""
+    return [
         f"{path.relative_to(ROOT)}:{node.lineno}"
         for path in MODULES.values()
-        if path.relative_to(ROOT).as_posix() != "mugil_envs/files.py"
+        if path.relative_to(ROOT).as_posix() != owner
         for node in ast.walk(ast.parse(path.read_text()))
-        if isinstance(node, ast.Attribute) and node.attr in ("replace", "mkstemp", "rename")
-        and isinstance(node.value, ast.Name) and node.value.id in ("os", "tempfile")
-    ]  # fmt: skip
+        if matches(node)
+    ]
+
+
+def test_one_atomic_writer():
+    """Only :mod:`mugil_envs.files` moves temporary files into place."""
+    writers = _nodes_outside("mugil_envs/files.py", lambda node: (
+        isinstance(node, ast.Attribute) and node.attr in ("replace", "mkstemp", "rename")
+        and isinstance(node.value, ast.Name) and node.value.id in ("os", "tempfile")))  # fmt: skip
     assert not writers, writers
 
 
 def test_one_progress_bar():
     """Only :mod:`mugil_envs.progress` builds tqdm bars, so every long loop suits a log file too."""
-    users = [
-        f"{path.relative_to(ROOT)}:{node.lineno}"
-        for path in MODULES.values()
-        if path.relative_to(ROOT).as_posix() != "mugil_envs/progress.py"
-        for node in ast.walk(ast.parse(path.read_text()))
-        if isinstance(node, ast.ImportFrom | ast.Import)
-        and any(a.name.split(".")[0] == "tqdm" for a in node.names) or getattr(node, "module", None) == "tqdm"
-    ]  # fmt: skip
+    users = _nodes_outside("mugil_envs/progress.py", lambda node: (
+        isinstance(node, ast.ImportFrom | ast.Import) and any(a.name.split(".")[0] == "tqdm" for a in node.names)
+        or getattr(node, "module", None) == "tqdm"))  # fmt: skip
     assert not users, users
 
 
 def test_a_bar_in_a_log_file_updates_every_half_minute():
-    from mugil_envs.progress import LOG_INTERVAL, progress
+    from mugil_envs.progress import LOG_INTERVAL, progress_bar
 
-    with progress(total=3) as bar:  # pytest captures stderr: not a terminal
+    with progress_bar(total=3) as bar:  # pytest captures stderr: not a terminal
         assert bar.mininterval == LOG_INTERVAL
         bar.update(3)
 

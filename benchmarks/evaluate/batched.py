@@ -124,14 +124,17 @@ class _Slot:
 
 
 def run_batched(todo: list[EpisodeSpec], spec: EvalSpec, env_kwargs: dict[str, Any], workers: int,
-                mp_context: str = "forkserver") -> Iterator[EpisodeRecord]:  # fmt: skip
-    """Run ``todo`` on ``workers`` env processes, one batched policy call per group and turn; yield each record."""
+                mp_context: str = "forkserver", agent: Any = None) -> Iterator[EpisodeRecord]:  # fmt: skip
+    """Run ``todo`` on ``workers`` env processes, one batched policy call per group and turn; yield each record.
+
+    ``agent``: the spec's agent, already built here (default: built from ``spec.agent``).
+    """
     if not todo:
         return
     import torch
 
     torch.set_num_threads(1)
-    agent = spec.agent()
+    agent = spec.agent() if agent is None else agent
     execute = getattr(agent, "execute_steps", None)
     ctx = mp.get_context(mp_context)
     slots: list[_Slot] = []

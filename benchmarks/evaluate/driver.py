@@ -94,7 +94,7 @@ def evaluate(
                 journal.append(record)
         todo = [e for e in episodes if e.key not in journal.records]
         if batched and workers >= 1 and ray_address is None and can_batch(probe, spec, recorder):
-            stream = run_batched(todo, spec, env_kwargs, workers, mp_context)
+            stream = run_batched(todo, spec, env_kwargs, workers, mp_context, agent=probe)
         elif workers == 0:
             stream = _run_inline(todo, spec, env_kwargs, recorder)
         elif ray_address is not None:

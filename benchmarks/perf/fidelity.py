@@ -180,14 +180,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--note", default="", help="a sentence for the report's header (e.g. what else ran)")
     args = parser.parse_args(argv)
     suites = EVAL_SUITES if args.suite == "eval" else (args.suite,)
-    from mugil_envs.progress import progress
+    from mugil_envs.progress import progress_bar
 
     tasks = [t for s in suites for t in suite_tasks(check_suite(s))]
     if args.choose:
         from mugil_envs.files import write_json_atomic
         from mugil_envs.sim import fast_render
 
-        chosen = choose_whole(progress(tasks, desc="choose", leave=False), args.size, args.target)
+        chosen = choose_whole(progress_bar(tasks, desc="choose", leave=False), args.size, args.target)
         write_json_atomic(fast_render.WHOLE_MESHES, {
             "chosen_by": "python -m benchmarks.perf.fidelity --choose" + (f" --suite {args.suite}" if args.suite !=
                                                                           "eval" else ""),
@@ -199,7 +199,7 @@ def main(argv: list[str] | None = None) -> None:
             "every mesh decimated | fast / every mesh decimated |", "|---|---|---|---|---|---|"]  # fmt: skip
     print("\n".join(rows))
     psnrs, ssims, slower = [], [], []
-    for task in progress(tasks, desc="tasks", leave=False):
+    for task in progress_bar(tasks, desc="tasks", leave=False):
         scores, times = compare_task(task, args.size)
         psnrs += [p for p, _ in scores]
         ssims += [s for _, s in scores]

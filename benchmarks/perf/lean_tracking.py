@@ -47,7 +47,7 @@ def main(argv: list[str] | None = None) -> None:
     """Measure every evaluation task; print (and with ``--write`` save) the table."""
     from benchmarks.perf.report import emit
     from benchmarks.tables import markdown_table
-    from mugil_envs.progress import progress
+    from mugil_envs.progress import progress_bar
     from mugil_envs.tasks.suites import EVAL_SUITES, suite_tasks
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -57,7 +57,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     tasks = [(s, i) for s in EVAL_SUITES for i in range(len(suite_tasks(s)))]
     start, rows, firsts, worsts = time.perf_counter(), [], [], []
-    for suite, i in progress(tasks, desc="lean vs exact", unit="task"):
+    for suite, i in progress_bar(tasks, desc="lean vs exact", unit="task"):
         first, worst = track(suite, i, args.steps, args.tolerance)
         firsts.append(first)
         worsts.append(worst)

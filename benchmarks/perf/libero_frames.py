@@ -72,7 +72,7 @@ def main(argv: list[str] | None = None) -> None:
     """Compare every task's frames; print (and with ``--write`` save) the table."""
     from benchmarks.perf.report import emit
     from benchmarks.tables import markdown_table
-    from mugil_envs.progress import progress
+    from mugil_envs.progress import progress_bar
 
     p = argparse.ArgumentParser(prog="python -m benchmarks.perf.libero_frames", description=__doc__.splitlines()[0])
     p.add_argument("--suite", default="eval", help="a suite, or 'eval' for the four evaluation suites")
@@ -83,7 +83,7 @@ def main(argv: list[str] | None = None) -> None:
     suites = EVAL_SUITES if args.suite == "eval" else (check_suite(args.suite),)
     tasks = [task for suite in suites for task in suite_tasks(suite)]
     start, rows, values = time.perf_counter(), [], []
-    for task in progress(tasks, desc="tasks", unit="task"):
+    for task in progress_bar(tasks, desc="tasks", unit="task"):
         r = compare_task(task, args.init_state, args.size)
         values.append(r)
         rows.append([task.suite, str(task.index), *(_db(r[k]) for k in r)])

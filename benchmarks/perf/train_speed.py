@@ -198,7 +198,7 @@ def _parse_row(text: str) -> tuple[str, list[str]]:
 
 def compare(args: argparse.Namespace) -> str:
     """Every ``--row`` with this code, the first also with the code at ``--compare``; the Markdown table."""
-    from mugil_envs.progress import progress
+    from mugil_envs.progress import progress_bar
 
     rows = [_parse_row(r) for r in args.row]
     with tempfile.TemporaryDirectory(prefix="train_speed_") as tmp:
@@ -208,7 +208,7 @@ def compare(args: argparse.Namespace) -> str:
         try:
             plan = [("base", *rows[0])] + [("this", label, sets) for label, sets in rows]
             runs: dict[tuple[str, str], list[dict[str, float]]] = {}
-            with progress(total=args.rounds * len(plan), desc="train_speed", unit="run") as bar:
+            with progress_bar(total=args.rounds * len(plan), desc="train_speed", unit="run") as bar:
                 for _ in range(args.rounds):
                     for code, label, sets in plan:
                         tree = base if code == "base" else ROOT

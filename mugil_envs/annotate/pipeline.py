@@ -173,7 +173,7 @@ def annotate_dir(
         One row per file: ``{"file", "status" ("annotated" | "skipped"), "demos", "segments"}``.
         With ``review_dir``, every annotated file without a review file gets one.
     """
-    from mugil_envs.progress import progress
+    from mugil_envs.progress import progress_bar
 
     if not Path(in_dir).is_dir():
         raise ValueError(f"--in must be a folder of demo files, got {in_dir}")
@@ -181,7 +181,7 @@ def annotate_dir(
     if Path(in_dir).resolve() == Path(out_dir).resolve():
         raise ValueError(f"--out must differ from --in ({in_dir}): official files are never rewritten in place")
     rows = []
-    for src in progress(files, desc="annotate", unit="file", disable=not progress):
+    for src in progress_bar(files, desc="annotate", unit="file", disable=not progress):
         rel = src.relative_to(in_dir)
         dst = Path(out_dir) / rel
         if is_annotated(dst):

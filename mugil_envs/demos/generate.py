@@ -161,15 +161,15 @@ def generate_tasks(
     Returns ``(suite, task index, result)`` per task; a task whose expert fails too often has
     ``{"error": message}`` as its result.
     """
-    from mugil_envs.progress import progress
+    from mugil_envs.progress import progress_bar
 
     if not isinstance(workers, int) or isinstance(workers, bool) or workers < 0:
         raise ValueError(f"workers must be a non-negative int (0: in this process), got {workers!r}")
     jobs = [(task, out, num_demos, size, render_quality, tuple(cameras)) for task in tasks]
     if workers == 0:  # the evaluator's meaning of 0, so that one --workers serves both
-        return list(progress(map(_worker, jobs), total=len(jobs), desc="demos: tasks", unit="task"))
+        return list(progress_bar(map(_worker, jobs), total=len(jobs), desc="demos: tasks", unit="task"))
     with mp.get_context("spawn").Pool(workers) as pool:  # EGL contexts are not fork-safe
-        return list(progress(pool.imap(_worker, jobs), total=len(jobs), desc="demos: tasks", unit="task"))
+        return list(progress_bar(pool.imap(_worker, jobs), total=len(jobs), desc="demos: tasks", unit="task"))
 
 
 def parse_cameras(text: str) -> tuple[str, ...]:

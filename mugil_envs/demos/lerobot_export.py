@@ -161,7 +161,7 @@ def write_lerobot(src: str | os.PathLike, out: str | os.PathLike, repo_id: str =
     Returns:
         ``out``.
     """
-    from mugil_envs.progress import progress
+    from mugil_envs.progress import progress_bar
 
     files = find_demo_files(src)
     out = Path(out)
@@ -171,7 +171,7 @@ def write_lerobot(src: str | os.PathLike, out: str | os.PathLike, repo_id: str =
     shutil.rmtree(tmp, ignore_errors=True)
     writer = _DatasetWriter(tmp)
     try:
-        with progress(total=len(files), desc="export lerobot", unit="file", disable=not progress) as bar:
+        with progress_bar(total=len(files), desc="export lerobot", unit="file", disable=not progress) as bar:
             done = set()
             for episode in _episodes(files):
                 writer.add(episode)

@@ -41,16 +41,16 @@ ROBOT_INIT_NOISE = 0.02
 positions. LIBERO's fixed init states have it; sampled scenes add it (LIBERO's ``ControlEnv`` passes none)."""
 
 
-_TEXTURE_FILES = ("file", "fileright", "fileleft", "fileup", "filedown", "filefront", "fileback", "gridsize",
-                  "gridlayout", "content_type")  # fmt: skip
+_TEXTURE_FILES = ("file", "fileright", "fileleft", "fileup", "filedown", "filefront", "fileback")
+_TEXTURE_FILE_LAYOUT = ("gridsize", "gridlayout", "content_type")
 
 
 def without_textures(xml: str) -> str:
     """``xml`` with every file texture replaced by a 1x1 flat one: the same names and materials, no image data."""
     root = ET.fromstring(xml)
     for texture in root.iter("texture"):
-        if any(texture.get(key) for key in _TEXTURE_FILES[:7]):
-            for key in _TEXTURE_FILES:
+        if any(texture.get(key) for key in _TEXTURE_FILES):
+            for key in (*_TEXTURE_FILES, *_TEXTURE_FILE_LAYOUT):
                 texture.attrib.pop(key, None)
             texture.attrib.update(builtin="flat", width="1", height="1", rgb1="1 1 1")
     return ET.tostring(root, encoding="unicode")
