@@ -1,7 +1,8 @@
 """``python -m mugil_envs.annotate``: annotate a dataset folder, import a review, or score.
 
 * ``python -m mugil_envs.annotate --in DIR --out DIR [--generator template|openai] [--url URL --model NAME]
-  [--review-dir DIR] [--stage-classes 4] [threshold flags]``: annotate every demo file (resumable);
+  [--review-dir DIR] [--stage-classes 4] [threshold flags]``: annotate every demo file (resumable), or
+  a LeRobotDataset into an annotated copy;
 * ``python -m mugil_envs.annotate --accept FILE [--out DIR]``: import an edited review file;
 * ``python -m mugil_envs.annotate score --in DIR [--tolerance 3]``: per-suite boundary F1 and
   step agreement against the expert's ground truth.
@@ -24,8 +25,10 @@ def _annotate_parser() -> argparse.ArgumentParser:
         description="Annotate demo files with fine instructions; --accept FILE imports a review; "
         "'score --in DIR' measures the annotation against the expert's ground truth.",
     )
-    p.add_argument("--in", dest="in_dir", help="folder of LIBERO-layout demo files (official or ours)")
-    p.add_argument("--out", dest="out_dir", help="folder for the annotated copies (same relative paths)")
+    p.add_argument("--in", dest="in_dir", help="folder of LIBERO-layout demo files (official or ours), or a "
+                   "LeRobotDataset v3 with joint positions (this project's export)")
+    p.add_argument("--out", dest="out_dir", help="folder for the annotated copies (same relative paths), or the "
+                   "annotated LeRobotDataset")
     p.add_argument("--generator", default="template", choices=GENERATORS)
     p.add_argument("--url", help="OpenAI-compatible API base for --generator openai, e.g. https://api.openai.com/v1")
     p.add_argument("--model", help="chat model for --generator openai, e.g. gpt-4o")
@@ -84,11 +87,21 @@ def main(argv: list[str] | None = None) -> None:
         generator = make_generator(args.generator, url=args.url, model=args.model)
     except ValueError as error:
         parser.error(str(error))
-    from mugil_envs.annotate.pipeline import annotate_dir
+    from mugil_envs.demos.lerobot import is_lerobot_dataset
 
-    rows = annotate_dir(
-        args.in_dir, args.out_dir, generator, params, args.stage_classes, args.review_dir, not args.no_progress
-    )
+    if is_lerobot_dataset(args.in_dir):
+        from mugil_envs.annotate.lerobot import annotate_lerobot
+
+        if args.review_dir:
+            parser.error("--review-dir works on demo files: annotate the HDF5 files, review, then export")
+        rows = annotate_lerobot(args.in_dir, args.out_dir, generator, params, args.stage_classes,
+                                not args.no_progress)  # fmt: skip
+    else:
+        from mugil_envs.annotate.pipeline import annotate_dir
+
+        rows = annotate_dir(
+            args.in_dir, args.out_dir, generator, params, args.stage_classes, args.review_dir, not args.no_progress
+        )
     print("| file | status | demos | segments per demo |\n|---|---|---|---|")
     for row in rows:
         segments = " ".join(map(str, row.get("segments", []))) or "-"

@@ -38,6 +38,7 @@ __all__ = [
     "annotate_demo",
     "annotate_dir",
     "annotate_file",
+    "annotation_config",
     "is_annotated",
     "write_labels",
     "write_task_review",
@@ -130,6 +131,15 @@ def is_annotated(path: str | os.PathLike) -> bool:
         return False
 
 
+def annotation_config(generator: InstructionGenerator, params: KeyframeParams, num_classes: int, source) -> dict:
+    """What an annotated file or dataset records of its annotation: generator, thresholds, S, source, version."""
+    config = {"generator": generator.name, "thresholds": params.to_dict(), "S": int(num_classes),
+              "source": str(Path(source).resolve()), "version": ANNOTATION_VERSION}  # fmt: skip
+    if getattr(generator, "model", None):
+        config["model"] = generator.model
+    return config
+
+
 def annotate_file(
     src: str | os.PathLike,
     dst: str | os.PathLike,
@@ -150,11 +160,7 @@ def annotate_file(
             annotation = annotate_demo(data[key], task, generator, params, flip)
             write_labels(data[key], annotation, num_classes)
             counts.append(len(annotation.keyframes))
-        config = {"generator": generator.name, "thresholds": params.to_dict(), "S": int(num_classes),
-                  "source": str(src.resolve()), "version": ANNOTATION_VERSION}  # fmt: skip
-        if getattr(generator, "model", None):
-            config["model"] = generator.model
-        data.attrs[ANNOTATION_ATTR] = json.dumps(config)
+        data.attrs[ANNOTATION_ATTR] = json.dumps(annotation_config(generator, params, num_classes, src))
     return {"demos": len(counts), "segments": counts}
 
 

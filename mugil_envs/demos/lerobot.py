@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from mugil_envs.demos.io import DemoFileError
+from mugil_envs.demos.schema import OBS_CONVENTION_OFFICIAL
 from mugil_envs.frames import from_png
 from mugil_envs.tasks.suites import ALL_SUITES, TaskSpec, get_task, suite_tasks
 
@@ -125,6 +126,12 @@ class LeRobotTask:
         """Episode ``i`` as LIBERO-layout arrays: ``actions``, ``robot_states``, ``obs/<name>``."""
         return self._episodes[i]["group"]
 
+    def source(self, i: int) -> str:
+        """Where episode ``i`` came from: the export's ``file:demo_key``, else ``<dataset>:episode_<index>``."""
+        episode = self._episodes[i]
+        hint = episode["hint"] or {}
+        return str(hint.get("source") or f"{self.path.name}:episode_{episode['episode_index']}")
+
     def has_labels(self) -> bool:
         """Whether every episode carries subtask labels."""
         return all(e["labels"] for e in self._episodes)
@@ -134,7 +141,8 @@ class LeRobotTask:
         labels = self._episodes[i]["labels"]
         if not labels:
             raise DemoFileError(f"{self.path}: episode {self._episodes[i]['episode_index']} has no subtask_index "
-                                "and stage_label columns (MuGIL needs them; MDT trains without)")  # fmt: skip
+                                "and stage_label columns (MuGIL needs them; MDT trains without); annotate the "
+                                f"dataset with `python -m mugil_envs.annotate --in {self.path} --out DIR`")  # fmt: skip
         return labels
 
     def close(self) -> None:
@@ -186,7 +194,7 @@ def open_lerobot(root: str | os.PathLike) -> list[LeRobotTask]:
             arr = {name: _numpy(rows.column(name)) for name in rows.column_names
                    if features.get(name, {}).get("dtype") != "image"}  # fmt: skip
             state = arr[state_key].astype(np.float32)
-            obs = _Group(ee_states=state[:, :6], gripper_states=state[:, 6:8])
+            obs = _Group(ee_states=state[:, :6], ee_pos=state[:, :3], gripper_states=state[:, 6:8])
             group = _Group(actions=arr["action"].astype(np.float32), obs=obs)
             if "observation.proprio" in arr:
                 proprio = arr["observation.proprio"].astype(np.float32)
@@ -210,7 +218,8 @@ def open_lerobot(root: str | os.PathLike) -> list[LeRobotTask]:
                 {"episode_index": int(ep), "group": group, "labels": labels, "hint": hint})
     out = []
     attrs = {"image_flip": ours.get("image_flip", LEROBOT_FLIP), "render_quality": ours.get("render_quality", "full"),
-             "source": ours.get("source", "lerobot"), "fps": info.get("fps")}  # fmt: skip
+             "source": ours.get("source", "lerobot"), "fps": info.get("fps"),
+             "obs_convention": ours.get("obs_convention", OBS_CONVENTION_OFFICIAL)}  # fmt: skip
     if "initial_states" in ours:
         attrs["initial_states"] = ours["initial_states"]
     for task_index in sorted(by_task):

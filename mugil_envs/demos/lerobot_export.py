@@ -36,11 +36,11 @@ from mugil_envs.files import write_json_atomic
 from mugil_envs.frames import flip, png_bytes
 from mugil_envs.tasks.suites import TaskSpec
 
-__all__ = ["write_lerobot"]
+__all__ = ["LeRobotEpisode", "episode_of", "write_episodes", "write_lerobot"]
 
 
 @dataclass
-class _Episode:
+class LeRobotEpisode:
     """One demo as LeRobot's per-frame columns, plus what meta/ records of it."""
 
     task: TaskSpec
@@ -53,40 +53,55 @@ class _Episode:
 
     @property
     def length(self) -> int:
+        """Number of frames."""
         return len(self.columns["action"])
 
 
-def _episodes(files: list[Path]) -> Iterable[_Episode]:
+def episode_of(task: TaskSpec, source: str, group, attrs, labels: dict[str, Any]) -> LeRobotEpisode:
+    """One LIBERO-layout demo group (h5py, or :func:`mugil_envs.demos.lerobot.open_lerobot`'s) as a LeRobot episode.
+
+    Args:
+        task: the demo's task.
+        source: ``file:demo_key``, recorded in ``meta/mugil.json``.
+        group: ``actions``, ``robot_states`` and ``obs/<name>`` arrays.
+        attrs: the demo file's attrs (``image_flip``, ``render_quality``, ``obs_convention``, ...).
+        labels: the demo's MuGIL labels (``segment``, ``stage_label``, ``fine_instructions``,
+            ``num_stage_classes``), or ``{}``.
+    """
+    stored = attrs.get("image_flip", "vertical")
+    obs = group["obs"]
+    columns = {
+        "action": group["actions"][()].astype(np.float32),
+        "observation.state": np.concatenate([obs["ee_states"][()], obs["gripper_states"][()]],
+                                            axis=1).astype(np.float32),  # fmt: skip
+    }
+    if "joint_states" in obs:
+        columns["observation.proprio"] = np.concatenate([obs["joint_states"][()], group["robot_states"][()]],
+                                                        axis=1).astype(np.float32)  # fmt: skip
+    if "object_state" in obs:
+        columns["observation.environment_state"] = obs["object_state"][()].astype(np.float32)
+    kept = {k: attrs[k] for k in FILE_ATTRS if k in attrs}
+    kept.setdefault("render_quality", "full")  # official files: LIBERO's own meshes
+    # which observation each action is paired with: ours the one before it, official files the one after
+    kept["obs_convention"] = str(attrs.get("obs_convention", OBS_CONVENTION_OFFICIAL))
+    episode = LeRobotEpisode(task, source, columns, attrs=kept)
+    for ours, theirs in CAMERAS.items():
+        if ours in obs:
+            episode.frames[theirs] = flip(flip(obs[ours][()], stored), LEROBOT_FLIP)
+    if "segment" in labels and "fine_instructions" in labels:
+        episode.fine = [str(f) for f in labels["fine_instructions"]]
+        episode.classes = int(labels["num_stage_classes"])
+        columns["segment"] = np.asarray(labels["segment"], np.int64)
+        columns["stage_label"] = np.asarray(labels["stage_label"], np.int64)
+    return episode
+
+
+def _episodes(files: list[Path]) -> Iterable[LeRobotEpisode]:
     for path in files:
         with load(path) as demos:
-            stored = demos.attrs.get("image_flip", "vertical")
             for i in range(demos.num_demos):
-                group = demos.demo(i)
-                obs = group["obs"]
-                columns = {
-                    "action": group["actions"][()].astype(np.float32),
-                    "observation.state": np.concatenate([obs["ee_states"][()], obs["gripper_states"][()]],
-                                                        axis=1).astype(np.float32),  # fmt: skip
-                    "observation.proprio": np.concatenate([obs["joint_states"][()], group["robot_states"][()]],
-                                                          axis=1).astype(np.float32),  # fmt: skip
-                }
-                if "object_state" in obs:
-                    columns["observation.environment_state"] = obs["object_state"][()].astype(np.float32)
-                kept = {k: demos.attrs[k] for k in FILE_ATTRS if k in demos.attrs}
-                kept.setdefault("render_quality", "full")  # official files: LIBERO's own meshes
-                # which observation each action is paired with: ours the one before it, official files the one after
-                kept["obs_convention"] = str(demos.attrs.get("obs_convention", OBS_CONVENTION_OFFICIAL))
-                episode = _Episode(demos.task, f"{path.name}:{demos.demo_keys[i]}", columns, attrs=kept)
-                for ours, theirs in CAMERAS.items():
-                    if ours in obs:
-                        episode.frames[theirs] = flip(flip(obs[ours][()], stored), LEROBOT_FLIP)
                 labels = demos.labels(i) if demos.has_labels() else {}
-                if "segment" in labels and "fine_instructions" in labels:
-                    episode.fine = [str(f) for f in labels["fine_instructions"]]
-                    episode.classes = int(labels["num_stage_classes"])
-                    columns["segment"] = np.asarray(labels["segment"], np.int64)
-                    columns["stage_label"] = np.asarray(labels["stage_label"], np.int64)
-                yield episode
+                yield episode_of(demos.task, f"{path.name}:{demos.demo_keys[i]}", demos.demo(i), demos.attrs, labels)
 
 
 def _feature(dtype: str, shape: tuple[int, ...], names: list[str] | None) -> dict[str, Any]:
@@ -161,9 +176,30 @@ def write_lerobot(src: str | os.PathLike, out: str | os.PathLike, repo_id: str =
     Returns:
         ``out``.
     """
+    files = find_demo_files(src)
+    return write_episodes(_episodes(files), out, src, repo_id, progress, total=len(files), unit="file")
+
+
+def write_episodes(episodes: Iterable[LeRobotEpisode], out: str | os.PathLike, src, repo_id: str = "mugil/libero",
+                   progress: bool = True, total: int | None = None, unit: str = "episode",
+                   meta: dict[str, Any] | None = None) -> Path:  # fmt: skip
+    """Write ``episodes`` as a LeRobotDataset v3.0 in ``out`` (a temporary sibling, renamed into place when whole).
+
+    Args:
+        episodes: the episodes, in order.
+        out: the dataset folder; must not exist.
+        src: what they came from, for error messages.
+        repo_id: the dataset's name in ``meta/mugil.json``.
+        progress: show a progress bar.
+        total: the progress bar's length.
+        unit: its unit (``file``: it counts distinct source files).
+        meta: more keys for ``meta/mugil.json`` (e.g. the annotation's configuration).
+
+    Returns:
+        ``out``.
+    """
     from mugil_envs.progress import progress_bar
 
-    files = find_demo_files(src)
     out = Path(out)
     if out.exists():
         raise FileExistsError(f"{out} exists; LeRobot datasets are written whole: remove it or pick another --out")
@@ -171,14 +207,14 @@ def write_lerobot(src: str | os.PathLike, out: str | os.PathLike, repo_id: str =
     shutil.rmtree(tmp, ignore_errors=True)
     writer = _DatasetWriter(tmp)
     try:
-        with progress_bar(total=len(files), desc="export lerobot", unit="file", disable=not progress) as bar:
+        with progress_bar(total=total, desc="write lerobot", unit=unit, disable=not progress) as bar:
             done = set()
-            for episode in _episodes(files):
+            for episode in episodes:
                 writer.add(episode)
-                done.add(episode.source.split(":")[0])
+                done.add(episode.source.split(":")[0] if unit == "file" else episode.source)
                 bar.n = len(done)
                 bar.refresh()
-        writer.close(repo_id, src)
+        writer.close(repo_id, src, meta or {})
         tmp.rename(out)
     except BaseException:
         writer.abort()
@@ -203,7 +239,7 @@ class _DatasetWriter:
         self.frames = 0
         self._file, self._file_index, self._file_bytes = None, 0, 0
 
-    def _check(self, episode: _Episode) -> None:
+    def _check(self, episode: LeRobotEpisode) -> None:
         this = (tuple(sorted(episode.columns)), tuple(sorted(episode.frames)),
                 tuple((k, v.shape[1:]) for k, v in sorted(episode.frames.items())))  # fmt: skip
         self.signature = self.signature or this
@@ -216,7 +252,7 @@ class _DatasetWriter:
                 raise DemoFileError(f"{episode.source}: {key} {value!r}, earlier files {self.attrs[key]!r}; "
                                     "export files of one rendering and one observation convention")  # fmt: skip
 
-    def _columns(self, episode: _Episode) -> dict[str, np.ndarray]:
+    def _columns(self, episode: LeRobotEpisode) -> dict[str, np.ndarray]:
         """LeRobot's per-frame columns of ``episode``: its own, the subtask index, then the index features."""
         t, ep = episode.length, len(self.episodes)
         columns: dict[str, np.ndarray] = {}
@@ -233,7 +269,7 @@ class _DatasetWriter:
         columns["task_index"] = np.full(t, self.tasks.setdefault(episode.task.language, len(self.tasks)), np.int64)
         return columns
 
-    def _declare(self, episode: _Episode, columns: dict[str, np.ndarray]) -> dict[str, dict[str, Any]]:
+    def _declare(self, episode: LeRobotEpisode, columns: dict[str, np.ndarray]) -> dict[str, dict[str, Any]]:
         features = {name: _feature("image", frames.shape[1:], ["height", "width", "channels"])
                     for name, frames in episode.frames.items()}  # fmt: skip
         names = {"observation.state": STATE_NAMES, "observation.proprio": PROPRIO_NAMES, "action": ACTION_NAMES}
@@ -242,7 +278,7 @@ class _DatasetWriter:
                                       names.get(name))  # fmt: skip
         return features
 
-    def _table(self, episode: _Episode, columns: dict[str, np.ndarray]):
+    def _table(self, episode: LeRobotEpisode, columns: dict[str, np.ndarray]):
         import pyarrow as pa
 
         arrays = []
@@ -271,7 +307,7 @@ class _DatasetWriter:
         self._file.write_table(table)
         self._file_bytes += table.nbytes
 
-    def add(self, episode: _Episode) -> None:
+    def add(self, episode: LeRobotEpisode) -> None:
         """Append one episode."""
         self._check(episode)
         columns = self._columns(episode)
@@ -288,12 +324,12 @@ class _DatasetWriter:
                                 "fine_instructions": episode.fine, "num_stage_classes": episode.classes})  # fmt: skip
         self.frames += t
 
-    def close(self, repo_id: str, src) -> None:
+    def close(self, repo_id: str, src, meta: dict[str, Any]) -> None:
         """Close the data file and write ``meta/``."""
         self.abort()
         if self.features is None:
             raise DemoFileError(f"{src}: no demos to export")
-        provenance = {**self.attrs, "subtasks": list(self.subtasks), "episodes": self.provenance}
+        provenance = {**self.attrs, **meta, "subtasks": list(self.subtasks), "episodes": self.provenance}
         _write_meta(self.root, repo_id, self.features, self.tasks, self.subtasks, self.episodes, self.stats,
                     provenance, self.frames)  # fmt: skip
 

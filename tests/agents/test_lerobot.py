@@ -212,3 +212,43 @@ def test_bad_input_says_what_was_expected(exported, annotated_demos, expert_demo
     shutil.copytree(annotated_demos, official / "b")
     with pytest.raises(DemoFileError, match="one observation convention"):
         write_lerobot(official, tmp_path / "both", progress=False)
+
+
+def test_annotating_an_export_gives_the_export_of_the_annotation(exported, expert_demos, tmp_path):
+    """``mugil_envs.annotate --in LEROBOT``: the un-annotated export, annotated, equals the annotated demos exported."""
+    from mugil_envs.annotate.cli import main
+
+    plain = write_lerobot(expert_demos[0], tmp_path / "plain", progress=False)
+    with pytest.raises(DemoFileError, match="no subtask_index and stage_label columns.*mugil_envs.annotate --in"):
+        open_lerobot(plain)[0].labels(0)
+    main(["--in", str(plain), "--out", str(tmp_path / "annotated"), "--no-progress"])
+    ours, theirs = (pq.read_table(next((d / "data").rglob("*.parquet"))) for d in (tmp_path / "annotated", exported))
+    assert ours.column_names == theirs.column_names and "subtask_index" in ours.column_names
+    for name in ours.column_names:
+        assert ours.column(name).equals(theirs.column(name)), name
+    for meta in ("subtasks.parquet", "tasks.parquet"):
+        assert pq.read_table(tmp_path / "annotated" / "meta" / meta).equals(pq.read_table(exported / "meta" / meta))
+    got, want = (json.loads((d / "meta" / "mugil.json").read_text()) for d in (tmp_path / "annotated", exported))
+    assert got["mugil_annotation"]["source"] == str(plain.resolve()) and got["mugil_annotation"]["S"] == 4
+    assert [e["source"] for e in got["episodes"]] == [e["source"] for e in want["episodes"]]  # the demo files'
+    assert [e["fine_instructions"] for e in got["episodes"]] == [e["fine_instructions"] for e in want["episodes"]]
+    assert open_lerobot(tmp_path / "annotated")[0].has_labels()
+    # a rerun is a no-op; the source is never the target
+    from mugil_envs.annotate.lerobot import annotate_lerobot
+    from mugil_envs.annotate.template import TemplateGenerator
+
+    rerun = annotate_lerobot(plain, tmp_path / "annotated", TemplateGenerator(), progress=False)
+    assert rerun[0]["status"] == "skipped"
+    with pytest.raises(ValueError, match="--out must differ from --in"):
+        annotate_lerobot(plain, plain, TemplateGenerator(), progress=False)
+    # a lerobot/libero-style dataset (8-D state, no joint positions) is refused with the reason
+    bare = tmp_path / "bare"
+    shutil.copytree(plain, bare)
+    info = json.loads((bare / "meta" / "info.json").read_text())
+    del info["features"]["observation.proprio"]
+    (bare / "meta" / "info.json").write_text(json.dumps(info))
+    for path in (bare / "data").rglob("*.parquet"):
+        pq.write_table(pq.read_table(path).drop(["observation.proprio"]), path)
+    with pytest.raises(DemoFileError, match="needs the joint positions"):
+        annotate_lerobot(bare, tmp_path / "bare-annotated", TemplateGenerator(), progress=False)
+    assert not (tmp_path / "bare-annotated").exists()
