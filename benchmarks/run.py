@@ -221,11 +221,10 @@ def run(args: argparse.Namespace) -> Path:
 
     def progress(record, done: int, total: int) -> None:
         if bar.n == 0:  # resumed from a journal: the rate counts only the episodes run now
-            bar.initial = done - 1
+            bar.initial = bar.n = done - 1
         bar.total = total
-        bar.n = done
         bar.set_postfix(success=f"{record.success}")
-        bar.refresh()
+        bar.update(done - bar.n)
 
     try:
         result = evaluate(spec, args.results, workers=args.workers, ray_address=args.ray, recorder=recorder,

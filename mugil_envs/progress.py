@@ -17,10 +17,21 @@ LOG_INTERVAL = 30.0
 
 
 def progress_bar(iterable: Any = None, **kwargs: Any):
-    """``tqdm(iterable, **kwargs)``, at most one update every :data:`LOG_INTERVAL` s when stderr is not a TTY."""
+    """``tqdm(iterable, **kwargs)``, at most one update every :data:`LOG_INTERVAL` s when stderr is not a TTY.
+
+    Then ``set_postfix`` does not redraw either (tqdm's redraws on every call, whatever ``mininterval``
+    says): the postfix shows at the next timed update. Move the bar with ``update``, not by setting
+    ``n`` and calling ``refresh``, which redraws at once.
+    """
     from tqdm import tqdm
 
-    if not sys.stderr.isatty():
-        kwargs.setdefault("mininterval", LOG_INTERVAL)
-        kwargs.setdefault("maxinterval", LOG_INTERVAL * 4)
-    return tqdm(iterable, **kwargs)
+    if sys.stderr.isatty():
+        return tqdm(iterable, **kwargs)
+    kwargs.setdefault("mininterval", LOG_INTERVAL)
+    kwargs.setdefault("maxinterval", LOG_INTERVAL * 4)
+
+    class LogBar(tqdm):
+        def set_postfix(self, ordered_dict=None, refresh=True, **postfix):  # noqa: ARG002 (tqdm's signature)
+            super().set_postfix(ordered_dict, refresh=False, **postfix)
+
+    return LogBar(iterable, **kwargs)

@@ -6,6 +6,7 @@ Read from the source with ``ast`` (nothing is imported), so these run in the fas
 from __future__ import annotations
 
 import ast
+import io
 from collections import defaultdict
 from pathlib import Path
 
@@ -184,6 +185,13 @@ def test_a_bar_in_a_log_file_updates_every_half_minute():
     with progress_bar(total=3) as bar:  # pytest captures stderr: not a terminal
         assert bar.mininterval == LOG_INTERVAL
         bar.update(3)
+    # a postfix on every step (as the runner and training set one) redraws no more often than the bar
+    log = io.StringIO()
+    with progress_bar(total=500, file=log, desc="evaluate") as bar:
+        for i in range(500):
+            bar.set_postfix(success=str(i % 2 == 0))
+            bar.update(1)
+    assert 1 <= log.getvalue().count("evaluate:") <= 3, log.getvalue()[:500]
 
 
 def test_package_files_stay_short():

@@ -212,8 +212,7 @@ def write_episodes(episodes: Iterable[LeRobotEpisode], out: str | os.PathLike, s
             for episode in episodes:
                 writer.add(episode)
                 done.add(episode.source.split(":")[0] if unit == "file" else episode.source)
-                bar.n = len(done)
-                bar.refresh()
+                bar.update(len(done) - bar.n)
         writer.close(repo_id, src, meta or {})
         tmp.rename(out)
     except BaseException:

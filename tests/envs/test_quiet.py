@@ -25,3 +25,15 @@ def test_without_the_filter_robosuite_prints_them():
     out = subprocess.run([sys.executable, "-c", "import robosuite"], capture_output=True, text=True, check=True,
                          timeout=300)  # fmt: skip
     assert "No private macro file found!" in out.stdout + out.stderr
+
+
+def test_the_runner_and_its_workers_print_no_library_warnings(tmp_path):
+    """A whole ``benchmarks.run`` (its parent and a worker process) says only what it means to say."""
+    command = [sys.executable, "-m", "benchmarks.run", "--agent", "random", "--suite", "LIBERO-Object", "--tasks", "0",
+               "--rollouts", "1", "--workers", "1", "--preset", "smoke", "--out", str(tmp_path / "out"),
+               "--results", str(tmp_path / "results"), "--leaderboard", str(tmp_path / "leaderboard")]  # fmt: skip
+    out = subprocess.run(command, capture_output=True, text=True, check=True, timeout=600)
+    text = out.stdout + out.stderr
+    assert "results: " in text
+    for noise in ("macro file", "setup_macros.py", "Warning", "warn("):
+        assert noise not in text, text[-3000:]
