@@ -97,7 +97,8 @@ def _seed_table(seeds: Mapping[Any, Sequence[EpisodeRecord]], suite: str,
                 tasks: list[tuple[str, int]]) -> tuple[np.ndarray, list]:  # fmt: skip
     """``(S, K, E)`` successes of one method's seeds on ``suite``'s ``tasks`` and the episode keys of each task."""
     table, keys = [], None
-    for seed, episodes in seeds.items():
+    # by training seed, not by the order the result files were read in: a renamed file moves no draw
+    for seed, episodes in sorted(seeds.items(), key=lambda item: (item[0] is None, str(item[0]))):
         by_task: dict[tuple[str, int], dict[Any, float]] = defaultdict(dict)
         for e in episodes:
             if e.suite == suite:

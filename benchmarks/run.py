@@ -139,11 +139,9 @@ def train_or_reuse(agent: str, train_preset: str, data: Path, folder: Path, over
 
 def checkpoint_config(checkpoint: Path, payload: dict[str, Any]) -> dict[str, Any]:
     """The config echo of a learned agent's result: its training config, preset, digest and training data's starts."""
-    digest = hashlib.sha256()
-    with open(checkpoint, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return {**payload["config"], "train_preset": payload["preset"], "checkpoint_sha256": digest.hexdigest(),
+    from mugil_envs.files import file_sha256
+
+    return {**payload["config"], "train_preset": payload["preset"], "checkpoint_sha256": file_sha256(checkpoint),
             "train_initial_states": payload.get("data", {}).get("initial_states", ["unrecorded"])}  # fmt: skip
 
 

@@ -12,13 +12,15 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-__all__ = ["atomic_write", "write_bytes_atomic", "write_json_atomic", "write_text_atomic"]
+__all__ = ["atomic_write", "file_sha256", "portable_path", "portable_text", "write_bytes_atomic", "write_json_atomic",
+           "write_text_atomic"]
 
 
 @contextmanager
@@ -65,6 +67,38 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
 def write_json_atomic(path: str | os.PathLike, data: Any) -> Path:
     """Write ``data`` as indented JSON (with a final newline) to ``path`` atomically; returns ``path``."""
     return write_text_atomic(path, json.dumps(data, indent=1) + "\n")
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    """The sha256 hex digest of a file's bytes, read in 1 MiB blocks."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def portable_path(path: str | os.PathLike) -> str:
+    """``path`` as a record names it on any machine; never absolute.
+
+    Relative to the working folder when inside it, else its folder's name and its own
+    (``LIBERO-Object-mdt-s0/checkpoint.pt``).
+    """
+    path = Path(path).absolute()
+    try:
+        return path.relative_to(Path.cwd()).as_posix()
+    except ValueError:
+        return f"{path.parent.name}/{path.name}" if path.parent.name else path.name
+
+
+_ABSOLUTE = re.compile(r"(?<![\w.:/~-])/(?:[\w.+-]+/)+[\w.+-]+")
+
+
+def portable_text(text: str) -> str:
+    """``text`` with every absolute path of two or more parts made :func:`portable_path` (URLs are left alone)."""
+    return _ABSOLUTE.sub(lambda m: portable_path(m.group(0)), text)
 
 
 def _umask() -> int:

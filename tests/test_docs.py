@@ -94,3 +94,36 @@ def test_regenerating_a_readme_without_the_markers_says_what_it_expected(tmp_pat
     readme.write_text("# A project\n")
     with pytest.raises(ValueError, match="expected the study results markers"):
         write_readme([], readme)
+
+
+MACHINE_PATH = re.compile(r"(?:^|[^A-Za-z0-9_.:/~-])(/(?:work|root|home|Users|tmp|mnt|opt|srv|scratch|private)/\S*)")
+"""An absolute path under a folder that belongs to one machine (a cache, a home, a scratch disk)."""
+
+
+def test_no_tracked_file_holds_a_machine_path():
+    """Records, tables, docs and code name files portably: a checkpoint by its digest and a relative path."""
+    import subprocess
+
+    files = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, text=True, check=True)
+    found = []
+    for name in files.stdout.split("\0"):
+        path = ROOT / name
+        if not name or not path.is_file() or path.suffix in {".png", ".hdf5", ".rrd", ".pt", ".npz", ".gz"}:
+            continue
+        try:
+            text = path.read_text()
+        except UnicodeDecodeError:
+            continue
+        found += [f"{name}: {m.group(1)[:80]}" for m in MACHINE_PATH.finditer(text)]
+    assert not found, found[:20]
+
+
+def test_portable_text_keeps_urls_and_relative_paths():
+    from mugil_envs.files import portable_path, portable_text
+
+    cache = "/" + "work"  # spelled apart, so this file holds no machine path itself
+    text = (f"see https://example.org/a/b and `--data {cache}/x/annotated` or runs/a/b.pt; "
+            f"{cache}/c/train/s0/checkpoint.pt")
+    assert portable_text(text) == ("see https://example.org/a/b and `--data x/annotated` or runs/a/b.pt; "
+                                   "s0/checkpoint.pt")  # fmt: skip
+    assert portable_path(ROOT / "leaderboard" / "README.md") in ("leaderboard/README.md", "README.md")

@@ -1,7 +1,7 @@
 """MDT's configuration: model, diffusion, auxiliary losses and optimisation in one dataclass.
 
 Defaults are the ``paper`` preset, i.e. the paper's Table I (which is MDT's released CALVIN
-configuration; see ``/work/shared/design/mdt_spec.md``). ``MDTConfig.preset(name)`` gives the
+configuration; docs/agents.md lists the presets). ``MDTConfig.preset(name)`` gives the
 presets:
 
 * ``paper``: Table I with the paper's observations: the experiments train every method "with

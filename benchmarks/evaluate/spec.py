@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from agents.base import Agent
+from mugil_envs.files import portable_path
 from mugil_envs.tasks.suites import (
     EVAL_SUITES,
     SUITE_MAX_STEPS,
@@ -22,7 +23,8 @@ from mugil_envs.tasks.suites import (
     suite_tasks,
 )
 
-__all__ = ["ENV_KWARGS", "LANGUAGES", "AgentFactory", "EpisodeSpec", "EvalSpec", "check_env_kwargs", "episode_seed"]
+__all__ = ["ENV_KWARGS", "LANGUAGES", "AgentFactory", "EpisodeSpec", "EvalSpec", "check_env_kwargs", "episode_seed",
+           "identity_of"]
 
 LANGUAGES = ("coarse", "oracle-fine", "oracle-both", "predicted")
 """Conditioning language modes of the protocol."""
@@ -184,9 +186,20 @@ class EvalSpec:
         return out
 
     def identity(self) -> str:
-        """sha256 of the defining settings: a rerun with the same identity resumes the same run."""
-        blob = json.dumps(asdict(self), sort_keys=True, default=list)
-        return hashlib.sha256(blob.encode()).hexdigest()
+        """sha256 of the defining settings: a rerun with the same identity resumes the same run.
+
+        A checkpoint counts by its content (``config["checkpoint_sha256"]``, else the file's digest),
+        not by where it lies: the same checkpoint on another machine or in another folder is the same
+        run, and a retrained one at the same path is another.
+        """
+        return identity_of(asdict(self))
+
+    def recorded_kwargs(self) -> dict[str, Any]:
+        """The agent's kwargs as a result file records them: a checkpoint by :func:`portable_path`."""
+        kwargs = dict(self.agent.kwargs)
+        if isinstance(kwargs.get("checkpoint"), str):
+            kwargs["checkpoint"] = portable_path(kwargs["checkpoint"])
+        return kwargs
 
     def run_id(self) -> str:
         """``<agent label>-<preset>-<identity[:10]>``, safe as a file name."""
@@ -204,6 +217,19 @@ class EvalSpec:
             "language": self.language,
             "terminate_on_success": True,
         }
+
+
+def identity_of(spec: dict[str, Any]) -> str:
+    """:meth:`EvalSpec.identity` of ``asdict(spec)``: its JSON's sha256, a checkpoint path replaced by its digest."""
+    kwargs = spec["agent"]["kwargs"]
+    if isinstance(kwargs.get("checkpoint"), str):
+        digest = spec["config"].get("checkpoint_sha256")
+        if digest is None:
+            from mugil_envs.files import file_sha256
+
+            digest = file_sha256(kwargs["checkpoint"])
+        spec = {**spec, "agent": {**spec["agent"], "kwargs": {**kwargs, "checkpoint": f"sha256:{digest}"}}}
+    return hashlib.sha256(json.dumps(spec, sort_keys=True, default=list).encode()).hexdigest()
 
 
 def episode_seed(run_seed: int, suite: str, task_id: int, episode: int) -> int:

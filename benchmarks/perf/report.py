@@ -12,7 +12,7 @@ import sys
 import time
 from pathlib import Path
 
-from mugil_envs.files import write_text_atomic
+from mugil_envs.files import portable_text, write_text_atomic
 
 __all__ = ["RESULTS", "emit", "machine", "write_report"]
 
@@ -38,7 +38,8 @@ def write_report(name: str, title: str, body: str, note: str = "", argv: list[st
     command = " ".join(["python", "-m", module, *map(shlex.quote, args)])
     header = [f"# {title}", "", f"Command: `{command}`.", f"Machine: {machine()}.",
               f"Date: {time.strftime('%Y-%m-%d')}." + (f" {note}" if note else ""), ""]  # fmt: skip
-    return write_text_atomic(RESULTS / f"{name}.md", "\n".join(header) + body.rstrip() + "\n")
+    text = portable_text("\n".join(header) + body.rstrip() + "\n")  # no machine's folders in a committed table
+    return write_text_atomic(RESULTS / f"{name}.md", text)
 
 
 def emit(name: str, title: str, body: str, write: bool, note: str = "") -> None:

@@ -365,3 +365,64 @@ def test_the_task_affine_queue_keeps_a_worker_on_its_task_and_hands_out_every_ep
     assert builds <= 3 + 2  # tasks + workers, not one build per task per worker
     assert [e.episode for e in taken if e.task_id == 0] == [0, 1, 2, 3]  # a task's episodes keep their order
     assert queue.take(last["a"]) is None
+
+
+def test_a_checkpoint_counts_by_its_content_not_its_path(tmp_path, monkeypatch):
+    """The same checkpoint moved is the same run; another one at the same path is another; records hold no
+    absolute path."""
+    from mugil_envs.files import file_sha256
+
+    first, moved = tmp_path / "a" / "s0" / "checkpoint.pt", tmp_path / "b" / "s0" / "checkpoint.pt"
+    for path in (first, moved):
+        path.parent.mkdir(parents=True)
+        path.write_bytes(b"weights")
+
+    def spec(path, digest=True):
+        config = {"checkpoint_sha256": file_sha256(path)} if digest else {}
+        return _spec(AgentFactory("agents:make_agent", {"spec": "mdt", "checkpoint": str(path)}), config=config)
+
+    assert spec(first).identity() == spec(moved).identity()
+    assert spec(first, digest=False).identity() == spec(moved, digest=False).identity()  # read from the file
+    before = spec(first).identity()
+    first.write_bytes(b"retrained")
+    assert spec(first).identity() != before
+    monkeypatch.chdir(tmp_path)
+    assert spec(first).recorded_kwargs()["checkpoint"] == "a/s0/checkpoint.pt"
+    monkeypatch.chdir(first.parent)
+    assert spec(moved).recorded_kwargs()["checkpoint"] == "s0/checkpoint.pt"  # outside the working folder
+
+
+def test_migrate_rebuilds_the_old_identity_and_keeps_every_episode(tmp_path):
+    """An old-format file (absolute checkpoint path in its identity) gets the digest identity the runner now gives."""
+    from dataclasses import asdict
+
+    from benchmarks.migrate import main as migrate, migrate_file, old_spec
+    from benchmarks.results import RunResult
+
+    checkpoint = tmp_path / "train" / "LIBERO-Object-mdt-s0" / "checkpoint.pt"
+    checkpoint.parent.mkdir(parents=True)
+    checkpoint.write_bytes(b"weights")
+    factory = AgentFactory("agents:make_agent", {"spec": "mdt", "checkpoint": str(checkpoint)}, label="mdt-x")
+    spec = _spec(factory, config={"checkpoint_sha256": "ab" * 32}, env_kwargs={"render_quality": "fast"})
+    old_identity = __import__("hashlib").sha256(json.dumps(asdict(spec), sort_keys=True, default=list)
+                                                .encode()).hexdigest()  # fmt: skip
+    data = json.loads(FIXTURE.read_text())
+    data.update(run_id=f"mdt-x-test-{old_identity[:10]}", identity=old_identity, preset="test", config=spec.config,
+                protocol=spec.protocol(), agent={"label": "mdt-x", "name": "mdt", "target": factory.target,
+                                                 "kwargs": factory.kwargs},
+                env={**data["env"], "render_quality": "fast"}, seeds={**data["seeds"], "seed": 0})  # fmt: skip
+    data["episodes"] = [e for e in data["episodes"] if e["task_id"] == 0][:2]
+    path = tmp_path / "results" / f"{data['run_id']}.json"
+    path.parent.mkdir()
+    path.write_text(json.dumps(data))
+    assert old_spec(data) is not None
+    migrated, how = migrate_file(path)
+    assert how == "identity" and migrated["identity"] == spec.identity() and migrated["run_id"] == spec.run_id()
+    assert migrated["agent"]["kwargs"]["checkpoint"] == "LIBERO-Object-mdt-s0/checkpoint.pt"
+    reference = tmp_path / "table.md"
+    reference.write_text(f"see `{data['run_id']}`\n")
+    migrate([str(path), "--write", "--references", str(reference)])
+    new = tmp_path / "results" / f"{spec.run_id()}.json"
+    assert not path.exists() and reference.read_text() == f"see `{spec.run_id()}`\n"
+    assert RunResult.from_dict(json.loads(new.read_text())).episodes == RunResult.from_dict(data).episodes
+    assert migrate_file(new)[1] == "none"  # migrated files stay as they are

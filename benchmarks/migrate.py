@@ -1,0 +1,116 @@
+"""``python -m benchmarks.migrate FILE...``: bring result files to the current record format.
+
+A result file used to name its checkpoint by an absolute path, and that path was part of the run's
+identity. Now a checkpoint counts by its digest (:func:`benchmarks.evaluate.spec.identity_of`) and
+is recorded by :func:`mugil_envs.files.portable_path`. For each file this tool
+
+1. rebuilds the run's :class:`benchmarks.evaluate.EvalSpec` from the file: the settings a result
+   records, with the few the file cannot tell apart (the row label given or derived, all tasks
+   listed or none, the env settings the caller set) searched until the *old* identity matches the
+   file's;
+2. gives the file its new identity and run id (same label and preset, new digest) and the portable
+   checkpoint path, and leaves every episode as it is;
+3. with ``--write``, writes it under its new name, removes the old one, and rewrites the old run id
+   in the given ``--references`` files (tables and docs that cite it).
+
+A file whose old identity cannot be rebuilt (written by a version of the runner whose settings
+differ from today's) keeps its identity and run id: a rerun could not resume it anyway. Its
+checkpoint path is still made portable.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import itertools
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+from benchmarks.evaluate.spec import ENV_KWARGS, identity_of
+from benchmarks.results import load_result
+from mugil_envs.files import portable_path, write_json_atomic
+
+__all__ = ["migrate_file", "old_spec"]
+
+
+def _old_identity(spec: dict[str, Any]) -> str:
+    return hashlib.sha256(json.dumps(spec, sort_keys=True, default=list).encode()).hexdigest()
+
+
+def old_spec(data: dict[str, Any]) -> dict[str, Any] | None:
+    """The ``asdict(EvalSpec)`` whose identity by the old rule (paths, not digests) is the file's, or ``None``."""
+    agent, protocol, env = data["agent"], data["protocol"], data.get("env") or {}
+    suites = list(protocol["tasks"])
+    task_lists = {json.dumps(v) for v in protocol["tasks"].values()}
+    limits = set(protocol["step_limits"].values())
+    env_keys = sorted(k for k in ENV_KWARGS if k in env)
+    for label, tasks, max_steps, n in itertools.product(
+        (None, agent["label"]),
+        (None, json.loads(next(iter(task_lists)))) if len(task_lists) == 1 else (None,),
+        (None, *limits) if len(limits) == 1 else (None,),
+        range(len(env_keys) + 1),
+    ):
+        for keys in itertools.combinations(env_keys, n):
+            spec = {"agent": {"target": agent["target"], "kwargs": agent["kwargs"], "label": label},
+                    "suites": suites, "task_ids": tasks, "rollouts": protocol["rollouts_per_task"],
+                    "seed": data["seeds"]["seed"], "language": protocol["language"], "max_steps": max_steps,
+                    "settle_steps": protocol["settle_steps"], "env_kwargs": {k: env[k] for k in keys},
+                    "preset": data["preset"], "config": data["config"]}  # fmt: skip
+            if _old_identity(spec) == data["identity"]:
+                return spec
+    return None
+
+
+def migrate_file(path: str | Path) -> tuple[dict[str, Any], str]:
+    """The migrated content of result file ``path``, and how: ``"identity"`` (a new id), ``"path"`` or ``"none"``."""
+    data = json.loads(Path(path).read_text())
+    load_result(path)  # a valid result file, or a clear error
+    checkpoint = data["agent"].get("kwargs", {}).get("checkpoint")
+    if not isinstance(checkpoint, str) or not Path(checkpoint).is_absolute():
+        return data, "none"
+    spec = old_spec(data)
+    kwargs = {**data["agent"]["kwargs"], "checkpoint": portable_path(checkpoint)}
+    out = {**data, "agent": {**data["agent"], "kwargs": kwargs}}
+    if spec is None or "checkpoint_sha256" not in data["config"]:
+        return out, "path"
+    identity = identity_of(spec)
+    prefix = data["run_id"][: -len(data["identity"][:10])]
+    out.update(identity=identity, run_id=f"{prefix}{identity[:10]}")
+    return out, "identity"
+
+
+def main(argv: list[str] | None = None) -> None:
+    """CLI entry point."""
+    p = argparse.ArgumentParser(prog="python -m benchmarks.migrate", description=__doc__.split("\n\n")[0])
+    p.add_argument("files", nargs="+", type=Path, help="result files (<run_id>.json)")
+    p.add_argument("--write", action="store_true", help="write the migrated files (default: only say what changes)")
+    p.add_argument("--references", nargs="*", type=Path, default=[],
+                   help="text files in which to replace each old run id by its new one (with --write)")  # fmt: skip
+    args = p.parse_args(argv)
+    renames: dict[str, str] = {}
+    for path in args.files:
+        if path.name.endswith(".episodes.jsonl") or not path.name.endswith(".json"):
+            p.error(f"expected result files <run_id>.json, got {path}")
+        data, how = migrate_file(path)
+        print(f"{path.name}: {how}" + (f" -> {data['run_id']}.json" if how == "identity" else ""))
+        if args.write and how != "none":
+            target = path.with_name(f"{data['run_id']}.json")
+            write_json_atomic(target, data)
+            if target != path:
+                path.unlink()
+                renames[path.stem] = data["run_id"]
+    if args.write and renames:
+        pattern = re.compile("|".join(map(re.escape, sorted(renames, key=len, reverse=True))))
+        for ref in args.references:
+            text = ref.read_text()
+            new = pattern.sub(lambda m: renames[m.group(0)], text)
+            if new != text:
+                ref.write_text(new)
+                print(f"references: {ref}")
+    print(f"{len(renames)} run ids changed")
+
+
+if __name__ == "__main__":
+    main()
