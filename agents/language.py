@@ -126,9 +126,10 @@ def get_encoder(name: str) -> LanguageEncoder:
 
 
 def default_cache_dir() -> Path:
-    """``$MUGIL_CACHE_DIR/language``, else ``~/.cache/mugil/language``."""
-    root = os.environ.get("MUGIL_CACHE_DIR") or Path.home() / ".cache" / "mugil"
-    return Path(root) / "language"
+    """``<cache root>/language`` (:func:`mugil_envs.files.cache_root`)."""
+    from mugil_envs.files import cache_root
+
+    return cache_root() / "language"
 
 
 def _text_hash(texts: list[str]) -> str:

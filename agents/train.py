@@ -387,7 +387,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config field")
     parser.add_argument("--device", default=None, help="cpu | cuda | cuda:1 (default: cuda if available)")
-    parser.add_argument("--cache-dir", default=None, help="language-embedding cache (default ~/.cache/mugil)")
+    parser.add_argument("--cache-dir", default=None,
+                        help="language-embedding cache (default $MUGIL_CACHE/language, else "
+                             "~/.cache/mugil_bench/language)")
     parser.add_argument("--log-every", type=int, default=None)
     parser.add_argument("--save-every", type=int, default=None, help="steps between checkpoints (default: an epoch)")
     parser.add_argument("--save-seconds", type=float, default=SAVE_SECONDS,

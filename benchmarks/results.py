@@ -25,9 +25,19 @@ from typing import Any
 
 from mugil_envs.files import write_json_atomic
 
+PUBLISHED_RESULTS, PUBLISHED_LEADERBOARD = "leaderboard/results", "leaderboard"
+"""The project's published result files and the leaderboard generated from them (tracked by git)."""
+LOCAL_RESULTS, LOCAL_LEADERBOARD = "runs/results", "runs/leaderboard"
+"""Where a user's runs go by default: under ``runs/``, which git ignores, so a checkout stays clean."""
+
 __all__ = [
+    "LOCAL_LEADERBOARD",
+    "LOCAL_RESULTS",
+    "PUBLISHED_LEADERBOARD",
+    "PUBLISHED_RESULTS",
     "SCHEMA_VERSION",
     "TRACKED_PACKAGES",
+    "add_output_options",
     "EpisodeRecord",
     "ResultFileError",
     "RunResult",
@@ -37,6 +47,7 @@ __all__ = [
     "load_result",
     "load_results",
     "now_iso",
+    "resolve_outputs",
     "write_result",
 ]
 
@@ -377,3 +388,24 @@ def _gpus() -> list[str]:
     except (OSError, subprocess.SubprocessError):
         return []
     return [line.strip() for line in out.splitlines() if line.strip()]
+
+
+def add_output_options(parser) -> None:
+    """``--results``, ``--leaderboard`` and ``--publish`` on an ``argparse`` parser (see :func:`resolve_outputs`)."""
+    parser.add_argument("--results", default=None,
+                        help=f"folder of result files (default {LOCAL_RESULTS}; with --publish {PUBLISHED_RESULTS})")
+    parser.add_argument("--leaderboard", default=None,
+                        help=f"folder of the generated leaderboard (default {LOCAL_LEADERBOARD}; with --publish "
+                             f"{PUBLISHED_LEADERBOARD})")  # fmt: skip
+    parser.add_argument("--publish", action="store_true",
+                        help="write into the project's tracked leaderboard/ (the published results)")
+
+
+def resolve_outputs(args) -> None:
+    """Fill ``args.results`` and ``args.leaderboard``.
+
+    Given folders win; else ``runs/``, or ``leaderboard/`` with ``--publish``.
+    """
+    local = not args.publish
+    args.results = args.results or (LOCAL_RESULTS if local else PUBLISHED_RESULTS)
+    args.leaderboard = args.leaderboard or (LOCAL_LEADERBOARD if local else PUBLISHED_LEADERBOARD)

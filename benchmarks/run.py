@@ -26,6 +26,7 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from benchmarks.results import add_output_options, resolve_outputs
 from mugil_envs.constants import PHYSICS_MODES
 from mugil_envs.tasks.suites import resolve_suites, select_tasks
 
@@ -312,14 +313,14 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--rerun", default=None, metavar="DIR", help="write one .rrd recording per episode here")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="runs", help="cache of demos, annotations and training runs")
-    p.add_argument("--results", default="leaderboard/results")
-    p.add_argument("--leaderboard", default="leaderboard")
+    add_output_options(p)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point."""
     args = parser().parse_args(argv)
+    resolve_outputs(args)
     if args.rollouts is not None and args.rollouts <= 0:
         raise SystemExit(f"--rollouts must be positive, got {args.rollouts}")
     if args.workers < 0:

@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from benchmarks.results import add_output_options, resolve_outputs
 from mugil_envs.tasks.suites import EVAL_SUITES, check_suite, resolve_suites
 
 __all__ = ["ARMS", "DEMOS_PER_TASK", "PRESET", "ROBUSTNESS_KINDS", "ROLLOUTS", "Arm", "Job", "jobs", "main",
@@ -383,8 +384,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=2,
                    help="processes for demo generation; each job evaluates on --workers/--jobs of them")
     p.add_argument("--out", default="runs/study", help="cache of demos, annotations and checkpoints")
-    p.add_argument("--results", default="leaderboard/results")
-    p.add_argument("--leaderboard", default="leaderboard")
+    add_output_options(p)
     p.add_argument("--robustness", action="store_true",
                    help=f"also evaluate each checkpoint on its suite's {'/'.join(ROBUSTNESS_KINDS)} variants "
                         f"({ROBUSTNESS_ROLLOUTS} rollouts per task)")
@@ -401,6 +401,7 @@ def main(argv: list[str] | None = None) -> int:
         todo = jobs(suites, arms, seeds)
     except ValueError as error:  # an unknown suite or arm, or a seed that is not an int
         p.error(str(error))
+    resolve_outputs(args)
     out, results = Path(args.out), Path(args.results)
     if args.job is not None:
         (job,) = [j for j in todo if j.key == args.job]

@@ -19,8 +19,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-__all__ = ["atomic_write", "file_sha256", "portable_path", "portable_text", "write_bytes_atomic", "write_json_atomic",
-           "write_text_atomic"]
+__all__ = ["atomic_write", "cache_root", "file_sha256", "portable_path", "portable_text", "write_bytes_atomic",
+           "write_json_atomic", "write_text_atomic"]
 
 
 @contextmanager
@@ -67,6 +67,17 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
 def write_json_atomic(path: str | os.PathLike, data: Any) -> Path:
     """Write ``data`` as indented JSON (with a final newline) to ``path`` atomically; returns ``path``."""
     return write_text_atomic(path, json.dumps(data, indent=1) + "\n")
+
+
+def cache_root() -> Path:
+    """The project's cache of derived files (meshes, text embeddings); never inside a checkout.
+
+    ``$MUGIL_CACHE``, else ``$XDG_CACHE_HOME/mugil_bench``, else ``~/.cache/mugil_bench``.
+    """
+    root = os.environ.get("MUGIL_CACHE") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "mugil_bench"
+    )
+    return Path(root)
 
 
 def file_sha256(path: str | os.PathLike) -> str:

@@ -55,11 +55,10 @@ def _digest(path: str, mtime_ns: int, size: int) -> str:
 
 
 def cache_dir() -> Path:
-    """``$MUGIL_CACHE/meshes``, default ``$XDG_CACHE_HOME/mugil_bench/meshes`` (``~/.cache/...``)."""
-    root = os.environ.get("MUGIL_CACHE") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "mugil_bench"
-    )
-    return Path(root) / "meshes"
+    """``<cache root>/meshes`` (:func:`mugil_envs.files.cache_root`)."""
+    from mugil_envs.files import cache_root
+
+    return cache_root() / "meshes"
 
 
 def read_mesh(path: str | os.PathLike) -> Mesh:

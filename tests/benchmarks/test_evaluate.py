@@ -368,8 +368,7 @@ def test_the_task_affine_queue_keeps_a_worker_on_its_task_and_hands_out_every_ep
 
 
 def test_a_checkpoint_counts_by_its_content_not_its_path(tmp_path, monkeypatch):
-    """The same checkpoint moved is the same run; another one at the same path is another; records hold no
-    absolute path."""
+    """The same checkpoint moved is the same run, another at the same path another; records hold no absolute path."""
     from mugil_envs.files import file_sha256
 
     first, moved = tmp_path / "a" / "s0" / "checkpoint.pt", tmp_path / "b" / "s0" / "checkpoint.pt"
@@ -396,7 +395,8 @@ def test_migrate_rebuilds_the_old_identity_and_keeps_every_episode(tmp_path):
     """An old-format file (absolute checkpoint path in its identity) gets the digest identity the runner now gives."""
     from dataclasses import asdict
 
-    from benchmarks.migrate import main as migrate, migrate_file, old_spec
+    from benchmarks.migrate import main as migrate
+    from benchmarks.migrate import migrate_file, old_spec
     from benchmarks.results import RunResult
 
     checkpoint = tmp_path / "train" / "LIBERO-Object-mdt-s0" / "checkpoint.pt"
