@@ -112,10 +112,43 @@ def annotate(data: Path, out: Path) -> Path:
     return folder
 
 
-def train_agent(agent: str, preset: RunPreset, data: Path, out: Path, suite_key: str) -> Path:
-    """Train ``agent`` on ``data`` (or resume / reuse a finished run); returns the checkpoint."""
-    folder = out / "train" / f"{agent}-{preset.train_preset}-{suite_key}-{data.name}"
-    return train_or_reuse(agent, preset.train_preset, data, folder)
+def train_agent(agent: str, preset: RunPreset, data: Path, out: Path, suite_key: str,
+                overrides: dict[str, Any] | None = None) -> Path:  # fmt: skip
+    """Train ``agent`` on ``data`` (or resume / reuse a finished run); returns the checkpoint.
+
+    ``overrides`` (``--set``) change the training config; the run's folder carries their digest, so
+    runs with other overrides never reuse each other's checkpoints.
+    """
+    folder = f"{agent}-{preset.train_preset}-{suite_key}-{data.name}" + (f"-{_digest(overrides)}" if overrides else "")
+    return train_or_reuse(agent, preset.train_preset, data, out / "train" / folder, overrides)
+
+
+def check_requirements(args: argparse.Namespace) -> None:
+    """What the run will need, checked before any demo is made: the training config and its text encoder.
+
+    Sets ``args.overrides`` from ``--set``. Raises ``ValueError`` for a bad ``--set`` and for a text
+    encoder that cannot load here (the ``paper`` preset's CLIP without ``open_clip`` or its weights),
+    naming the way out.
+    """
+    args.overrides = {}
+    if args.set:
+        from agents.train import parse_overrides
+
+        args.overrides = parse_overrides(args.set)
+    trains = args.agent in LEARNED and not args.checkpoint
+    if args.overrides and not trains:
+        raise ValueError(f"--set changes a training config: it is for --agent {'/'.join(LEARNED)} without "
+                         f"--checkpoint, got --agent {args.agent}" + (" --checkpoint" if args.checkpoint else ""))
+    if not trains:
+        return
+    from agents.checkpoint import policy_class
+    from agents.language import LanguageEncoderUnavailable, require_encoder
+
+    config = policy_class(args.agent).config_class.preset(PRESETS[args.preset].train_preset, **args.overrides)
+    try:
+        require_encoder(config.language_encoder)
+    except LanguageEncoderUnavailable as error:  # the user's set-up, not a bug: a one-line error
+        raise ValueError(f"--preset {args.preset}: {error}") from error
 
 
 def train_or_reuse(agent: str, train_preset: str, data: Path, folder: Path, overrides: dict[str, Any] | None = None,
@@ -180,7 +213,7 @@ def run(args: argparse.Namespace) -> Path:
         checkpoint = Path(args.checkpoint) if args.checkpoint else None
         if checkpoint is None:
             data = Path(args.data) if args.data else make_demos(preset, suites, out, args.workers)
-            checkpoint = train_agent(args.agent, preset, annotate(data, out), out, suite_key)
+            checkpoint = train_agent(args.agent, preset, annotate(data, out), out, suite_key, args.overrides)
         from agents.checkpoint import load_checkpoint
 
         payload = load_checkpoint(checkpoint)
@@ -310,6 +343,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--physics", default="exact", choices=PHYSICS_MODES,
                    help="exact: LIBERO's trajectories bit for bit (comparable with published numbers); lean: faster, "
                         "not bit-identical (docs/environments.md)")  # fmt: skip
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a field of the training config of mdt or mugil (JSON value, else a string), e.g. "
+                        "language_encoder=minilm; repeatable")
     p.add_argument("--rerun", default=None, metavar="DIR", help="write one .rrd recording per episode here")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="runs", help="cache of demos, annotations and training runs")
@@ -319,8 +355,13 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point."""
-    args = parser().parse_args(argv)
+    p = parser()
+    args = p.parse_args(argv)
     resolve_outputs(args)
+    try:
+        check_requirements(args)
+    except ValueError as error:
+        p.error(str(error))
     if args.rollouts is not None and args.rollouts <= 0:
         raise SystemExit(f"--rollouts must be positive, got {args.rollouts}")
     if args.workers < 0:

@@ -96,3 +96,31 @@ def test_the_render_quality_flag_is_honoured_and_recorded(policy_dir):
     assert main([*args[:-8], "--rollouts", "1", *args[-6:]]) == 0
     (path,) = (policy_dir / "results").glob("*.json")
     assert json.loads(path.read_text())["env"]["render_quality"] == "fast"
+
+
+def test_a_preset_checks_what_it_needs_before_any_work(tmp_path, capsys):
+    """``--preset paper`` needs CLIP: without open_clip (or its weights) it stops in seconds, with exit status 2, naming
+    the extra and the offline encoder, and ``--set language_encoder=minilm`` passes the check.
+    """
+    import importlib.util
+    import time
+
+    from benchmarks.run import check_requirements, parser
+
+    where = ["--out", str(tmp_path / "runs"), "--results", str(tmp_path / "r"), "--leaderboard", str(tmp_path / "b")]
+    if importlib.util.find_spec("open_clip") is None:
+        start = time.perf_counter()
+        with pytest.raises(SystemExit) as exit_:
+            main(["--agent", "mugil", "--preset", "paper", *where])
+        assert exit_.value.code == 2 and time.perf_counter() - start < 60
+        message = capsys.readouterr().err
+        assert "--preset paper" in message and ".[paper]" in message and "--set language_encoder=minilm" in message
+        assert not (tmp_path / "runs").exists()  # no demo was made
+    args = parser().parse_args(["--agent", "mugil", "--preset", "paper", "--set", "language_encoder=minilm", *where])
+    check_requirements(args)
+    assert args.overrides == {"language_encoder": "minilm"}
+    for argv, message in ((["--agent", "mdt", "--set", "no_such_field=1"], "unknown MDTConfig fields"),
+                          (["--agent", "scripted", "--set", "latent_dim=64"], "--set changes a training config")):
+        with pytest.raises(SystemExit):
+            main([*argv, *where])
+        assert message in capsys.readouterr().err
