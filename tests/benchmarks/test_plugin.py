@@ -99,8 +99,9 @@ def test_the_render_quality_flag_is_honoured_and_recorded(policy_dir):
 
 
 def test_a_preset_checks_what_it_needs_before_any_work(tmp_path, capsys):
-    """``--preset paper`` needs CLIP: without open_clip (or its weights) it stops in seconds, with exit status 2, naming
-    the extra and the offline encoder, and ``--set language_encoder=minilm`` passes the check.
+    """``--preset paper`` needs CLIP: without it, exit status 2 in seconds, naming the extra and the offline encoder.
+
+    ``--set language_encoder=minilm`` passes the check.
     """
     import importlib.util
     import time
