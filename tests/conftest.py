@@ -32,3 +32,15 @@ def annotated_demos(expert_demos, tmp_path_factory):
     out = tmp_path_factory.mktemp("annotated")
     annotate_dir(expert_demos[0], out, TemplateGenerator())
     return out
+
+
+SIM_FIXTURES = frozenset({"expert_demos", "annotated_demos"})
+"""Fixtures that run the simulator (the expert generating demos): a test that uses one, directly or through another
+fixture, is a ``sim`` test wherever it lives."""
+
+
+def pytest_collection_modifyitems(items):
+    """Mark ``sim`` by fixture, not by module: ``-m "not sim"`` is then the fast, GL-free tier it says it is."""
+    for item in items:
+        if SIM_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.sim)

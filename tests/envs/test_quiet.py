@@ -3,6 +3,8 @@
 import subprocess
 import sys
 
+import pytest
+
 
 def test_macro_lines_are_silenced_and_other_robosuite_warnings_are_not():
     code = (
@@ -27,6 +29,7 @@ def test_without_the_filter_robosuite_prints_them():
     assert "No private macro file found!" in out.stdout + out.stderr
 
 
+@pytest.mark.sim
 def test_the_runner_and_its_workers_print_no_library_warnings(tmp_path):
     """A whole ``benchmarks.run`` (its parent and a worker process) says only what it means to say."""
     command = [sys.executable, "-m", "benchmarks.run", "--agent", "random", "--suite", "LIBERO-Object", "--tasks", "0",
