@@ -20,6 +20,7 @@ import argparse
 import os
 from collections import defaultdict
 from collections.abc import Sequence
+from fnmatch import fnmatch
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +34,8 @@ from mugil_envs.files import write_bytes_atomic, write_text_atomic
 from mugil_envs.tasks.suites import ALL_SUITES, EVAL_SUITES, SUITES
 
 __all__ = ["Rate", "Row", "build", "main", "rows_from", "stagewise", "wilson_interval", "write"]
-_GENERATED_PATTERNS = ("LIBERO-*.md", "stagewise-*.png", "study-*.png")
+_GENERATED_PATTERNS = ("LIBERO-*.md", "stagewise-*.png", "robustness-stagewise-*.png", "study-*.png", "study16k-*.png")
+"""Every file the leaderboard writes besides README.md matches one (:func:`write` checks), so stale ones are found."""
 
 # --- rendering ------------------------------------------------------------------------------
 
@@ -239,6 +241,9 @@ def build(results: Sequence[RunResult], results_link: str = "results") -> dict[s
 def write(files: dict[str, str | bytes], out_dir: str | os.PathLike) -> list[Path]:
     """Write ``files`` into ``out_dir`` atomically and delete generated files no longer produced."""
     out = Path(out_dir)
+    undeclared = [n for n in files if n != "README.md" and not any(fnmatch(n, p) for p in _GENERATED_PATTERNS)]
+    if undeclared:  # a new kind of page or plot: declare its pattern, or its stale copies would never be removed
+        raise ValueError(f"generated files {undeclared} match none of the declared patterns {_GENERATED_PATTERNS}")
     written = [
         write_bytes_atomic(out / name, data.encode() if isinstance(data, str) else data) for name, data in files.items()
     ]

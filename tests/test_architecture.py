@@ -128,7 +128,8 @@ def _private_reaches(path: Path) -> list[str]:
         if isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__"):
             if isinstance(node.value, ast.Name) and node.value.id in ("self", "cls"):
                 continue
-            out.append(f"{path.relative_to(ROOT)}:{node.lineno}: {ast.unparse(node)}")
+            name = path.relative_to(ROOT) if path.is_relative_to(ROOT) else path
+            out.append(f"{name}:{node.lineno}: {ast.unparse(node)}")
     return out
 
 
@@ -144,12 +145,9 @@ def test_no_private_reaches_across_objects(root):
 
 
 def test_private_reach_finder_sees_one(tmp_path):
-    probe = ROOT / "tests" / "_probe_reach.py"
-    try:
-        probe.write_text("def f(env):\n    return env._scene.sim, self_like._x\n")
-        assert len(_private_reaches(probe)) == 2
-    finally:
-        probe.unlink()
+    probe = tmp_path / "probe_reach.py"
+    probe.write_text("def f(env):\n    return env._scene.sim, self_like._x, self._own\n")
+    assert len(_private_reaches(probe)) == 2
 
 
 def _nodes_outside(owner: str, matches) -> list[str]:

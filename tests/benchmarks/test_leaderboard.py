@@ -179,7 +179,16 @@ def test_cli_writes_atomically_and_removes_stale_pages(tmp_path):
     shutil.copytree(FIXTURES, results, ignore=shutil.ignore_patterns("*.py"))
     out = tmp_path / "board"
     out.mkdir()
-    (out / "LIBERO-90.md").write_text("stale")
+    # a write that fails half-way (a page's name taken by a folder) leaves every file whole: old or new, no temp file
+    (out / "README.md").write_text("old")
+    (out / "LIBERO-Object.md").mkdir()
+    with pytest.raises(OSError):
+        lb.main(["--results", str(results), "--out", str(out)])
+    assert (out / "README.md").read_text() in ("old", lb.build(load_results(results), "../results")["README.md"])
+    assert not [p for p in out.iterdir() if p.name.startswith(".") or p.suffix == ".tmp"]
+    (out / "LIBERO-Object.md").rmdir()
+    for stale in ("LIBERO-90.md", "robustness-stagewise-LIBERO-Goal-swap.png", "study16k-stagewise-LIBERO-10.png"):
+        (out / stale).write_text("stale")  # pages and plots of every kind that no result produces any more
     assert lb.main(["--results", str(results), "--out", str(out)]) == 0
     names = sorted(p.name for p in out.iterdir())
     assert names == [
