@@ -10,10 +10,12 @@ export MUJOCO_GL ?= egl
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 
-# torch first: the 2.13.0 CPU wheel is on disk; a bare `torch` would pull a multi-GB CUDA build.
+# torch first, the CPU build from PyTorch's CPU index (a bare `torch` from PyPI is a multi-GB CUDA build);
+# where that index cannot be reached, from the default index (or a local wheel).
 $(STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet torch==2.13.0
+	$(BIN)/pip install --quiet --retries 0 --timeout 15 --index-url https://download.pytorch.org/whl/cpu torch==2.13.0 \
+		|| $(BIN)/pip install --quiet torch==2.13.0
 	$(BIN)/pip install --quiet -e ".[dev,ray]"
 	$(BIN)/pip install --quiet --no-deps openpi-client==0.1.2
 	touch $(STAMP)
