@@ -7,11 +7,12 @@ its episode count n and a 95% Wilson interval. The paper's numbers (:mod:`benchm
 are separate rows marked *reported* and never pooled.
 
 Outputs (``--out``, default ``leaderboard``): ``README.md`` (the paper's Table II layout, the
-MDT vs MuGIL study (:mod:`benchmarks.study_report`), ablation tables for the config keys MuGIL
-adds to MDT (``benchmarks.reported.ABLATIONS``), and the list of runs), ``<suite>.md``
+sections other packages contribute (:class:`Section`, e.g. the paper's study,
+:mod:`benchmarks.study.report`), the robustness tables, ablation tables for the config keys
+MuGIL adds to MDT (``benchmarks.reported.ABLATIONS``), and the list of runs), ``<suite>.md``
 (per-task success and stage-wise counts), ``stagewise-<suite>.png`` (one curve per row: x =
 stage k, y = % of episodes that completed stages 1..k in order, among episodes of tasks that
-have a stage k) and ``study-stagewise-<suite>.png``.
+have a stage k) and the sections' own files.
 """
 
 from __future__ import annotations
@@ -19,7 +20,8 @@ from __future__ import annotations
 import argparse
 import os
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from fnmatch import fnmatch
 from pathlib import Path
 from typing import Any
@@ -28,14 +30,54 @@ from benchmarks.reported import ABLATIONS, PAPER, ReportedRow, rows_for
 from benchmarks.results import RunResult, load_results
 from benchmarks.robustness_report import robustness_files, robustness_section
 from benchmarks.rows import Rate, Row, ablation_value, ratios, rows_from, stagewise, wilson_interval
-from benchmarks.study_report import study_files, study_section
 from benchmarks.tables import markdown_table, stage_plot
 from mugil_envs.files import write_bytes_atomic, write_text_atomic
 from mugil_envs.tasks.suites import ALL_SUITES, EVAL_SUITES, SUITES
 
 __all__ = ["Rate", "Row", "build", "main", "rows_from", "stagewise", "wilson_interval", "write"]
-_GENERATED_PATTERNS = ("LIBERO-*.md", "stagewise-*.png", "robustness-stagewise-*.png", "study-*.png", "study16k-*.png")
-"""Every file the leaderboard writes besides README.md matches one (:func:`write` checks), so stale ones are found."""
+_GENERATED_PATTERNS = ("LIBERO-*.md", "stagewise-*.png", "robustness-stagewise-*.png")
+"""The leaderboard's own files besides README.md; a section declares its own (:attr:`Section.patterns`). Every
+written file must match one (:func:`write` checks), so stale ones are always found."""
+SECTION_GROUP = "mugil_bench.leaderboard"
+"""The entry-point group through which packages contribute leaderboard sections (``pyproject.toml``)."""
+
+
+@dataclass(frozen=True)
+class Section:
+    """A part of the leaderboard that another package contributes, e.g. one study's comparison tables.
+
+    The leaderboard imports no such package: it loads the :class:`Section` objects registered under
+    :data:`SECTION_GROUP` (:func:`sections`) and calls them on the rows.
+
+    Attributes:
+        name: the section's name (its entry point's).
+        markdown: ``rows -> lines`` of the leaderboard's README, after the main table (``[]``: nothing to show).
+        files: ``rows -> {file name: text or PNG bytes}``, pages and plots of its own.
+        patterns: glob patterns of every file ``files`` may write (for removing stale ones).
+        readme: ``rows -> text`` of a block in the project's README, between ``readme_markers``.
+        readme_markers: ``(begin, end)`` comment lines that delimit that block.
+    """
+
+    name: str
+    markdown: Callable[[Sequence[Row]], list[str]]
+    files: Callable[[Sequence[Row]], dict[str, str | bytes]] = lambda rows: {}
+    patterns: tuple[str, ...] = ()
+    readme: Callable[[Sequence[Row]], str] | None = None
+    readme_markers: tuple[str, str] | None = None
+
+
+def sections() -> tuple[Section, ...]:
+    """The installed sections (entry points of :data:`SECTION_GROUP`), by name."""
+    from importlib.metadata import entry_points
+
+    found = []
+    for point in sorted(entry_points(group=SECTION_GROUP), key=lambda p: p.name):
+        section = point.load()
+        if not isinstance(section, Section):
+            raise TypeError(f"entry point {point.name} = {point.value} must be a benchmarks.leaderboard.Section, "
+                            f"got {type(section).__name__}")  # fmt: skip
+        found.append(section)
+    return tuple(found)
 
 # --- rendering ------------------------------------------------------------------------------
 
@@ -183,13 +225,16 @@ def _runs_table(results: Sequence[RunResult]) -> str:
     return markdown_table(["Run", "Agent", "Preset", "Episodes", "Commit", "Hardware", "Finished"], body)
 
 
-def build(results: Sequence[RunResult], results_link: str = "results") -> dict[str, str | bytes]:
+def build(results: Sequence[RunResult], results_link: str = "results",
+          extra: Sequence[Section] | None = None) -> dict[str, str | bytes]:  # fmt: skip
     """Every leaderboard file from ``results``: ``{file name: text or PNG bytes}`` (pure).
 
     Args:
         results: loaded runs (:func:`benchmarks.results.load_results`).
         results_link: the results folder relative to the output folder, for links.
+        extra: the contributed sections (default: :func:`sections`).
     """
+    extra = sections() if extra is None else extra
     rows = rows_from(results)
     suites = [s for s in ALL_SUITES if any(row.rate(s) for row in rows)]
     files: dict[str, str | bytes] = {}
@@ -211,7 +256,8 @@ def build(results: Sequence[RunResult], results_link: str = "results") -> dict[s
     ]
     if not rows:
         parts += ["No measured runs yet: `python -m benchmarks.run --agent ...` adds one.", ""]
-    parts += study_section(rows)
+    for section in extra:
+        parts += section.markdown(rows)
     parts += robustness_section(rows)
     if suites:
         parts += ["## Per suite", "", *(f"- [{s}]({s}.md): per-task success and stage-wise counts" for s in suites), ""]
@@ -233,38 +279,45 @@ def build(results: Sequence[RunResult], results_link: str = "results") -> dict[s
     for suite in suites:
         files[f"{suite}.md"] = _suite_page(suite, rows)
         files[f"stagewise-{suite}.png"] = _stage_plot(suite, [row for row in rows if row.rate(suite)])
-    files.update(study_files(rows))
+    for section in extra:
+        files.update(section.files(rows))
     files.update(robustness_files(rows))
     return files
 
 
-def write(files: dict[str, str | bytes], out_dir: str | os.PathLike) -> list[Path]:
+def write(files: dict[str, str | bytes], out_dir: str | os.PathLike,
+          extra: Sequence[Section] | None = None) -> list[Path]:  # fmt: skip
     """Write ``files`` into ``out_dir`` atomically and delete generated files no longer produced."""
     out = Path(out_dir)
-    undeclared = [n for n in files if n != "README.md" and not any(fnmatch(n, p) for p in _GENERATED_PATTERNS)]
+    patterns = (*_GENERATED_PATTERNS, *(p for s in (sections() if extra is None else extra) for p in s.patterns))
+    undeclared = [n for n in files if n != "README.md" and not any(fnmatch(n, p) for p in patterns)]
     if undeclared:  # a new kind of page or plot: declare its pattern, or its stale copies would never be removed
-        raise ValueError(f"generated files {undeclared} match none of the declared patterns {_GENERATED_PATTERNS}")
+        raise ValueError(f"generated files {undeclared} match none of the declared patterns {patterns}")
     written = [
         write_bytes_atomic(out / name, data.encode() if isinstance(data, str) else data) for name, data in files.items()
     ]
-    for pattern in _GENERATED_PATTERNS:
+    for pattern in patterns:
         for stale in out.glob(pattern):
             if stale.name not in files:
                 stale.unlink()
     return written
 
 
-def write_readme(results: Sequence[RunResult], readme: str | os.PathLike) -> Path:
-    """Replace the study results block of ``readme`` (between its markers) with :func:`readme_results`'s."""
-    from benchmarks.study_report import README_BEGIN, README_END, readme_results
-
+def write_readme(results: Sequence[RunResult], readme: str | os.PathLike,
+                 extra: Sequence[Section] | None = None) -> Path:  # fmt: skip
+    """Replace each section's block of ``readme`` (between its markers) with the section's text for ``results``."""
     path = Path(readme)
     text = path.read_text()
-    start, end = text.find(README_BEGIN), text.find(README_END)
-    if start < 0 or end < start:
-        raise ValueError(f"{path}: expected the study results markers {README_BEGIN!r} ... {README_END!r}")
-    block = readme_results(rows_from(results))
-    return write_text_atomic(path, text[:start] + block + text[end + len(README_END) :])
+    rows = rows_from(results)
+    for section in sections() if extra is None else extra:
+        if section.readme is None or section.readme_markers is None:
+            continue
+        begin, end = section.readme_markers
+        start, stop = text.find(begin), text.find(end, text.find(begin))
+        if start < 0 or stop < start:
+            raise ValueError(f"{path}: expected the {section.name} block's markers {begin!r} ... {end!r}")
+        text = text[:start] + section.readme(rows) + text[stop + len(end) :]
+    return write_text_atomic(path, text)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -286,5 +339,7 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-if __name__ == "__main__":
-    raise SystemExit(main())
+if __name__ == "__main__":  # run the imported module's main, so that sections see one Section class
+    from benchmarks.leaderboard import main as _main
+
+    raise SystemExit(_main())

@@ -26,6 +26,7 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from benchmarks.pipeline import annotate_demos, checkpoint_config, expert_demos, say, train_or_reuse
 from benchmarks.results import add_output_options, resolve_outputs
 from mugil_envs.constants import PHYSICS_MODES
 from mugil_envs.tasks.suites import resolve_suites, select_tasks
@@ -78,37 +79,24 @@ PRESETS = {
 """Every preset trains on demos from freshly sampled scenes; LIBERO's fixed init states are the evaluation's."""
 
 
-def _say(message: str) -> None:
-    print(f"[{time.strftime('%H:%M:%S')}] {message}", flush=True)
-
-
 def make_demos(preset: RunPreset, suites: tuple[str, ...], out: Path, workers: int) -> Path:
     """Generate (or finish generating) the preset's expert demos; returns their folder."""
-    from mugil_envs.demos.generate import generate_tasks
-
     frames = f"{preset.image_size}-{preset.render_quality}" if preset.cameras else "state"
     folder = out / "demos" / f"sampled-{preset.demos_per_task}x{frames}"
     tasks = select_tasks(suites, preset.task_ids)
-    _say(f"demos: {len(tasks)} tasks x {preset.demos_per_task} expert demos from sampled scenes "
-         f"({f'{preset.image_size}px' if preset.cameras else 'no frames'}) -> {folder}")  # fmt: skip
-    results = generate_tasks(tasks, folder, preset.demos_per_task, preset.image_size, preset.render_quality, workers,
-                             preset.cameras)  # fmt: skip
-    failed = [f"{s} task {i}: {r['error']}" for s, i, r in results if "error" in r]
-    if failed:
-        raise RuntimeError("demo generation failed for " + "; ".join(failed))
-    return folder
+    say(f"demos: {len(tasks)} tasks x {preset.demos_per_task} expert demos from sampled scenes "
+        f"({f'{preset.image_size}px' if preset.cameras else 'no frames'}) -> {folder}")  # fmt: skip
+    return expert_demos(tasks, folder, preset.demos_per_task, preset.image_size, preset.render_quality, workers,
+                        preset.cameras)  # fmt: skip
 
 
 def annotate(data: Path, out: Path) -> Path:
     """Annotate every demo file of ``data`` (template generator, S = 4); returns the annotated folder."""
-    from mugil_envs.annotate.pipeline import annotate_dir
-    from mugil_envs.annotate.template import TemplateGenerator
-
     key = hashlib.sha256(str(data.resolve()).encode()).hexdigest()[:10]
     folder = out / "annotated" / f"{data.name}-{key}"
-    rows = annotate_dir(data, folder, TemplateGenerator())
+    rows = annotate_demos(data, folder)
     done = sum(r["status"] == "annotated" for r in rows)
-    _say(f"annotate: {done} files annotated, {len(rows) - done} reused -> {folder}")
+    say(f"annotate: {done} files annotated, {len(rows) - done} reused -> {folder}")
     return folder
 
 
@@ -149,34 +137,6 @@ def check_requirements(args: argparse.Namespace) -> None:
         require_encoder(config.language_encoder)
     except LanguageEncoderUnavailable as error:  # the user's set-up, not a bug: a one-line error
         raise ValueError(f"--preset {args.preset}: {error}") from error
-
-
-def train_or_reuse(agent: str, train_preset: str, data: Path, folder: Path, overrides: dict[str, Any] | None = None,
-                   progress: bool = True) -> Path:  # fmt: skip
-    """The checkpoint of ``folder``: reused when finished, else trained (resuming a partial one)."""
-    from agents.checkpoint import load_checkpoint, policy_class
-    from agents.train import CHECKPOINT, train
-
-    checkpoint = folder / CHECKPOINT
-    if checkpoint.exists():
-        payload = load_checkpoint(checkpoint)
-        total = policy_class(agent).config_class.from_dict(payload["config"]).max_steps
-        if payload["step"] >= total:
-            _say(f"train: reusing {checkpoint} (finished, {total} steps)")
-            return checkpoint
-        _say(f"train: resuming {checkpoint} at step {payload['step']} of {total}")
-    else:
-        _say(f"train: {agent} ({train_preset}) on {data} -> {folder}")
-    return train(agent, data, folder, preset=train_preset, overrides=overrides, resume=checkpoint.exists(),
-                 progress=progress)  # fmt: skip
-
-
-def checkpoint_config(checkpoint: Path, payload: dict[str, Any]) -> dict[str, Any]:
-    """The config echo of a learned agent's result: its training config, preset, digest and training data's starts."""
-    from mugil_envs.files import file_sha256
-
-    return {**payload["config"], "train_preset": payload["preset"], "checkpoint_sha256": file_sha256(checkpoint),
-            "train_initial_states": payload.get("data", {}).get("initial_states", ["unrecorded"])}  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> Path:
@@ -246,7 +206,7 @@ def run(args: argparse.Namespace) -> Path:
 
         recorder = RerunRecorder(str(args.rerun))
     episodes = len(spec.episodes())
-    _say(f"evaluate: {args.agent} on {', '.join(suites)}, {episodes} episodes, {args.workers} workers")
+    say(f"evaluate: {args.agent} on {', '.join(suites)}, {episodes} episodes, {args.workers} workers")
     from mugil_envs.progress import progress_bar
 
     bar = progress_bar(total=episodes, desc="evaluate", unit="episode", dynamic_ncols=True)
@@ -268,10 +228,10 @@ def run(args: argparse.Namespace) -> Path:
     from benchmarks.tables import task_table
 
     print(task_table(result.episodes), flush=True)
-    _say(f"results: {rate:.1%} success over {len(result.episodes)} episodes -> {path}")
+    say(f"results: {rate:.1%} success over {len(result.episodes)} episodes -> {path}")
     files = build(load_results(args.results))
     write(files, args.leaderboard)
-    _say(f"leaderboard: {len(files)} files regenerated in {args.leaderboard}/ (README.md, tables, stage-wise plots)")
+    say(f"leaderboard: {len(files)} files regenerated in {args.leaderboard}/ (README.md, tables, stage-wise plots)")
     return path
 
 
@@ -368,7 +328,7 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"--workers must be >= 0, got {args.workers}")
     start = time.perf_counter()
     run(args)
-    _say(f"done in {time.perf_counter() - start:.0f} s; preset {args.preset}: {asdict(PRESETS[args.preset])}")
+    say(f"done in {time.perf_counter() - start:.0f} s; preset {args.preset}: {asdict(PRESETS[args.preset])}")
     return 0
 
 

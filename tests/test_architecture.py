@@ -204,3 +204,10 @@ def test_the_layer_map_covers_every_package():
     for m, ds in GRAPH.items():
         deps[m.split(".")[0]] |= {d.split(".")[0] for d in ds}
     assert "mugil_envs" in deps["agents"] and "agents" in deps["benchmarks"], dict(deps)
+
+
+def test_the_generic_tooling_does_not_import_the_study():
+    """The paper's study plugs into the leaderboard as a section; nothing outside ``benchmarks/study/`` imports it."""
+    users = [m for m, deps in GRAPH.items() if not m.startswith("benchmarks.study")
+             and any(d == "benchmarks.study" or d.startswith("benchmarks.study.") for d in deps)]  # fmt: skip
+    assert not users, users

@@ -78,7 +78,7 @@ def test_the_readme_results_are_generated_from_the_committed_result_files():
     """The README's study tables are ``python -m benchmarks.leaderboard``'s output, not typed by hand."""
     from benchmarks.results import load_results
     from benchmarks.rows import rows_from
-    from benchmarks.study_report import README_BEGIN, README_END, readme_results
+    from benchmarks.study.report import README_BEGIN, README_END, readme_results
 
     text = README.read_text(encoding="utf-8")
     block = text[text.index(README_BEGIN) : text.index(README_END) + len(README_END)]
@@ -92,7 +92,7 @@ def test_regenerating_a_readme_without_the_markers_says_what_it_expected(tmp_pat
 
     readme = tmp_path / "README.md"
     readme.write_text("# A project\n")
-    with pytest.raises(ValueError, match="expected the study results markers"):
+    with pytest.raises(ValueError, match="expected the study block.s markers"):
         write_readme([], readme)
 
 

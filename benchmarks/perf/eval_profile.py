@@ -102,10 +102,9 @@ def _instrumented(timers: _Timers, agent_cls) -> Iterator[None]:
 
 def _spec(checkpoint: str, label: str, suite: str, tasks: tuple[int, ...], rollouts: int):
     from benchmarks.evaluate import AgentFactory, EvalSpec
-    from benchmarks.study import EVAL_SEED
 
     factory = AgentFactory("agents.registry:make_agent", {"spec": "mdt", "checkpoint": checkpoint}, label=label)
-    return EvalSpec(agent=factory, suites=(suite,), task_ids=tasks, rollouts=rollouts, seed=EVAL_SEED,
+    return EvalSpec(agent=factory, suites=(suite,), task_ids=tasks, rollouts=rollouts, seed=0,  # the study's episodes
                     env_kwargs={"render_quality": "fast"}, preset="eval-profile")  # fmt: skip
 
 

@@ -256,3 +256,16 @@ def test_runner_rejects_a_task_id_out_of_range_before_any_work(tmp_path):
 
     with pytest.raises(ValueError, match="task_id"):
         main(["--agent", "random", "--suite", "LIBERO-Goal", "--tasks", "10", "--out", str(tmp_path)])
+
+
+def test_sections_plug_in_through_their_entry_point_and_declare_their_files(tmp_path):
+    """The study's section is found as an installed entry point; a build without it has none of its tables or files."""
+    from benchmarks.study.report import SECTION
+
+    assert SECTION in lb.sections()
+    results = load_results(FIXTURES)
+    with_study, without = lb.build(results), lb.build(results, extra=())
+    study = [n for n in with_study if any(__import__("fnmatch").fnmatch(n, p) for p in SECTION.patterns)]
+    assert not [n for n in without if n in study]
+    with pytest.raises(ValueError, match="match none of the declared patterns"):
+        lb.write({"surprise-LIBERO-10.png": b"x"}, tmp_path)

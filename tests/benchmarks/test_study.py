@@ -11,7 +11,7 @@ from benchmarks import leaderboard as lb
 from benchmarks.comparison import bootstrap_difference, seed_difference, seed_spread
 from benchmarks.results import EpisodeRecord, RunResult
 from benchmarks.study import ARMS, jobs
-from benchmarks.study_report import OTHER_DEMOS
+from benchmarks.study.report import OTHER_DEMOS
 from mugil_envs.tasks.stages import plan_for
 from mugil_envs.tasks.suites import EVAL_SUITES, get_task
 
@@ -126,7 +126,7 @@ def test_bad_arguments_are_usage_errors(argv, message, capsys):
 
 
 def test_robustness_adds_the_swap_object_and_lan_variants_to_a_jobs_results():
-    from benchmarks.study import _done, robustness_variants
+    from benchmarks.study.runner import _done, robustness_variants
 
     assert robustness_variants("LIBERO-Goal") == ("LIBERO-Goal-swap", "LIBERO-Goal-object", "LIBERO-Goal-lan")
     (job,) = jobs(("LIBERO-Goal",), arms=("mdt",), seeds=(0,))
@@ -137,7 +137,7 @@ def test_robustness_adds_the_swap_object_and_lan_variants_to_a_jobs_results():
 
 
 def test_the_listing_names_the_evaluations_a_partly_done_job_lacks():
-    from benchmarks.study import _list_line
+    from benchmarks.study.runner import _list_line
 
     (job,) = jobs(("LIBERO-Goal",), arms=("mugil-16k",), seeds=(1,))
     assert job.arm.languages_for("LIBERO-Goal") == ("coarse", "oracle-both", "oracle-fine")
@@ -270,12 +270,23 @@ def test_every_arm_the_report_names_is_an_arm_of_the_study():
     """The report's budget pairs and 16000-step arms are arms ``benchmarks.study`` trains, with 4x the epochs."""
     from agents.mdt.config import MDTConfig
     from benchmarks.study import TRAIN_PRESET
-    from benchmarks.study_report import BUDGET_PAIRS, LONG_METHODS, ROBUSTNESS_PAIRS, SAL_PAIRS
+    from benchmarks.study.arms import (
+        BUDGET_PAIRS,
+        IMAGE_METHODS,
+        LONG_METHODS,
+        METHODS,
+        PIXEL_CHECKS,
+        PIXEL_METHODS,
+        ROBUSTNESS_PAIRS,
+        SAL_PAIRS,
+        TITLES,
+    )
 
     arms = {a.name: a for a in ARMS}
     pairs = (*BUDGET_PAIRS, *ROBUSTNESS_PAIRS, *SAL_PAIRS)
-    named = set(LONG_METHODS) | {m for pair in pairs for m in pair}
+    named = {*LONG_METHODS, *METHODS, *IMAGE_METHODS, *PIXEL_METHODS, *PIXEL_CHECKS} | {m for p in pairs for m in p}
     assert named <= set(arms), sorted(named - set(arms))
+    assert named <= set(TITLES), sorted(named - set(TITLES))  # every reported arm has its title
     for short, long in BUDGET_PAIRS:
         a, b = arms[short], arms[long]
         assert a.agent == b.agent and {k: v for k, v in b.overrides.items() if k != "epochs"} == a.overrides

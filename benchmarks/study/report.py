@@ -1,6 +1,6 @@
 """The leaderboard's study section: MDT vs MuGIL under the study protocol, with seeds and differences.
 
-Reads the measured rows of preset ``study`` (:mod:`benchmarks.study`, one row per arm, pooled over
+Reads the measured rows of preset ``study`` (:mod:`benchmarks.study.runner`, one row per arm, pooled over
 training seeds) and renders: per suite and on average, each method's mean ± s.d. over seeds and
 its pooled rate with a Wilson interval; MuGIL − MDT with a 95% bootstrap interval
 (:func:`benchmarks.comparison.bootstrap_difference`); ``predicted``, ``oracle-fine`` or ``oracle-both`` vs ``coarse``
@@ -13,33 +13,26 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from benchmarks.comparison import BOOTSTRAP_RESAMPLES, bootstrap_difference, seed_difference, seed_spread
+from benchmarks.leaderboard import Section
 from benchmarks.results import EpisodeRecord
 from benchmarks.rows import Rate, Row
+from benchmarks.study.arms import (
+    BUDGET_PAIRS,
+    IMAGE_METHODS,
+    LONG_METHODS,
+    METHODS,
+    PIXEL_CHECKS,
+    PIXEL_METHODS,
+    PRESET,
+    ROBUSTNESS_PAIRS,
+    SAL_PAIRS,
+    TITLES,
+)
 from benchmarks.tables import markdown_table, stage_plot
 from mugil_envs.tasks.suites import EVAL_SUITES, ROBUSTNESS_SUITES, base_suite
 
-__all__ = ["BASELINE", "METHODS", "README_BEGIN", "README_END", "readme_results", "study_files", "study_section"]
+__all__ = ["OTHER_DEMOS", "README_BEGIN", "README_END", "SECTION", "readme_results", "study_files", "study_section"]
 
-PRESET = "study"
-BASELINE = "mdt"
-METHODS = ("mdt", "mugil-nosal", "mugil")
-"""The study's main arms, in table order; the others are ablations (their own tables)."""
-IMAGE_METHODS = ("mdt-rgb64", "mugil-rgb64")
-"""The 3000-step image variant's arms (one suite)."""
-PIXEL_METHODS = ("mdt-rgb", "mugil-nosal-rgb", "mugil-rgb")
-"""The pixel study's main arms: the paper's regime (images, 50 passes over the demos), in table order."""
-PIXEL_CHECKS = ("mdt-rgb-fp32", "mdt-rgb128", "mugil-rgb128", "mdt-rgb-50k", "mugil-rgb-50k")
-"""The pixel study's checks on LIBERO-Object: float32, 128 px, the ``paper`` preset's epochs."""
-LONG = "-16k"
-"""The name suffix of an arm trained for 16000 steps instead of 4000 (the same arm otherwise)."""
-LONG_METHODS = tuple(m + LONG for m in METHODS)
-"""The study's main arms trained for 16000 steps (the training-budget probe, becoming the study's budget)."""
-SAL_PAIRS = (("mugil", "mugil-nosal"), ("mugil" + LONG, "mugil-nosal" + LONG), ("mugil-rgb", "mugil-nosal-rgb"))
-"""(SAL on, SAL off) at each budget: the comparison tables' ``SAL on − off`` column."""
-BUDGET_PAIRS = tuple((m, m + LONG) for m in (*METHODS, "mugil-sal0.05", "mugil-sal0.1", "mugil-salobs"))
-"""(study arm, the same arm trained 4x longer): the training-budget table."""
-ROBUSTNESS_PAIRS = (("mdt", "mugil"), ("mdt" + LONG, "mugil" + LONG))
-"""(MDT, MuGIL) at each budget: the perturbation table's MuGIL − MDT on each variant and on its base suite."""
 OTHER_DEMOS = "(other demos)"
 """Marks a difference between arms trained on different demo sets of the suite (:attr:`Row.demos`)."""
 PLOT = "study-stagewise-{suite}.png"
@@ -48,15 +41,7 @@ LONG_PLOT = "study16k-stagewise-{suite}.png"
 """File name pattern of the 16000-step arms' stage-wise plots."""
 PIXEL_PLOT = "study-rgb-stagewise-{suite}.png"
 """File name pattern of the pixel study's stage-wise plots."""
-_NAMES = {"mdt": "MDT", "mugil-nosal": "MuGIL (mixed language)", "mugil": "MuGIL (mixed language + SAL)",
-          "mugil-sal0.05": "MuGIL (mixed language + SAL, λ = 0.05)",
-          "mugil-sal0.1": "MuGIL (mixed language + SAL, λ = 0.1)",
-          "mugil-salobs": "MuGIL (mixed language + SAL on the observation tokens)",
-          "mdt-rgb64": "MDT, 64 px agentview", "mugil-rgb64": "MuGIL, 64 px agentview",
-          "mdt-rgb": "MDT", "mugil-nosal-rgb": "MuGIL (mixed language)", "mugil-rgb": "MuGIL (mixed language + SAL)",
-          "mdt-rgb-fp32": "MDT, float32", "mdt-rgb128": "MDT, 128 px", "mugil-rgb128": "MuGIL, 128 px",
-          "mdt-rgb-50k": "MDT, 50 x 1000 steps", "mugil-rgb-50k": "MuGIL, 50 x 1000 steps"}  # fmt: skip
-_NAMES.update({m + LONG: _NAMES[m] for m, _ in BUDGET_PAIRS})
+
 
 
 def _study_rows(rows: Sequence[Row], language: str = "coarse") -> dict[str, Row]:
@@ -124,9 +109,9 @@ def _comparison_table(main: dict[str, Row], methods: Sequence[str], average: boo
     present = [m for m in methods if m in main]
     suites = _measured_suites(main, methods)
     base, others = methods[0], [m for m in present if m != methods[0]]
-    header = ["Suite", *(_NAMES[m] for m in present)]
+    header = ["Suite", *(TITLES[m] for m in present)]
     if base in main:
-        header += [f"{_NAMES[m]} − {_NAMES[base]}" for m in others]
+        header += [f"{TITLES[m]} − {TITLES[base]}" for m in others]
     sal = [(on, off) for on, off in SAL_PAIRS if on in present and off in present]
     header += ["SAL on − off"] * len(sal)
     groups = [(s, [s]) for s in suites] + ([("Avg. (4 suites)", list(EVAL_SUITES))] if average else [])
@@ -250,7 +235,7 @@ def _budget_lines(main: dict[str, Row]) -> list[str]:
             if a and b:
                 shared = _shared_seeds(main[long], main[short], s)
                 demos = "same" if _same_demos(main[long], main[short], [s], shared) else "other draw"
-                body.append([f"{_NAMES[short]} · {s}", ", ".join(map(str, shared)), demos, Rate.of(b).cell(),
+                body.append([f"{TITLES[short]} · {s}", ", ".join(map(str, shared)), demos, Rate.of(b).cell(),
                              Rate.of(a).cell(), _seed_level(main[long], main[short], s, shared)])  # fmt: skip
     if not body:
         return []
@@ -340,7 +325,7 @@ def _plot(suite: str, rows: dict[str, Row], methods: Sequence[str], budget: str)
     for m in methods:
         if m in rows and rows[m].rate(suite):
             k, rate = len(rows[m].seed_rates(suite)), rows[m].rate(suite)
-            curves.append((f"{_NAMES[m]} ({k} seed{'s' * (k != 1)}, n={rate.n}): {rate.pct:.1f}%", rows[m]))
+            curves.append((f"{TITLES[m]} ({k} seed{'s' * (k != 1)}, n={rate.n}): {rate.pct:.1f}%", rows[m]))
     return stage_plot(suite, curves, f"{suite}: stage-wise success, study protocol, {budget}")
 
 
@@ -401,3 +386,14 @@ def readme_results(rows: Sequence[Row]) -> str:
             "Wilson interval (evaluation noise only) and n. Differences: points with a 95% hierarchical bootstrap "
             "interval (training seeds, then tasks, then episodes); the paper's from its Table II.")  # fmt: skip
     return "\n".join([README_BEGIN, *parts, cell, README_END])
+
+
+SECTION = Section(
+    name="study",
+    markdown=study_section,
+    files=study_files,
+    patterns=tuple(p.replace("{suite}", "*") for p in (PLOT, LONG_PLOT, PIXEL_PLOT)),
+    readme=readme_results,
+    readme_markers=(README_BEGIN, README_END),
+)
+"""The study's part of the leaderboard, registered as the ``study`` entry point of ``mugil_bench.leaderboard``."""
