@@ -18,6 +18,7 @@ from typing import Any
 
 import torch
 
+from agents.names import LEARNED_AGENTS
 from mugil_envs.files import atomic_write
 
 __all__ = [
@@ -32,9 +33,9 @@ __all__ = [
 ]
 
 FORMAT = 1
-POLICIES = {"mdt": "agents.mdt.policy:MDTPolicy", "mugil": "agents.mugil.policy:MuGILPolicy"}
+POLICIES = {name: classes[0] for name, classes in LEARNED_AGENTS.items()}
 """Learned agent name -> policy class (imported lazily)."""
-AGENT_CLASSES = {"mdt": "agents.mdt.policy:MDTAgent", "mugil": "agents.mugil.policy:MuGILAgent"}
+AGENT_CLASSES = {name: classes[1] for name, classes in LEARNED_AGENTS.items()}
 """Learned agent name -> the :class:`~agents.base.Agent` class acting with its policy."""
 
 

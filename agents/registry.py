@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from agents.base import Agent
+from agents.names import LEARNED
 
 __all__ = ["AGENTS", "make_agent", "register"]
 
@@ -52,8 +53,8 @@ def _learned(name: str) -> Callable[..., Agent]:
     return factory
 
 
-register("mdt")(_learned("mdt"))
-register("mugil")(_learned("mugil"))
+for _name in LEARNED:
+    register(_name)(_learned(_name))
 
 
 def make_agent(spec: str, checkpoint: str | None = None, **kw) -> Agent:

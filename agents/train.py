@@ -39,6 +39,7 @@ from agents.checkpoint import agent_payload, load_checkpoint, policy_class, save
 from agents.data import DemoDataset, EpochBatchSampler, collate_batch
 from agents.language import build_vocabulary
 from agents.mdt.config import PRESETS, MDTConfig
+from agents.names import LEARNED
 from agents.optim import EMA, make_optimizer, tri_stage_factor
 from mugil_envs.files import write_bytes_atomic, write_text_atomic
 from mugil_envs.progress import progress_bar
@@ -380,7 +381,7 @@ def env_kwargs(config: MDTConfig, dataset: DemoDataset) -> dict[str, Any]:
 def main(argv: list[str] | None = None) -> int:
     """The command line (see the module docstring)."""
     parser = argparse.ArgumentParser(prog="python -m agents.train", description=__doc__.splitlines()[0])
-    parser.add_argument("--agent", required=True, choices=("mdt", "mugil"))
+    parser.add_argument("--agent", required=True, choices=LEARNED)
     parser.add_argument("--data", required=True, help="folder of *_demo.hdf5 files (LIBERO layout) or LeRobotDataset")
     parser.add_argument("--preset", choices=sorted(PRESETS), default=None, help="default: quick")
     parser.add_argument("--out", required=True, help="run folder (checkpoint, config, loss curves)")

@@ -26,15 +26,13 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from agents.names import LEARNED
 from benchmarks.pipeline import annotate_demos, checkpoint_config, expert_demos, say, train_or_reuse
 from benchmarks.results import add_output_options, resolve_outputs
 from mugil_envs.constants import PHYSICS_MODES
 from mugil_envs.tasks.suites import resolve_suites, select_tasks
 
-__all__ = ["PRESETS", "RunPreset", "checkpoint_config", "main", "run", "train_or_reuse"]
-
-LEARNED = ("mdt", "mugil")
-
+__all__ = ["PRESETS", "RunPreset", "check_requirements", "main", "parser", "run"]
 
 @dataclass(frozen=True)
 class RunPreset:
