@@ -131,38 +131,52 @@ def parse_spec(spec: str) -> tuple[str, int]:
 
 @functools.cache
 def _timed_client_class() -> type:
-    from openpi_client.websocket_client_policy import WebsocketClientPolicy
+    from openpi_client import msgpack_numpy
+    from openpi_client.base_policy import BasePolicy
 
-    class TimedClientPolicy(WebsocketClientPolicy):
-        """openpi-client's ``WebsocketClientPolicy`` whose ``infer`` waits at most ``timeout`` seconds for a reply.
+    class TimedClientPolicy(BasePolicy):
+        """An openpi policy client (openpi-client's ``BasePolicy``) whose ``infer`` waits at most ``timeout`` s.
 
-        The protocol is the parent's (``infer``: pack, send, receive, unpack; a text frame is the
-        server's traceback); only the receive is bounded (websockets' ``recv(timeout)``), which the
-        parent does not offer. Written against openpi-client 0.1.2, whose ``infer`` it mirrors.
+        The protocol is ``WebsocketClientPolicy``'s (on connect the server sends its metadata;
+        ``infer``: pack, send, receive, unpack; a text frame is the server's traceback), built from
+        openpi-client's public pieces (``BasePolicy``, ``msgpack_numpy``) and websockets'
+        ``recv(timeout)``, which ``WebsocketClientPolicy`` does not offer.
         """
 
         def __init__(self, host: str, port: int | None = None, timeout: float | None = None):
-            super().__init__(host, port)
+            import websockets.sync.client
+
+            uri = host if host.startswith("ws") else f"ws://{host}"
+            self.uri = f"{uri}:{port}" if port is not None else uri
             self.timeout = timeout
+            self.packer = msgpack_numpy.Packer()
+            self.connection = websockets.sync.client.connect(self.uri, compression=None, max_size=None)
+            self.metadata = msgpack_numpy.unpackb(self.connection.recv(timeout=timeout))
+
+        def get_server_metadata(self) -> dict:
+            """What the server sent on connect."""
+            return self.metadata
 
         def infer(self, obs: dict) -> dict:
-            from openpi_client import msgpack_numpy
-
-            self._ws.send(self._packer.pack(obs))
-            response = self._ws.recv(timeout=self.timeout)  # TimeoutError when none comes in time
+            """One request; ``TimeoutError`` when no reply comes in time."""
+            self.connection.send(self.packer.pack(obs))
+            response = self.connection.recv(timeout=self.timeout)
             if isinstance(response, str):
                 raise RuntimeError(f"Error in inference server:\n{response}")
             return msgpack_numpy.unpackb(response)
 
+        def reset(self) -> None:
+            """Nothing to reset on the client."""
+
         def close(self) -> None:
             """Close the websocket."""
-            self._ws.close()
+            self.connection.close()
 
     return TimedClientPolicy
 
 
 def timed_client(host: str, port: int | None = None, timeout: float | None = None):
-    """A connected ``TimedClientPolicy``: openpi-client's ``WebsocketClientPolicy`` with a reply timeout.
+    """A connected ``TimedClientPolicy``: openpi's websocket policy protocol with a reply timeout.
 
     The class is built on first use, as openpi-client is an optional dependency.
     """
