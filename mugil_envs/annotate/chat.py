@@ -2,9 +2,10 @@
 
 The request follows the paper: the coarse instruction, the keyframes (agentview PNGs as data
 URLs) and a text prompt, plus the gripper events and end-effector motion of each segment. The
-reply must be a JSON list with one instruction per segment. Only the standard library is used
-(``urllib``); any server speaking ``POST {url}/chat/completions`` works (OpenAI, vLLM,
-llama.cpp, Ollama's OpenAI API).
+reply must be a JSON list with one instruction per segment. Requests go through ``requests``
+with urllib3's retry policy: a refused connection, HTTP 429 and 5xx replies are retried with
+exponential backoff (honouring ``Retry-After``), :data:`RETRIES` times; any server speaking
+``POST {url}/chat/completions`` works (OpenAI, vLLM, llama.cpp, Ollama's OpenAI API).
 """
 
 from __future__ import annotations
@@ -13,13 +14,14 @@ import base64
 import json
 import os
 import re
-import urllib.error
-import urllib.request
 
 from mugil_envs.annotate.generator import SegmentRequest
 from mugil_envs.annotate.images import png_bytes
 
-__all__ = ["PROMPT", "ChatGenerator", "ChatReplyError", "build_messages", "parse_reply"]
+__all__ = ["PROMPT", "RETRIES", "ChatGenerator", "ChatReplyError", "build_messages", "parse_reply"]
+
+RETRIES = 4
+"""Retries of a request that failed to connect or got HTTP 429 / 5xx (backoff 0.5, 1, 2, 4 s)."""
 
 PROMPT = (
     "You annotate robot manipulation demonstrations with fine-grained language. A demonstration of the task "
@@ -88,14 +90,15 @@ class ChatGenerator:
         api_key: bearer token; default: the ``OPENAI_API_KEY`` environment variable, if set.
         timeout: seconds per request.
         temperature: sampling temperature (0: as deterministic as the server allows).
+        retries: retries of a transient failure (refused connection, HTTP 429 or 5xx).
+        backoff: the first retry's wait in seconds; each next one waits twice as long.
     """
 
     name = "openai"
     uses_frames = True
 
-    def __init__(
-        self, url: str, model: str, api_key: str | None = None, timeout: float = 120.0, temperature: float = 0.0
-    ):
+    def __init__(self, url: str, model: str, api_key: str | None = None, timeout: float = 120.0,
+                 temperature: float = 0.0, retries: int = RETRIES, backoff: float = 0.5):  # fmt: skip
         if not url.startswith(("http://", "https://")):
             raise ValueError(f"url must be an http(s) API base such as http://127.0.0.1:8000/v1, got {url!r}")
         self.url = url.rstrip("/") + "/chat/completions"
@@ -103,6 +106,8 @@ class ChatGenerator:
         self.api_key = api_key if api_key is not None else os.environ.get("OPENAI_API_KEY")
         self.timeout = timeout
         self.temperature = temperature
+        self.retries = retries
+        self.session = _session(retries, backoff)
 
     def generate(self, request: SegmentRequest) -> list[str]:
         """One instruction per segment of ``request``, from the endpoint."""
@@ -110,13 +115,36 @@ class ChatGenerator:
         headers = {"Content-Type": "application/json"}
         if self.api_key:
             headers["Authorization"] = f"Bearer {self.api_key}"
-        http = urllib.request.Request(self.url, data=json.dumps(body).encode(), headers=headers, method="POST")
+        import requests
+
         try:
-            with urllib.request.urlopen(http, timeout=self.timeout) as response:
-                reply = json.loads(response.read().decode())
-        except urllib.error.HTTPError as error:
-            detail = error.read().decode(errors="replace")[:500]
-            raise ChatReplyError(f"{self.url} answered HTTP {error.code}: {detail}") from error
-        except json.JSONDecodeError as error:
+            response = self.session.post(self.url, data=json.dumps(body).encode(), headers=headers,
+                                         timeout=self.timeout)  # fmt: skip
+        except requests.exceptions.RetryError as error:  # still 429 / 5xx after every retry
+            raise ChatReplyError(f"{self.url} kept failing after {self.retries} retries: {error}") from error
+        except requests.exceptions.ConnectionError as error:
+            raise ChatReplyError(f"{self.url} could not be reached after {self.retries} retries: {error}") from error
+        if response.status_code >= 400:
+            raise ChatReplyError(f"{self.url} answered HTTP {response.status_code}: {response.text[:500]}")
+        try:
+            reply = response.json()
+        except ValueError as error:
             raise ChatReplyError(f"{self.url} did not answer with JSON: {error}") from error
         return parse_reply(reply, request.num_segments)
+
+
+def _session(retries: int, backoff: float):
+    """A ``requests`` session whose POSTs are retried on refused connections and HTTP 429 / 5xx."""
+    import requests
+    from requests.adapters import HTTPAdapter
+    from urllib3.util.retry import Retry
+
+    if not isinstance(retries, int) or retries < 0:
+        raise ValueError(f"retries must be an int >= 0, got {retries!r}")
+    policy = Retry(total=retries, connect=retries, read=0, status=retries, backoff_factor=backoff,
+                   status_forcelist=(429, 500, 502, 503, 504), allowed_methods=None, respect_retry_after_header=True,
+                   raise_on_status=True)  # fmt: skip
+    session = requests.Session()
+    session.mount("http://", HTTPAdapter(max_retries=policy))
+    session.mount("https://", HTTPAdapter(max_retries=policy))
+    return session

@@ -50,8 +50,28 @@ def test_a_reply_with_the_wrong_number_of_instructions_is_refused(chat_server):
 def test_http_errors_name_the_status(chat_server):
     server = chat_server
     server.status = 500
-    with pytest.raises(ChatReplyError, match="HTTP 500"):
-        ChatGenerator(server.url, "m").generate(request_with_frames())
+    with pytest.raises(ChatReplyError, match="kept failing after 1 retries.*500"):
+        ChatGenerator(server.url, "m", retries=1, backoff=0.0).generate(request_with_frames())
+    assert len(server.requests) == 2
+    server.status = 400  # a client error is not retried
+    with pytest.raises(ChatReplyError, match="HTTP 400"):
+        ChatGenerator(server.url, "m", retries=3, backoff=0.0).generate(request_with_frames())
+    assert len(server.requests) == 3
+
+
+def test_transient_failures_are_retried(chat_server):
+    server = chat_server
+    server.reply = '["reach", "grasp", "lift"]'
+    server.status = [503, 429, 200]
+    assert ChatGenerator(server.url, "m", backoff=0.0).generate(request_with_frames()) == ["reach", "grasp", "lift"]
+    assert len(server.requests) == 3
+    import socket
+
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    with pytest.raises(ChatReplyError, match="could not be reached after 2 retries"):
+        ChatGenerator(f"http://127.0.0.1:{port}/v1", "m", retries=2, backoff=0.0).generate(request_with_frames())
 
 
 def test_reply_parsing_and_url_validation():
