@@ -29,6 +29,7 @@ run: install
 # then two pytest workers (one per core of the 2-core CI machine), a test module per worker; the slowest tests listed.
 test: install
 	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
 	$(BIN)/python -m pytest -q -x -p no:cacheprovider "tests/envs/test_physics.py::test_exact_physics_is_bit_identical_on_one_task_per_suite"
 	$(BIN)/python -m pytest -n 2 --dist loadscope --durations=15 \
 		--deselect "tests/envs/test_physics.py::test_exact_physics_is_bit_identical_on_one_task_per_suite"

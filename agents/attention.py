@@ -38,8 +38,9 @@ def precision_context(precision: str, device: torch.device | str = "cpu") -> con
     return torch.autocast(device_type, dtype=torch.bfloat16, enabled=precision == "bf16")
 
 
-def attention(q: torch.Tensor, k: torch.Tensor, v: torch.Tensor, dropout_p: float = 0.0,
-              causal: bool = False) -> torch.Tensor:  # fmt: skip
+def attention(
+    q: torch.Tensor, k: torch.Tensor, v: torch.Tensor, dropout_p: float = 0.0, causal: bool = False
+) -> torch.Tensor:
     """``softmax(q k^T / sqrt(d) + mask) v`` over ``(B, H, T, d)`` inputs; ``causal`` is SDPA's top-left mask.
 
     Dropout (``dropout_p``) acts on the attention probabilities, as in SDPA.

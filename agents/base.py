@@ -42,8 +42,9 @@ class ChunkedAgent:
     name = "chunked"
 
     def __init__(self, execute_steps: int | None = None) -> None:
-        if execute_steps is not None and (isinstance(execute_steps, bool) or not isinstance(execute_steps, int)
-                                          or execute_steps < 1):  # fmt: skip
+        if execute_steps is not None and (
+            isinstance(execute_steps, bool) or not isinstance(execute_steps, int) or execute_steps < 1
+        ):
             raise ValueError(f"execute_steps must be None (the whole chunk) or an int >= 1, got {execute_steps!r}")
         self.execute_steps = execute_steps
         self._queue: deque[np.ndarray] = deque()

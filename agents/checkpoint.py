@@ -57,9 +57,15 @@ def agent_payload(policy, vocabulary, env_kwargs: dict[str, Any], preset: str) -
     ``agent``, ``preset``, ``config``, ``policy_kwargs``, ``ema``, ``vocabulary``, ``env_kwargs``;
     training adds its optimiser state (see the module docstring).
     """
-    return {"agent": policy.name, "preset": preset, "config": policy.config.to_dict(),
-            "policy_kwargs": dict(policy.init_kwargs), "ema": policy.state_dict(),
-            "vocabulary": vocabulary.state_dict(), "env_kwargs": dict(env_kwargs)}  # fmt: skip
+    return {
+        "agent": policy.name,
+        "preset": preset,
+        "config": policy.config.to_dict(),
+        "policy_kwargs": dict(policy.init_kwargs),
+        "ema": policy.state_dict(),
+        "vocabulary": vocabulary.state_dict(),
+        "env_kwargs": dict(env_kwargs),
+    }
 
 
 def save_checkpoint(path: str | os.PathLike, payload: dict[str, Any]) -> None:
@@ -83,8 +89,13 @@ def load_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
     return payload
 
 
-def load_agent(path: str | os.PathLike, expect: str | None = None, seed: int | None = None, device: str | None = None,
-               execute_steps: int | None = None):  # fmt: skip
+def load_agent(
+    path: str | os.PathLike,
+    expect: str | None = None,
+    seed: int | None = None,
+    device: str | None = None,
+    execute_steps: int | None = None,
+):
     """An agent (:data:`AGENT_CLASSES`) acting with the checkpoint's EMA weights.
 
     Args:
@@ -104,5 +115,6 @@ def load_agent(path: str | os.PathLike, expect: str | None = None, seed: int | N
     policy.load_state_dict(payload["ema"])
     vocabulary = Vocabulary.from_state_dict(payload["vocabulary"])
     agent_cls = _import(payload["agent"], AGENT_CLASSES)
-    return agent_cls(policy, vocabulary, payload["env_kwargs"], seed=seed, device=device or "cpu",
-                     execute_steps=execute_steps)  # fmt: skip
+    return agent_cls(
+        policy, vocabulary, payload["env_kwargs"], seed=seed, device=device or "cpu", execute_steps=execute_steps
+    )

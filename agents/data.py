@@ -301,8 +301,9 @@ class EpochBatchSampler(Sampler[list[int]]):
         start_batch: index of the first batch to yield.
     """
 
-    def __init__(self, num_samples: int, batch_size: int, seed: int = 0, rank: int = 0, world: int = 1,
-                 start_batch: int = 0):  # fmt: skip
+    def __init__(
+        self, num_samples: int, batch_size: int, seed: int = 0, rank: int = 0, world: int = 1, start_batch: int = 0
+    ):
         self.per_pass = num_samples // world // batch_size
         if self.per_pass < 1:
             raise ValueError(

@@ -16,12 +16,14 @@ def make_optimizer(model: nn.Module, config) -> torch.optim.AdamW:
 
     PyTorch's ``fused=True``, on CPUs and GPUs: the same update, 3x faster than the per-op loop on a CPU.
     """
-    return torch.optim.AdamW(model.parameters(), lr=config.lr, betas=config.betas, weight_decay=config.weight_decay,
-                             fused=True)  # fmt: skip
+    return torch.optim.AdamW(
+        model.parameters(), lr=config.lr, betas=config.betas, weight_decay=config.weight_decay, fused=True
+    )
 
 
-def tri_stage_factor(step: int, total: int, phases: tuple[float, float, float], init_scale: float,
-                     final_scale: float) -> float:  # fmt: skip
+def tri_stage_factor(
+    step: int, total: int, phases: tuple[float, float, float], init_scale: float, final_scale: float
+) -> float:
     """LR multiplier at ``step`` of MDT's ``TriStageLRScheduler``.
 
     Linear warm-up from ``init_scale`` to 1 over ``phases[0] * total`` steps, hold 1 for

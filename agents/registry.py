@@ -46,8 +46,10 @@ def _learned(name: str) -> Callable[..., Agent]:
         from agents.checkpoint import load_agent
 
         if checkpoint is None:
-            raise ValueError(f"agent {name!r} needs a checkpoint: train one with "
-                             f"`python -m agents.train --agent {name} --data DIR --out DIR`")  # fmt: skip
+            raise ValueError(
+                f"agent {name!r} needs a checkpoint: train one with "
+                f"`python -m agents.train --agent {name} --data DIR --out DIR`"
+            )
         return load_agent(checkpoint, expect=name, **kw)
 
     return factory
@@ -72,6 +74,8 @@ def make_agent(spec: str, checkpoint: str | None = None, **kw) -> Agent:
         host, port = parse_spec(spec)
         return OpenpiAgent(host, port, **kw)
     if spec not in AGENTS:
-        raise ValueError(f"unknown agent {spec!r}; expected one of {sorted(AGENTS)}, sb3:PATH, openpi:HOST:PORT, "
-                         "or a plug-in's package.module:factory")  # fmt: skip
+        raise ValueError(
+            f"unknown agent {spec!r}; expected one of {sorted(AGENTS)}, sb3:PATH, openpi:HOST:PORT, "
+            "or a plug-in's package.module:factory"
+        )
     return AGENTS[spec](checkpoint, **kw)

@@ -115,8 +115,9 @@ def check_chunk(reply: Any, where: str) -> np.ndarray:
     bad = ~np.isfinite(chunk)
     if bad.any():
         rows = sorted({int(r) for r in np.nonzero(bad)[0]})
-        raise ValueError(f"{where}: expected finite 'actions', got {int(bad.sum())} NaN or inf values "
-                         f"(chunk rows {rows})")  # fmt: skip
+        raise ValueError(
+            f"{where}: expected finite 'actions', got {int(bad.sum())} NaN or inf values (chunk rows {rows})"
+        )
     return chunk
 
 
@@ -211,9 +212,18 @@ class OpenpiAgent(ChunkedAgent):
 
     name = "openpi"
 
-    def __init__(self, host: str = "localhost", port: int = 8000, execute_steps: int = 5, image_size: int = 224,
-                 camera_size: int = 256, image_flip: str = OPENPI_FLIP, privileged: bool = False,
-                 connect_timeout: float = 30.0, request_timeout: float | None = 120.0):  # fmt: skip
+    def __init__(
+        self,
+        host: str = "localhost",
+        port: int = 8000,
+        execute_steps: int = 5,
+        image_size: int = 224,
+        camera_size: int = 256,
+        image_flip: str = OPENPI_FLIP,
+        privileged: bool = False,
+        connect_timeout: float = 30.0,
+        request_timeout: float | None = 120.0,
+    ):
         super().__init__(execute_steps)
         if image_flip not in C.IMAGE_FLIPS:
             raise ValueError(f"image_flip must be one of {C.IMAGE_FLIPS}, got {image_flip!r}")
@@ -225,8 +235,12 @@ class OpenpiAgent(ChunkedAgent):
         if request_timeout is not None and not float(request_timeout) > 0:
             raise ValueError(f"request_timeout must be > 0 seconds or None, got {request_timeout!r}")
         self.request_timeout = None if request_timeout is None else float(request_timeout)
-        self.env_kwargs = {"obs_mode": "rgb+state" if privileged else "rgb", "cameras": ["agentview", "eye_in_hand"],
-                           "image_flip": image_flip, "camera_size": int(camera_size)}  # fmt: skip
+        self.env_kwargs = {
+            "obs_mode": "rgb+state" if privileged else "rgb",
+            "cameras": ["agentview", "eye_in_hand"],
+            "image_flip": image_flip,
+            "camera_size": int(camera_size),
+        }
         self.server_metadata: dict[str, Any] | None = None
         self._client = None
 
@@ -268,8 +282,10 @@ class OpenpiAgent(ChunkedAgent):
         if self.privileged and C.OBS_STATE not in obs:
             missing.append(C.OBS_STATE)
         if missing:
-            raise ValueError(f"{self.name}: observation lacks {missing} (build the env with agent.env_kwargs = "
-                             f"{self.env_kwargs}), got keys {sorted(obs)}")  # fmt: skip
+            raise ValueError(
+                f"{self.name}: observation lacks {missing} (build the env with agent.env_kwargs = "
+                f"{self.env_kwargs}), got keys {sorted(obs)}"
+            )
         element = {
             IMAGE_KEY: to_openpi_frame(obs[C.OBS_AGENTVIEW], self.image_flip, self.image_size),
             WRIST_KEY: to_openpi_frame(obs[C.OBS_WRIST], self.image_flip, self.image_size),
@@ -291,12 +307,15 @@ class OpenpiAgent(ChunkedAgent):
             reply = client.infer(element)
         except TimeoutError as e:
             self.close()
-            raise ConnectionError(f"{self.name}: the policy server at {self.address} sent no reply within "
-                                  f"{self.request_timeout:g} s (request_timeout)") from e  # fmt: skip
+            raise ConnectionError(
+                f"{self.name}: the policy server at {self.address} sent no reply within "
+                f"{self.request_timeout:g} s (request_timeout)"
+            ) from e
         except ConnectionClosed as e:
             self._client = None
-            raise ConnectionError(f"{self.name}: the policy server at {self.address} closed the connection "
-                                  f"({e}); is it still running?") from e  # fmt: skip
+            raise ConnectionError(
+                f"{self.name}: the policy server at {self.address} closed the connection ({e}); is it still running?"
+            ) from e
         except RuntimeError as e:  # openpi's convention: the server's traceback as a text frame
             self._client = None
             raise RuntimeError(f"{self.name}: the policy server at {self.address} failed: {e}") from e

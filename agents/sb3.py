@@ -77,8 +77,10 @@ class SB3Agent(ChunkedAgent):
             return {k: np.asarray(obs[k]) for k in space.spaces}
         flat = np.concatenate([np.asarray(obs[k], np.float32).ravel() for k in _LOW_DIM_ORDER if k in obs])
         if flat.shape != space.shape:
-            raise ValueError(f"{self.name}: the model observes a Box of shape {space.shape}; concat of "
-                             f"{[k for k in _LOW_DIM_ORDER if k in obs]} has shape {flat.shape}")  # fmt: skip
+            raise ValueError(
+                f"{self.name}: the model observes a Box of shape {space.shape}; concat of "
+                f"{[k for k in _LOW_DIM_ORDER if k in obs]} has shape {flat.shape}"
+            )
         return flat
 
     def predict_action_chunk(self, obs: dict[str, np.ndarray], language: str) -> np.ndarray:

@@ -90,9 +90,13 @@ class AgentPolicy:
     def metadata(self) -> dict[str, Any]:
         """What the server sends first."""
         config = getattr(getattr(self.agent, "policy", None), "config", None)
-        return {"agent": self.agent.name, "action_horizon": getattr(config, "chunk", None),
-                "execute_steps": getattr(self.agent, "execute_steps", None), "env_kwargs": self.env_kwargs,
-                "observation_keys": self.observation_keys}  # fmt: skip
+        return {
+            "agent": self.agent.name,
+            "action_horizon": getattr(config, "chunk", None),
+            "execute_steps": getattr(self.agent, "execute_steps", None),
+            "env_kwargs": self.env_kwargs,
+            "observation_keys": self.observation_keys,
+        }
 
     def observation(self, element: Any) -> tuple[dict[str, np.ndarray], str]:
         """An openpi observation dict as our observation and instruction; :class:`ObservationError` if it cannot."""
@@ -102,10 +106,13 @@ class AgentPolicy:
         if missing:
             hint = ""
             if self.needs_state:
-                hint = (f" (a state checkpoint: openpi's {STATE_KEY} holds neither our privileged state nor the joint "
-                        f"positions; send them as {MUGIL_STATE_KEY} and {MUGIL_PROPRIO_KEY})")  # fmt: skip
-            raise ObservationError(f"{self.agent.name}: the observation lacks {missing}{hint}; got keys "
-                                   f"{sorted(map(str, element))}")  # fmt: skip
+                hint = (
+                    f" (a state checkpoint: openpi's {STATE_KEY} holds neither our privileged state nor the joint "
+                    f"positions; send them as {MUGIL_STATE_KEY} and {MUGIL_PROPRIO_KEY})"
+                )
+            raise ObservationError(
+                f"{self.agent.name}: the observation lacks {missing}{hint}; got keys {sorted(map(str, element))}"
+            )
         prompt = element[PROMPT_KEY]
         if not isinstance(prompt, str):
             raise ObservationError(f"{PROMPT_KEY!r} must be a string, got {type(prompt).__name__}")
@@ -116,8 +123,10 @@ class AgentPolicy:
             except (TypeError, ValueError) as e:
                 raise ObservationError(f"{CAMERA_OPENPI_KEYS[camera]!r}: {e}") from e
             obs[C.CAMERA_KEYS[camera]] = frame
-        for key, ours, dim in ((MUGIL_PROPRIO_KEY, C.OBS_PROPRIO, C.PROPRIO_DIM), (MUGIL_STATE_KEY, C.OBS_STATE,
-                                                                                   C.STATE_DIM)):  # fmt: skip
+        for key, ours, dim in (
+            (MUGIL_PROPRIO_KEY, C.OBS_PROPRIO, C.PROPRIO_DIM),
+            (MUGIL_STATE_KEY, C.OBS_STATE, C.STATE_DIM),
+        ):
             if key in element:
                 value = np.array(element[key], np.float32)  # a copy: unpacked arrays are read-only
                 if value.shape != (dim,):
@@ -151,8 +160,9 @@ class PolicyServer:
         self._server = ws_serve(self._handle, host, port, compression=None, max_size=None)
         self.host = host
         self.port = int(self._server.socket.getsockname()[1])
-        self._thread = threading.Thread(target=self._server.serve_forever, name=f"policy-server-{self.port}",
-                                        daemon=True)  # fmt: skip
+        self._thread = threading.Thread(
+            target=self._server.serve_forever, name=f"policy-server-{self.port}", daemon=True
+        )
         self._thread.start()
 
     @property
@@ -206,8 +216,9 @@ class PolicyServer:
         self.stop()
 
 
-def serve(agent: Any, host: str = "127.0.0.1", port: int = 8000,
-          metadata: dict[str, Any] | None = None) -> PolicyServer:  # fmt: skip
+def serve(
+    agent: Any, host: str = "127.0.0.1", port: int = 8000, metadata: dict[str, Any] | None = None
+) -> PolicyServer:
     """Serve ``agent`` on a background thread; ``port=0`` picks a free port (``server.port``).
 
     ``agent`` is one of ours (``predict_action_chunk``), served through :class:`AgentPolicy`, or an

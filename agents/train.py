@@ -161,8 +161,10 @@ def train(
     if resume:
         payload = load_checkpoint(out / CHECKPOINT)
         if payload["agent"] != agent or (preset is not None and preset != payload["preset"]):
-            raise ValueError(f"{out}: the checkpoint is a {payload['agent']} / {payload['preset']} run, "
-                             f"asked to resume {agent} / {preset}")  # fmt: skip
+            raise ValueError(
+                f"{out}: the checkpoint is a {payload['agent']} / {payload['preset']} run, "
+                f"asked to resume {agent} / {preset}"
+            )
         preset = payload["preset"]
         stored = cls.config_class.from_dict(payload["config"]).to_dict()
         if overrides.get("steps_per_epoch") == 0:  # "one pass over the data": the run resolved it when it started
@@ -178,11 +180,29 @@ def train(
     if threads or dev.type == "cpu":
         torch.set_num_threads(threads or 1)
     if config.precision == "bf16" and dev.type == "cpu" and not cpu_has_bf16() and rank == 0:
-        print("warning: precision='bf16' on a CPU without avx512_bf16 or amx_bf16 is emulated, and slower than "
-              "fp32; --set precision=fp32 trains the same model in float32", flush=True)
+        print(
+            "warning: precision='bf16' on a CPU without avx512_bf16 or amx_bf16 is emulated, and slower than "
+            "fp32; --set precision=fp32 trains the same model in float32",
+            flush=True,
+        )
     try:
-        job = _Job(agent, cls, config, preset, Path(data), out, payload, rank, world, dev, cache_dir, log_every,
-                   save_every, progress, save_seconds)  # fmt: skip
+        job = _Job(
+            agent,
+            cls,
+            config,
+            preset,
+            Path(data),
+            out,
+            payload,
+            rank,
+            world,
+            dev,
+            cache_dir,
+            log_every,
+            save_every,
+            progress,
+            save_seconds,
+        )
         return _run(job)
     finally:
         if world > 1:
@@ -248,8 +268,10 @@ def _build(job: _Job) -> _State:
     config = job.config = config.for_data(len(dataset))  # steps_per_epoch = 0: one pass over these samples
     job.log_every = job.log_every or max(1, min(50, config.steps_per_epoch // 4))
     job.save_every = job.save_every or config.steps_per_epoch
-    job.say(f"data: {len(dataset)} samples, {len(dataset.tasks)} tasks, {len(dataset.demo_lengths)} demos from "
-            f"{len(dataset.files)} files in {dataset.load_seconds:.1f} s")  # fmt: skip
+    job.say(
+        f"data: {len(dataset)} samples, {len(dataset.tasks)} tasks, {len(dataset.demo_lengths)} demos from "
+        f"{len(dataset.files)} files in {dataset.load_seconds:.1f} s"
+    )
     for turn in range(2):  # rank 0 embeds (and caches) the vocabulary first; the others read its cache
         if (job.rank == 0) == (turn == 0):
             vocabulary = build_vocabulary(dataset.texts, config.language_encoder, job.cache_dir)
@@ -268,8 +290,10 @@ def _build(job: _Job) -> _State:
     ema = EMA(policy, config.ema_max_decay)
     optimizer = make_optimizer(policy, config)
     max_steps = config.max_steps
-    schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda s: tri_stage_factor(
-        s, max_steps, config.lr_phases, config.lr_init_scale, config.lr_final_scale))  # fmt: skip
+    schedule = torch.optim.lr_scheduler.LambdaLR(
+        optimizer,
+        lambda s: tri_stage_factor(s, max_steps, config.lr_phases, config.lr_init_scale, config.lr_final_scale),
+    )
     step, history, window = 0, [], {}
     if payload is not None:
         policy.load_state_dict(payload["model"])
@@ -286,8 +310,9 @@ def _batches(job: _Job, state: _State) -> Iterator[dict[str, torch.Tensor]]:
     config, dataset, step, rank = job.config, state.dataset, state.step, job.rank
     torch.manual_seed(config.seed + 1_000 * rank + 7_919 * step)  # noise, masks, shifts: fresh per rank and resume
     dataset.generator.manual_seed(config.seed + 1_000 * rank + 7_919 * step + 1)
-    sampler = EpochBatchSampler(len(dataset), config.batch_size // job.world, config.seed, rank, job.world,
-                                start_batch=step)  # fmt: skip
+    sampler = EpochBatchSampler(
+        len(dataset), config.batch_size // job.world, config.seed, rank, job.world, start_batch=step
+    )
     batches = iter(
         DataLoader(dataset, batch_sampler=sampler, collate_fn=collate_batch, pin_memory=job.device.type == "cuda")
     )
@@ -312,8 +337,13 @@ def _loop(job: _Job, state: _State) -> None:
     window = state.window
     data_time = step_time = 0.0
     saved = time.monotonic()
-    bar = progress_bar(total=config.max_steps, initial=state.step, desc=f"{job.agent} {job.preset}",
-                   disable=job.rank != 0 or not job.progress, dynamic_ncols=True)  # fmt: skip
+    bar = progress_bar(
+        total=config.max_steps,
+        initial=state.step,
+        desc=f"{job.agent} {job.preset}",
+        disable=job.rank != 0 or not job.progress,
+        dynamic_ncols=True,
+    )
     policy.train()
     while state.step < config.max_steps:
         t0 = time.perf_counter()
@@ -333,10 +363,14 @@ def _loop(job: _Job, state: _State) -> None:
         bar.update(1)
         if state.step % job.log_every == 0 or state.step == config.max_steps:
             n = len(window["loss"])
-            row = {"step": state.step, "epoch": state.step / config.steps_per_epoch, "lr": schedule.get_last_lr()[0],
-                   **{k: sum(v) / len(v) for k, v in window.items()},
-                   "samples_per_s": n * config.batch_size / max(step_time, 1e-9),
-                   "data_share": data_time / max(step_time, 1e-9)}  # fmt: skip
+            row = {
+                "step": state.step,
+                "epoch": state.step / config.steps_per_epoch,
+                "lr": schedule.get_last_lr()[0],
+                **{k: sum(v) / len(v) for k, v in window.items()},
+                "samples_per_s": n * config.batch_size / max(step_time, 1e-9),
+                "data_share": data_time / max(step_time, 1e-9),
+            }
             state.history.append(row)
             window.clear()
             data_time = step_time = 0.0
@@ -359,15 +393,25 @@ def _loop(job: _Job, state: _State) -> None:
 
 def _save(job: _Job, state: _State) -> None:
     dataset = state.dataset
-    save_checkpoint(job.out / CHECKPOINT, {
-        **agent_payload(state.ema.module, state.vocabulary, env_kwargs(job.config, dataset), job.preset),
-        "model": state.policy.state_dict(), "optimizer": state.optimizer.state_dict(),
-        "scheduler": state.schedule.state_dict(), "step": state.step, "history": state.history,
-        "rng": {"torch": torch.get_rng_state(), "data": dataset.generator.get_state()},
-        "window": {k: list(v) for k, v in state.window.items()},
-        "data": {"path": str(job.data), "files": [str(f) for f in dataset.files], "samples": len(dataset),
-                 "initial_states": sorted(dataset.initial_states)},
-    })  # fmt: skip
+    save_checkpoint(
+        job.out / CHECKPOINT,
+        {
+            **agent_payload(state.ema.module, state.vocabulary, env_kwargs(job.config, dataset), job.preset),
+            "model": state.policy.state_dict(),
+            "optimizer": state.optimizer.state_dict(),
+            "scheduler": state.schedule.state_dict(),
+            "step": state.step,
+            "history": state.history,
+            "rng": {"torch": torch.get_rng_state(), "data": dataset.generator.get_state()},
+            "window": {k: list(v) for k, v in state.window.items()},
+            "data": {
+                "path": str(job.data),
+                "files": [str(f) for f in dataset.files],
+                "samples": len(dataset),
+                "initial_states": sorted(dataset.initial_states),
+            },
+        },
+    )
 
 
 def env_kwargs(config: MDTConfig, dataset: DemoDataset) -> dict[str, Any]:
@@ -388,20 +432,37 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config field")
     parser.add_argument("--device", default=None, help="cpu | cuda | cuda:1 (default: cuda if available)")
-    parser.add_argument("--cache-dir", default=None,
-                        help="language-embedding cache (default $MUGIL_CACHE/language, else "
-                             "~/.cache/mugil_bench/language)")
+    parser.add_argument(
+        "--cache-dir",
+        default=None,
+        help="language-embedding cache (default $MUGIL_CACHE/language, else ~/.cache/mugil_bench/language)",
+    )
     parser.add_argument("--log-every", type=int, default=None)
     parser.add_argument("--save-every", type=int, default=None, help="steps between checkpoints (default: an epoch)")
-    parser.add_argument("--save-seconds", type=float, default=SAVE_SECONDS,
-                        help="also save once this much wall time has passed since the last save (0: never)")
+    parser.add_argument(
+        "--save-seconds",
+        type=float,
+        default=SAVE_SECONDS,
+        help="also save once this much wall time has passed since the last save (0: never)",
+    )
     parser.add_argument("--threads", type=int, default=None, help="torch intra-op threads (default on a CPU: 1)")
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
     args = parser.parse_args(argv)
-    train(args.agent, args.data, args.out, preset=args.preset, overrides=parse_overrides(args.set),
-          resume=args.resume, device=args.device, cache_dir=args.cache_dir, log_every=args.log_every,
-          save_every=args.save_every, progress=not args.no_progress, threads=args.threads,
-          save_seconds=args.save_seconds or None)  # fmt: skip
+    train(
+        args.agent,
+        args.data,
+        args.out,
+        preset=args.preset,
+        overrides=parse_overrides(args.set),
+        resume=args.resume,
+        device=args.device,
+        cache_dir=args.cache_dir,
+        log_every=args.log_every,
+        save_every=args.save_every,
+        progress=not args.no_progress,
+        threads=args.threads,
+        save_seconds=args.save_seconds or None,
+    )
     return 0
 
 

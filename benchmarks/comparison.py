@@ -69,9 +69,7 @@ def bootstrap_difference(
     """
     tasks_a, tasks_b = _by_task(a), _by_task(b)
     if not tasks_a or set(tasks_a) != set(tasks_b):
-        raise ValueError(
-            f"both methods need episodes of the same tasks, got {sorted(tasks_a)} and {sorted(tasks_b)}"
-        )
+        raise ValueError(f"both methods need episodes of the same tasks, got {sorted(tasks_a)} and {sorted(tasks_b)}")
     suites = sorted({s for s, _ in tasks_a})
     rng = np.random.default_rng(seed)
     point = 0.0
@@ -93,8 +91,9 @@ def bootstrap_difference(
     return float(point), float(low), float(high)
 
 
-def _seed_table(seeds: Mapping[Any, Sequence[EpisodeRecord]], suite: str,
-                tasks: list[tuple[str, int]]) -> tuple[np.ndarray, list]:  # fmt: skip
+def _seed_table(
+    seeds: Mapping[Any, Sequence[EpisodeRecord]], suite: str, tasks: list[tuple[str, int]]
+) -> tuple[np.ndarray, list]:
     """``(S, K, E)`` successes of one method's seeds on ``suite``'s ``tasks`` and the episode keys of each task."""
     table, keys = [], None
     # by training seed, not by the order the result files were read in: a renamed file moves no draw
@@ -107,8 +106,9 @@ def _seed_table(seeds: Mapping[Any, Sequence[EpisodeRecord]], suite: str,
             raise ValueError(f"seed {seed!r} has episodes of tasks {sorted(by_task)} on {suite}, expected {tasks}")
         these = [sorted(by_task[t]) for t in tasks]
         if len({len(k) for k in these}) != 1 or (keys is not None and these != keys):
-            raise ValueError(f"the seeds of a method need the same episodes on every task of {suite} "
-                             f"(seed {seed!r} differs)")  # fmt: skip
+            raise ValueError(
+                f"the seeds of a method need the same episodes on every task of {suite} (seed {seed!r} differs)"
+            )
         keys = these
         table.append([[by_task[t][k] for k in ks] for t, ks in zip(tasks, these, strict=True)])
     return np.asarray(table), keys

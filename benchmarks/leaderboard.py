@@ -74,10 +74,13 @@ def sections() -> tuple[Section, ...]:
     for point in sorted(entry_points(group=SECTION_GROUP), key=lambda p: p.name):
         section = point.load()
         if not isinstance(section, Section):
-            raise TypeError(f"entry point {point.name} = {point.value} must be a benchmarks.leaderboard.Section, "
-                            f"got {type(section).__name__}")  # fmt: skip
+            raise TypeError(
+                f"entry point {point.name} = {point.value} must be a benchmarks.leaderboard.Section, "
+                f"got {type(section).__name__}"
+            )
         found.append(section)
     return tuple(found)
+
 
 # --- rendering ------------------------------------------------------------------------------
 
@@ -225,8 +228,9 @@ def _runs_table(results: Sequence[RunResult]) -> str:
     return markdown_table(["Run", "Agent", "Preset", "Episodes", "Commit", "Hardware", "Finished"], body)
 
 
-def build(results: Sequence[RunResult], results_link: str = "results",
-          extra: Sequence[Section] | None = None) -> dict[str, str | bytes]:  # fmt: skip
+def build(
+    results: Sequence[RunResult], results_link: str = "results", extra: Sequence[Section] | None = None
+) -> dict[str, str | bytes]:
     """Every leaderboard file from ``results``: ``{file name: text or PNG bytes}`` (pure).
 
     Args:
@@ -285,8 +289,9 @@ def build(results: Sequence[RunResult], results_link: str = "results",
     return files
 
 
-def write(files: dict[str, str | bytes], out_dir: str | os.PathLike,
-          extra: Sequence[Section] | None = None) -> list[Path]:  # fmt: skip
+def write(
+    files: dict[str, str | bytes], out_dir: str | os.PathLike, extra: Sequence[Section] | None = None
+) -> list[Path]:
     """Write ``files`` into ``out_dir`` atomically and delete generated files no longer produced."""
     out = Path(out_dir)
     patterns = (*_GENERATED_PATTERNS, *(p for s in (sections() if extra is None else extra) for p in s.patterns))
@@ -303,8 +308,9 @@ def write(files: dict[str, str | bytes], out_dir: str | os.PathLike,
     return written
 
 
-def write_readme(results: Sequence[RunResult], readme: str | os.PathLike,
-                 extra: Sequence[Section] | None = None) -> Path:  # fmt: skip
+def write_readme(
+    results: Sequence[RunResult], readme: str | os.PathLike, extra: Sequence[Section] | None = None
+) -> Path:
     """Replace each section's block of ``readme`` (between its markers) with the section's text for ``results``."""
     path = Path(readme)
     text = path.read_text()
@@ -325,9 +331,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.leaderboard", description=__doc__.splitlines()[0])
     parser.add_argument("--results", default="leaderboard/results", help="folder of result JSON files")
     parser.add_argument("--out", default="leaderboard", help="folder for README.md, <suite>.md and plots")
-    parser.add_argument("--readme", default=None,
-                        help="a README whose study results block to regenerate (default: README.md when --results "
-                             "is the project's leaderboard/results, else none)")
+    parser.add_argument(
+        "--readme",
+        default=None,
+        help="a README whose study results block to regenerate (default: README.md when --results "
+        "is the project's leaderboard/results, else none)",
+    )
     args = parser.parse_args(argv)
     results = load_results(args.results)
     link = os.path.relpath(Path(args.results).resolve(), Path(args.out).resolve())

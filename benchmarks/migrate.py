@@ -53,11 +53,19 @@ def old_spec(data: dict[str, Any]) -> dict[str, Any] | None:
         range(len(env_keys) + 1),
     ):
         for keys in itertools.combinations(env_keys, n):
-            spec = {"agent": {"target": agent["target"], "kwargs": agent["kwargs"], "label": label},
-                    "suites": suites, "task_ids": tasks, "rollouts": protocol["rollouts_per_task"],
-                    "seed": data["seeds"]["seed"], "language": protocol["language"], "max_steps": max_steps,
-                    "settle_steps": protocol["settle_steps"], "env_kwargs": {k: env[k] for k in keys},
-                    "preset": data["preset"], "config": data["config"]}  # fmt: skip
+            spec = {
+                "agent": {"target": agent["target"], "kwargs": agent["kwargs"], "label": label},
+                "suites": suites,
+                "task_ids": tasks,
+                "rollouts": protocol["rollouts_per_task"],
+                "seed": data["seeds"]["seed"],
+                "language": protocol["language"],
+                "max_steps": max_steps,
+                "settle_steps": protocol["settle_steps"],
+                "env_kwargs": {k: env[k] for k in keys},
+                "preset": data["preset"],
+                "config": data["config"],
+            }
             if _old_identity(spec) == data["identity"]:
                 return spec
     return None
@@ -86,8 +94,13 @@ def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(prog="python -m benchmarks.migrate", description=__doc__.split("\n\n")[0])
     p.add_argument("files", nargs="+", type=Path, help="result files (<run_id>.json)")
     p.add_argument("--write", action="store_true", help="write the migrated files (default: only say what changes)")
-    p.add_argument("--references", nargs="*", type=Path, default=[],
-                   help="text files in which to replace each old run id by its new one (with --write)")  # fmt: skip
+    p.add_argument(
+        "--references",
+        nargs="*",
+        type=Path,
+        default=[],
+        help="text files in which to replace each old run id by its new one (with --write)",
+    )
     args = p.parse_args(argv)
     renames: dict[str, str] = {}
     for path in args.files:

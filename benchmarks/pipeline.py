@@ -20,16 +20,18 @@ def say(message: str) -> None:
     print(f"[{time.strftime('%H:%M:%S')}] {message}", flush=True)
 
 
-def expert_demos(tasks, folder: Path, per_task: int, size: int, render_quality: str, workers: int,
-                 cameras: tuple[str, ...] = ()) -> Path:  # fmt: skip
+def expert_demos(
+    tasks, folder: Path, per_task: int, size: int, render_quality: str, workers: int, cameras: tuple[str, ...] = ()
+) -> Path:
     """Generate (or finish generating) ``per_task`` expert demos of each task in ``folder``; returns it.
 
     Raises ``RuntimeError`` naming every task whose generation failed.
     """
     from mugil_envs.demos.generate import generate_tasks
 
-    results = generate_tasks(list(tasks), folder, per_task, size=size, render_quality=render_quality, workers=workers,
-                             cameras=cameras)  # fmt: skip
+    results = generate_tasks(
+        list(tasks), folder, per_task, size=size, render_quality=render_quality, workers=workers, cameras=cameras
+    )
     failed = [f"{s} task {i}: {r['error']}" for s, i, r in results if "error" in r]
     if failed:
         raise RuntimeError("demo generation failed for " + "; ".join(failed))
@@ -44,8 +46,14 @@ def annotate_demos(data: Path, folder: Path, progress: bool = True) -> list[dict
     return annotate_dir(data, folder, TemplateGenerator(), progress=progress)
 
 
-def train_or_reuse(agent: str, train_preset: str, data: Path, folder: Path, overrides: dict[str, Any] | None = None,
-                   progress: bool = True) -> Path:  # fmt: skip
+def train_or_reuse(
+    agent: str,
+    train_preset: str,
+    data: Path,
+    folder: Path,
+    overrides: dict[str, Any] | None = None,
+    progress: bool = True,
+) -> Path:
     """The checkpoint of ``folder``: reused when finished, else trained (resuming a partial one)."""
     from agents.checkpoint import load_checkpoint, policy_class
     from agents.train import CHECKPOINT, train
@@ -60,13 +68,18 @@ def train_or_reuse(agent: str, train_preset: str, data: Path, folder: Path, over
         say(f"train: resuming {checkpoint} at step {payload['step']} of {total}")
     else:
         say(f"train: {agent} ({train_preset}) on {data} -> {folder}")
-    return train(agent, data, folder, preset=train_preset, overrides=overrides, resume=checkpoint.exists(),
-                 progress=progress)  # fmt: skip
+    return train(
+        agent, data, folder, preset=train_preset, overrides=overrides, resume=checkpoint.exists(), progress=progress
+    )
 
 
 def checkpoint_config(checkpoint: Path, payload: dict[str, Any]) -> dict[str, Any]:
     """The config echo of a learned agent's result: its training config, preset, digest and training data's starts."""
     from mugil_envs.files import file_sha256
 
-    return {**payload["config"], "train_preset": payload["preset"], "checkpoint_sha256": file_sha256(checkpoint),
-            "train_initial_states": payload.get("data", {}).get("initial_states", ["unrecorded"])}  # fmt: skip
+    return {
+        **payload["config"],
+        "train_preset": payload["preset"],
+        "checkpoint_sha256": file_sha256(checkpoint),
+        "train_initial_states": payload.get("data", {}).get("initial_states", ["unrecorded"]),
+    }

@@ -29,8 +29,12 @@ def _versions() -> str:
 def main(argv: list[str] | None = None) -> None:
     """CLI: the failure table of the suites' tasks over their first init states, as Markdown."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--suite", default="eval", help=f"one of {list(SUITES)}, 'eval' (the four), 'all', a "
-                        "robustness variant, 'pro' (every variant) or 'pro:<suite>'")  # fmt: skip
+    parser.add_argument(
+        "--suite",
+        default="eval",
+        help=f"one of {list(SUITES)}, 'eval' (the four), 'all', a "
+        "robustness variant, 'pro' (every variant) or 'pro:<suite>'",
+    )
     parser.add_argument("--tasks", type=int, nargs="*", help="task ids of every suite (default: all)")
     parser.add_argument("--init-states", type=int, default=50, help="init states 0..N-1 of every task")
     parser.add_argument("--strict", action="store_true", help="LIBERO's literal check of placement zones")
@@ -39,8 +43,11 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     suites = {"eval": EVAL_SUITES, "all": SUITES}.get(args.suite) or resolve_suites(args.suite)  # ValueError if unknown
     robustness = all(s in ROBUSTNESS_SUITES for s in suites)
-    tasks = [get_task(suite, i) for suite in suites
-             for i in (args.tasks if args.tasks is not None else range(len(suite_tasks(suite))))]  # fmt: skip
+    tasks = [
+        get_task(suite, i)
+        for suite in suites
+        for i in (args.tasks if args.tasks is not None else range(len(suite_tasks(suite))))
+    ]
     if args.init_states <= 0:
         parser.error(f"--init-states must be positive, got {args.init_states}")
     start = time.perf_counter()
@@ -75,15 +82,18 @@ def main(argv: list[str] | None = None) -> None:
         "",
         "| suite | task | init state | failing atoms |",
         "|---|---|---|---|",
-        *(f"| {t.suite} | {t.index} | {j} | {', '.join('`' + ' '.join(a) + '`' for a in atoms)} |"
-          for t, j, atoms in failures),
-    ]  # fmt: skip
+        *(
+            f"| {t.suite} | {t.index} | {j} | {', '.join('`' + ' '.join(a) + '`' for a in atoms)} |"
+            for t, j, atoms in failures
+        ),
+    ]
     print("\n".join(lines))
     if args.write:
         from benchmarks.perf.report import write_report
 
-        name, title = ("premises_robustness", "Robustness-suite premises") if robustness else ("premises",
-                                                                                             "Task premises")
+        name, title = (
+            ("premises_robustness", "Robustness-suite premises") if robustness else ("premises", "Task premises")
+        )
         if args.physics != "exact":
             name, title = f"{name}_{args.physics}", f"{title} ({args.physics} physics)"
         write_report(name, f"{title} after reset and settling", "\n".join(lines))

@@ -392,13 +392,20 @@ def _gpus() -> list[str]:
 
 def add_output_options(parser) -> None:
     """``--results``, ``--leaderboard`` and ``--publish`` on an ``argparse`` parser (see :func:`resolve_outputs`)."""
-    parser.add_argument("--results", default=None,
-                        help=f"folder of result files (default {LOCAL_RESULTS}; with --publish {PUBLISHED_RESULTS})")
-    parser.add_argument("--leaderboard", default=None,
-                        help=f"folder of the generated leaderboard (default {LOCAL_LEADERBOARD}; with --publish "
-                             f"{PUBLISHED_LEADERBOARD})")  # fmt: skip
-    parser.add_argument("--publish", action="store_true",
-                        help="write into the project's tracked leaderboard/ (the published results)")
+    parser.add_argument(
+        "--results",
+        default=None,
+        help=f"folder of result files (default {LOCAL_RESULTS}; with --publish {PUBLISHED_RESULTS})",
+    )
+    parser.add_argument(
+        "--leaderboard",
+        default=None,
+        help=f"folder of the generated leaderboard (default {LOCAL_LEADERBOARD}; with --publish "
+        f"{PUBLISHED_LEADERBOARD})",
+    )
+    parser.add_argument(
+        "--publish", action="store_true", help="write into the project's tracked leaderboard/ (the published results)"
+    )
 
 
 def resolve_outputs(args) -> None:

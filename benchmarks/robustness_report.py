@@ -68,8 +68,15 @@ def robustness_section(rows: Sequence[Row]) -> list[str]:
     body = []
     for variant in variants:
         for row, base, perturbed in _measured(rows, variant):
-            body.append([f"[{variant}]({variant}.md)", row.name, Rate.of(base).cell(), Rate.of(perturbed).cell(),
-                         _drop(base, perturbed)])  # fmt: skip
+            body.append(
+                [
+                    f"[{variant}]({variant}.md)",
+                    row.name,
+                    Rate.of(base).cell(),
+                    Rate.of(perturbed).cell(),
+                    _drop(base, perturbed),
+                ]
+            )
     return [
         "## Robustness (LIBERO-PRO perturbations)",
         "",

@@ -34,6 +34,7 @@ from mugil_envs.tasks.suites import resolve_suites, select_tasks
 
 __all__ = ["PRESETS", "RunPreset", "check_requirements", "main", "parser", "run"]
 
+
 @dataclass(frozen=True)
 class RunPreset:
     """What one preset runs. Sizes were chosen by measurement on a 2-core CPU (README "Presets").
@@ -64,16 +65,34 @@ class RunPreset:
 
 
 PRESETS = {
-    "smoke": RunPreset("LIBERO-Object", (0,), demos_per_task=2, image_size=32, render_quality="fast",
-                       train_preset="smoke", rollouts=2),
+    "smoke": RunPreset(
+        "LIBERO-Object", (0,), demos_per_task=2, image_size=32, render_quality="fast", train_preset="smoke", rollouts=2
+    ),
     # The study's protocol on one suite (benchmarks.study): 20 state-only demos (the quick policy reads privileged
     # state) and 20 rollouts per task.
-    "quick": RunPreset("LIBERO-Object", None, demos_per_task=20, image_size=32, render_quality="fast",
-                       train_preset="quick", rollouts=20, cameras=()),
+    "quick": RunPreset(
+        "LIBERO-Object",
+        None,
+        demos_per_task=20,
+        image_size=32,
+        render_quality="fast",
+        train_preset="quick",
+        rollouts=20,
+        cameras=(),
+    ),
     # The paper's protocol: 20 demos and 20 rollouts per task, MDT/MoDE's 520 steps and 5 settle steps.
-    "paper": RunPreset("all", None, demos_per_task=20, image_size=128, render_quality="full",
-                       train_preset="paper", rollouts=20, max_steps=520, settle_steps=5),
-}  # fmt: skip
+    "paper": RunPreset(
+        "all",
+        None,
+        demos_per_task=20,
+        image_size=128,
+        render_quality="full",
+        train_preset="paper",
+        rollouts=20,
+        max_steps=520,
+        settle_steps=5,
+    ),
+}
 """Every preset trains on demos from freshly sampled scenes; LIBERO's fixed init states are the evaluation's."""
 
 
@@ -82,10 +101,13 @@ def make_demos(preset: RunPreset, suites: tuple[str, ...], out: Path, workers: i
     frames = f"{preset.image_size}-{preset.render_quality}" if preset.cameras else "state"
     folder = out / "demos" / f"sampled-{preset.demos_per_task}x{frames}"
     tasks = select_tasks(suites, preset.task_ids)
-    say(f"demos: {len(tasks)} tasks x {preset.demos_per_task} expert demos from sampled scenes "
-        f"({f'{preset.image_size}px' if preset.cameras else 'no frames'}) -> {folder}")  # fmt: skip
-    return expert_demos(tasks, folder, preset.demos_per_task, preset.image_size, preset.render_quality, workers,
-                        preset.cameras)  # fmt: skip
+    say(
+        f"demos: {len(tasks)} tasks x {preset.demos_per_task} expert demos from sampled scenes "
+        f"({f'{preset.image_size}px' if preset.cameras else 'no frames'}) -> {folder}"
+    )
+    return expert_demos(
+        tasks, folder, preset.demos_per_task, preset.image_size, preset.render_quality, workers, preset.cameras
+    )
 
 
 def annotate(data: Path, out: Path) -> Path:
@@ -98,8 +120,9 @@ def annotate(data: Path, out: Path) -> Path:
     return folder
 
 
-def train_agent(agent: str, preset: RunPreset, data: Path, out: Path, suite_key: str,
-                overrides: dict[str, Any] | None = None) -> Path:  # fmt: skip
+def train_agent(
+    agent: str, preset: RunPreset, data: Path, out: Path, suite_key: str, overrides: dict[str, Any] | None = None
+) -> Path:
     """Train ``agent`` on ``data`` (or resume / reuse a finished run); returns the checkpoint.
 
     ``overrides`` (``--set``) change the training config; the run's folder carries their digest, so
@@ -123,8 +146,10 @@ def check_requirements(args: argparse.Namespace) -> None:
         args.overrides = parse_overrides(args.set)
     trains = args.agent in LEARNED and not args.checkpoint
     if args.overrides and not trains:
-        raise ValueError(f"--set changes a training config: it is for --agent {'/'.join(LEARNED)} without "
-                         f"--checkpoint, got --agent {args.agent}" + (" --checkpoint" if args.checkpoint else ""))
+        raise ValueError(
+            f"--set changes a training config: it is for --agent {'/'.join(LEARNED)} without "
+            f"--checkpoint, got --agent {args.agent}" + (" --checkpoint" if args.checkpoint else "")
+        )
     if not trains:
         return
     from agents.checkpoint import policy_class
@@ -156,8 +181,10 @@ def run(args: argparse.Namespace) -> Path:
     outside = plugin or args.agent.startswith(("openpi:", "sb3:"))
     agent_kwargs: dict[str, Any] = dict(args.agent_arg) if plugin else {"spec": args.agent}
     if args.agent_arg and not outside:
-        raise ValueError(f"--agent-arg is for outside agents (package.module:factory, openpi:HOST:PORT, sb3:PATH), "
-                         f"got --agent {args.agent}")  # fmt: skip
+        raise ValueError(
+            f"--agent-arg is for outside agents (package.module:factory, openpi:HOST:PORT, sb3:PATH), "
+            f"got --agent {args.agent}"
+        )
     if args.agent_arg and not plugin:  # openpi: and sb3: take them as constructor keywords
         agent_kwargs.update(dict(args.agent_arg))
     config: dict[str, Any] = {}
@@ -190,14 +217,24 @@ def run(args: argparse.Namespace) -> Path:
         config["server_metadata"] = server_metadata(args.agent, {k: v for k, v in agent_kwargs.items() if k != "spec"})
         if not args.agent_label and config["server_metadata"]:
             label = f"{args.agent} [{_digest(config['server_metadata'])}]"
-    factory = (AgentFactory(args.agent, agent_kwargs, label=label) if plugin
-               else AgentFactory("agents.registry:make_agent", agent_kwargs, label=label))  # fmt: skip
+    factory = (
+        AgentFactory(args.agent, agent_kwargs, label=label)
+        if plugin
+        else AgentFactory("agents.registry:make_agent", agent_kwargs, label=label)
+    )
     spec = EvalSpec(
         agent=factory,
-        suites=suites, task_ids=preset.task_ids, rollouts=preset.rollouts, seed=args.seed,
-        language=args.eval_language, max_steps=preset.max_steps, settle_steps=preset.settle_steps,
-        env_kwargs=env_kwargs, preset=args.preset, config=config,
-    )  # fmt: skip
+        suites=suites,
+        task_ids=preset.task_ids,
+        rollouts=preset.rollouts,
+        seed=args.seed,
+        language=args.eval_language,
+        max_steps=preset.max_steps,
+        settle_steps=preset.settle_steps,
+        env_kwargs=env_kwargs,
+        preset=args.preset,
+        config=config,
+    )
     recorder = None
     if args.rerun:
         from benchmarks.recording import RerunRecorder
@@ -217,8 +254,15 @@ def run(args: argparse.Namespace) -> Path:
         bar.update(done - bar.n)
 
     try:
-        result = evaluate(spec, args.results, workers=args.workers, ray_address=args.ray, recorder=recorder,
-                          progress=progress, batched=args.batched)  # fmt: skip
+        result = evaluate(
+            spec,
+            args.results,
+            workers=args.workers,
+            ray_address=args.ray,
+            recorder=recorder,
+            progress=progress,
+            batched=args.batched,
+        )
     finally:
         bar.close()
     path = Path(args.results) / f"{spec.run_id()}.json"
@@ -274,36 +318,74 @@ def parser() -> argparse.ArgumentParser:
     from benchmarks.evaluate.spec import LANGUAGES  # the evaluator's package is slow to import: only when parsing
 
     p = argparse.ArgumentParser(prog="python -m benchmarks.run", description=__doc__.splitlines()[0])
-    p.add_argument("--agent", required=True,
-                   help="mugil | mdt | scripted | random | sb3:PATH | package.module:factory (your own policy)")
-    p.add_argument("--agent-arg", action="append", default=[], metavar="KEY=VALUE", type=_agent_arg,
-                   help="a keyword argument for a plug-in agent's factory (JSON value, else a string); repeatable")
-    p.add_argument("--suite", default=None, help="LIBERO-Goal | LIBERO-Object | LIBERO-Spatial | LIBERO-10 | all | "
-                   "a robustness variant (LIBERO-Goal-swap) | pro (every variant) | pro:<suite> (its variants)")
+    p.add_argument(
+        "--agent",
+        required=True,
+        help="mugil | mdt | scripted | random | sb3:PATH | package.module:factory (your own policy)",
+    )
+    p.add_argument(
+        "--agent-arg",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        type=_agent_arg,
+        help="a keyword argument for a plug-in agent's factory (JSON value, else a string); repeatable",
+    )
+    p.add_argument(
+        "--suite",
+        default=None,
+        help="LIBERO-Goal | LIBERO-Object | LIBERO-Spatial | LIBERO-10 | all | "
+        "a robustness variant (LIBERO-Goal-swap) | pro (every variant) | pro:<suite> (its variants)",
+    )
     p.add_argument("--preset", default="quick", choices=sorted(PRESETS))
     p.add_argument("--data", default=None, help="demo folder (official LIBERO or generated) instead of generating")
     p.add_argument("--checkpoint", default=None, help="evaluate this checkpoint instead of training")
-    p.add_argument("--tasks", type=int, nargs="+", default=None, metavar="K",
-                   help="evaluate only these task ids of every suite (default: the preset's)")
+    p.add_argument(
+        "--tasks",
+        type=int,
+        nargs="+",
+        default=None,
+        metavar="K",
+        help="evaluate only these task ids of every suite (default: the preset's)",
+    )
     p.add_argument("--rollouts", type=int, default=None, help="episodes per task (default: the preset's)")
     p.add_argument("--workers", type=int, default=2, help="worker processes for demos and evaluation")
     p.add_argument("--ray", default=None, metavar="ADDRESS", help="'local' or a Ray cluster address")
-    p.add_argument("--agent-label", default=None,
-                   help="the leaderboard row's name and part of the run's identity (default: --agent; an openpi "
-                        "server's adds a digest of its metadata)")
-    p.add_argument("--render-quality", choices=("full", "fast"), default=None,
-                   help="the frames' meshes (default: a learned agent's training quality; an outside agent's declared "
-                        "one, else LIBERO's full meshes; the preset's for the rest)")
-    p.add_argument("--batched", action="store_true",
-                   help="envs in the --workers processes, the policy here, one call per round over every due episode "
-                        "(MDT and MuGIL; the same episodes)")
+    p.add_argument(
+        "--agent-label",
+        default=None,
+        help="the leaderboard row's name and part of the run's identity (default: --agent; an openpi "
+        "server's adds a digest of its metadata)",
+    )
+    p.add_argument(
+        "--render-quality",
+        choices=("full", "fast"),
+        default=None,
+        help="the frames' meshes (default: a learned agent's training quality; an outside agent's declared "
+        "one, else LIBERO's full meshes; the preset's for the rest)",
+    )
+    p.add_argument(
+        "--batched",
+        action="store_true",
+        help="envs in the --workers processes, the policy here, one call per round over every due episode "
+        "(MDT and MuGIL; the same episodes)",
+    )
     p.add_argument("--eval-language", default="coarse", choices=LANGUAGES)
-    p.add_argument("--physics", default="exact", choices=PHYSICS_MODES,
-                   help="exact: LIBERO's trajectories bit for bit (comparable with published numbers); lean: faster, "
-                        "not bit-identical (docs/environments.md)")  # fmt: skip
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a field of the training config of mdt or mugil (JSON value, else a string), e.g. "
-                        "language_encoder=minilm; repeatable")
+    p.add_argument(
+        "--physics",
+        default="exact",
+        choices=PHYSICS_MODES,
+        help="exact: LIBERO's trajectories bit for bit (comparable with published numbers); lean: faster, "
+        "not bit-identical (docs/environments.md)",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a field of the training config of mdt or mugil (JSON value, else a string), e.g. "
+        "language_encoder=minilm; repeatable",
+    )
     p.add_argument("--rerun", default=None, metavar="DIR", help="write one .rrd recording per episode here")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="runs", help="cache of demos, annotations and training runs")

@@ -49,8 +49,12 @@ def episodes_stage_plot(curves: Sequence[tuple[str, Sequence]], title: str) -> b
         x = list(range(1, len(counts) + 1))
         ax.plot(x, [100.0 * r / n for r, n in counts], marker="o", label=label)
         ax.set_xticks(x)
-    ax.set(xlabel="stage k (stages 1..k completed in order)", ylabel="% of episodes (tasks with a stage k)",
-           ylim=(0, 105), title=title)  # fmt: skip
+    ax.set(
+        xlabel="stage k (stages 1..k completed in order)",
+        ylabel="% of episodes (tasks with a stage k)",
+        ylim=(0, 105),
+        title=title,
+    )
     ax.grid(alpha=0.3)
     ax.legend(fontsize="small")
     fig.tight_layout()

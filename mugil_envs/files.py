@@ -19,8 +19,16 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-__all__ = ["atomic_write", "cache_root", "file_sha256", "portable_path", "portable_text", "write_bytes_atomic",
-           "write_json_atomic", "write_text_atomic"]
+__all__ = [
+    "atomic_write",
+    "cache_root",
+    "file_sha256",
+    "portable_path",
+    "portable_text",
+    "write_bytes_atomic",
+    "write_json_atomic",
+    "write_text_atomic",
+]
 
 
 @contextmanager

@@ -42,9 +42,11 @@ class ActionChunk(gym.Wrapper):
         single = env.action_space
         self.max_actions = max_actions
         self.action_space = spaces.Box(
-            np.repeat(single.low[None], max_actions, 0), np.repeat(single.high[None], max_actions, 0),
-            (max_actions, *single.shape), single.dtype,
-        )  # fmt: skip
+            np.repeat(single.low[None], max_actions, 0),
+            np.repeat(single.high[None], max_actions, 0),
+            (max_actions, *single.shape),
+            single.dtype,
+        )
 
     def step(self, actions) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         """Execute ``actions`` (n, 7); see the class docstring."""
@@ -52,8 +54,7 @@ class ActionChunk(gym.Wrapper):
         shape = self.env.action_space.shape
         if actions.ndim != 2 or not 1 <= len(actions) <= self.max_actions or actions.shape[1:] != shape:
             raise ValueError(
-                f"expected a chunk of shape (n, {shape[0]}) with 1 <= n <= {self.max_actions}, "
-                f"got {actions.shape}"
+                f"expected a chunk of shape (n, {shape[0]}) with 1 <= n <= {self.max_actions}, got {actions.shape}"
             )
         base = self.env.unwrapped
         infos, total = [], 0.0

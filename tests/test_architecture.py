@@ -163,17 +163,28 @@ def _nodes_outside(owner: str, matches) -> list[str]:
 
 def test_one_atomic_writer():
     """Only :mod:`mugil_envs.files` moves temporary files into place."""
-    writers = _nodes_outside("mugil_envs/files.py", lambda node: (
-        isinstance(node, ast.Attribute) and node.attr in ("replace", "mkstemp", "rename")
-        and isinstance(node.value, ast.Name) and node.value.id in ("os", "tempfile")))  # fmt: skip
+    writers = _nodes_outside(
+        "mugil_envs/files.py",
+        lambda node: (
+            isinstance(node, ast.Attribute)
+            and node.attr in ("replace", "mkstemp", "rename")
+            and isinstance(node.value, ast.Name)
+            and node.value.id in ("os", "tempfile")
+        ),
+    )
     assert not writers, writers
 
 
 def test_one_progress_bar():
     """Only :mod:`mugil_envs.progress` builds tqdm bars, so every long loop suits a log file too."""
-    users = _nodes_outside("mugil_envs/progress.py", lambda node: (
-        isinstance(node, ast.ImportFrom | ast.Import) and any(a.name.split(".")[0] == "tqdm" for a in node.names)
-        or getattr(node, "module", None) == "tqdm"))  # fmt: skip
+    users = _nodes_outside(
+        "mugil_envs/progress.py",
+        lambda node: (
+            isinstance(node, ast.ImportFrom | ast.Import)
+            and any(a.name.split(".")[0] == "tqdm" for a in node.names)
+            or getattr(node, "module", None) == "tqdm"
+        ),
+    )
     assert not users, users
 
 
@@ -208,6 +219,10 @@ def test_the_layer_map_covers_every_package():
 
 def test_the_generic_tooling_does_not_import_the_study():
     """The paper's study plugs into the leaderboard as a section; nothing outside ``benchmarks/study/`` imports it."""
-    users = [m for m, deps in GRAPH.items() if not m.startswith("benchmarks.study")
-             and any(d == "benchmarks.study" or d.startswith("benchmarks.study.") for d in deps)]  # fmt: skip
+    users = [
+        m
+        for m, deps in GRAPH.items()
+        if not m.startswith("benchmarks.study")
+        and any(d == "benchmarks.study" or d.startswith("benchmarks.study.") for d in deps)
+    ]
     assert not users, users

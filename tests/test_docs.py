@@ -122,8 +122,10 @@ def test_portable_text_keeps_urls_and_relative_paths():
     from mugil_envs.files import portable_path, portable_text
 
     cache = "/" + "work"  # spelled apart, so this file holds no machine path itself
-    text = (f"see https://example.org/a/b and `--data {cache}/x/annotated` or runs/a/b.pt; "
-            f"{cache}/c/train/s0/checkpoint.pt")
-    assert portable_text(text) == ("see https://example.org/a/b and `--data x/annotated` or runs/a/b.pt; "
-                                   "s0/checkpoint.pt")  # fmt: skip
+    text = (
+        f"see https://example.org/a/b and `--data {cache}/x/annotated` or runs/a/b.pt; {cache}/c/train/s0/checkpoint.pt"
+    )
+    assert portable_text(text) == (
+        "see https://example.org/a/b and `--data x/annotated` or runs/a/b.pt; s0/checkpoint.pt"
+    )
     assert portable_path(ROOT / "leaderboard" / "README.md") in ("leaderboard/README.md", "README.md")

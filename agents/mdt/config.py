@@ -194,8 +194,9 @@ class MDTConfig:
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.steps_per_epoch < 0:
-            raise ValueError(f"steps_per_epoch must be >= 1, or 0 for one pass over the data; got "
-                             f"{self.steps_per_epoch}")
+            raise ValueError(
+                f"steps_per_epoch must be >= 1, or 0 for one pass over the data; got {self.steps_per_epoch}"
+            )
         if not 1 <= self.execute_steps <= self.chunk:
             raise ValueError(f"execute_steps must lie in [1, chunk={self.chunk}], got {self.execute_steps}")
 

@@ -25,8 +25,9 @@ def sincos_2d(dim: int, grid: int) -> torch.Tensor:
     if dim % 4:
         raise ValueError(f"sin-cos position embedding needs dim divisible by 4, got {dim}")
     omega = 1.0 / 10_000 ** (torch.arange(dim // 4, dtype=torch.float64) / (dim / 4))
-    ys, xs = torch.meshgrid(torch.arange(grid, dtype=torch.float64), torch.arange(grid, dtype=torch.float64),
-                            indexing="ij")  # fmt: skip
+    ys, xs = torch.meshgrid(
+        torch.arange(grid, dtype=torch.float64), torch.arange(grid, dtype=torch.float64), indexing="ij"
+    )
 
     def embed(pos: torch.Tensor) -> torch.Tensor:
         angles = pos.reshape(-1, 1) * omega[None]
@@ -74,8 +75,17 @@ class MaskedForesight(nn.Module):
         mask_ratio: share of masked patches.
     """
 
-    def __init__(self, context_dim: int, num_images: int, image_size: int, patch: int, dim: int = 192,
-                 layers: int = 6, heads: int = 8, mask_ratio: float = 0.75):  # fmt: skip
+    def __init__(
+        self,
+        context_dim: int,
+        num_images: int,
+        image_size: int,
+        patch: int,
+        dim: int = 192,
+        layers: int = 6,
+        heads: int = 8,
+        mask_ratio: float = 0.75,
+    ):
         super().__init__()
         self.patch, self.num_images = patch, num_images
         self.num_patches = (image_size // patch) ** 2

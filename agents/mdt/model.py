@@ -48,8 +48,9 @@ class ObservationEncoder(nn.Module):
             self.cameras = nn.ModuleDict({c: ResNet18GN(config.latent_dim, config.resnet_width) for c in self.keys})
         else:
             self.keys = ("state",)
-            self.state = mlp(PROPRIO_DIM + STATE_DIM, config.state_hidden, config.latent_dim, nn.Mish,
-                             config.state_layers)  # fmt: skip
+            self.state = mlp(
+                PROPRIO_DIM + STATE_DIM, config.state_hidden, config.latent_dim, nn.Mish, config.state_layers
+            )
 
     @property
     def num_tokens(self) -> int:
@@ -62,8 +63,9 @@ class ObservationEncoder(nn.Module):
             return torch.stack([self.cameras[c](inputs[c]) for c in self.keys], dim=1)
         return self.state(torch.cat([inputs["proprio"], inputs["state"]], dim=-1))[:, None]
 
-    def with_goal(self, inputs: dict[str, torch.Tensor],
-                  goal_inputs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:  # fmt: skip
+    def with_goal(
+        self, inputs: dict[str, torch.Tensor], goal_inputs: dict[str, torch.Tensor]
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """:meth:`forward` and :meth:`encode_goal` in one pass of the static encoder over both batches."""
         b = len(next(iter(inputs.values())))
         if self.obs_mode != "rgb":
@@ -96,15 +98,21 @@ class _Attention(nn.Module):
         def split(y: torch.Tensor) -> torch.Tensor:
             return y.view(b, -1, self.heads, d // self.heads).transpose(1, 2)
 
-        y = attention(split(self.query(x)), split(self.key(kv)), split(self.value(kv)),
-                      self.attn_pdrop if self.training else 0.0, self.causal)  # fmt: skip
+        y = attention(
+            split(self.query(x)),
+            split(self.key(kv)),
+            split(self.value(kv)),
+            self.attn_pdrop if self.training else 0.0,
+            self.causal,
+        )
         return self.resid_drop(self.proj(y.transpose(1, 2).reshape(b, t, d)))
 
 
 class _MLP(nn.Sequential):
     def __init__(self, dim: int, pdrop: float):
-        super().__init__(nn.Linear(dim, 4 * dim, bias=False), nn.GELU(), nn.Linear(4 * dim, dim, bias=False),
-                         nn.Dropout(pdrop))  # fmt: skip
+        super().__init__(
+            nn.Linear(dim, 4 * dim, bias=False), nn.GELU(), nn.Linear(4 * dim, dim, bias=False), nn.Dropout(pdrop)
+        )
 
 
 class _EncoderBlock(nn.Module):

@@ -66,9 +66,16 @@ class MDTPolicy(nn.Module):
         self.transformer = MDTTransformer(config, lang_dim, self.obs_encoder.num_tokens)
         self.foresight = None
         if config.mgf_weight > 0:
-            self.foresight = MaskedForesight(config.latent_dim, len(config.cameras), config.mgf_image_size,
-                                             config.mgf_patch, config.mgf_dim, config.mgf_layers, config.mgf_heads,
-                                             config.mgf_mask_ratio)  # fmt: skip
+            self.foresight = MaskedForesight(
+                config.latent_dim,
+                len(config.cameras),
+                config.mgf_image_size,
+                config.mgf_patch,
+                config.mgf_dim,
+                config.mgf_layers,
+                config.mgf_heads,
+                config.mgf_mask_ratio,
+            )
         self.logit_scale = nn.Parameter(torch.tensor(math.log(1 / 0.07))) if config.cla_weight > 0 else None
         sigmas = exponential_sigmas(config.sampling_steps, config.sigma_min, config.sigma_max)
         self.register_buffer("sampling_sigmas", sigmas, persistent=False)
@@ -78,9 +85,13 @@ class MDTPolicy(nn.Module):
     @classmethod
     def dataset_kwargs(cls, config: MDTConfig) -> dict[str, Any]:
         """:class:`~agents.data.DemoDataset` arguments for this policy: coarse language only, no labels."""
-        return {"obs_mode": config.obs_mode, "cameras": config.cameras, "chunk": config.chunk,
-                "future_offset": config.mgf_offset if config.mgf_weight > 0 else None,
-                "goal_window": config.goal_window if config.cla_weight > 0 else None}  # fmt: skip
+        return {
+            "obs_mode": config.obs_mode,
+            "cameras": config.cameras,
+            "chunk": config.chunk,
+            "future_offset": config.mgf_offset if config.mgf_weight > 0 else None,
+            "goal_window": config.goal_window if config.cla_weight > 0 else None,
+        }
 
     @classmethod
     def policy_kwargs(cls, dataset: DemoDataset, vocabulary: Vocabulary) -> dict[str, Any]:
@@ -89,14 +100,21 @@ class MDTPolicy(nn.Module):
 
     # -- forward pieces --
 
-    def observation_inputs(self, batch: dict[str, torch.Tensor], prefix: str = "", augment: bool = False,
-                           cameras: tuple[str, ...] | None = None) -> dict:  # fmt: skip
+    def observation_inputs(
+        self,
+        batch: dict[str, torch.Tensor],
+        prefix: str = "",
+        augment: bool = False,
+        cameras: tuple[str, ...] | None = None,
+    ) -> dict:
         """Encoder inputs from a batch's raw ``prefix + key`` entries (uint8 frames of ``cameras``, or low-dim)."""
         c = self.config
         if c.obs_mode == "rgb":
             pads = c.shift_pads if augment else dict.fromkeys(c.cameras, 0)
-            return {cam: prepare_images(batch[prefix + C.CAMERA_KEYS[cam]], c.image_sizes[cam], pads[cam])
-                    for cam in cameras or c.cameras}  # fmt: skip
+            return {
+                cam: prepare_images(batch[prefix + C.CAMERA_KEYS[cam]], c.image_sizes[cam], pads[cam])
+                for cam in cameras or c.cameras
+            }
         return {k: self.normalizer.normalize(k, batch[prefix + k].float()) for k in (C.OBS_PROPRIO, C.OBS_STATE)}
 
     def precision(self) -> contextlib.AbstractContextManager:
@@ -117,8 +135,9 @@ class MDTPolicy(nn.Module):
         with self.precision():
             return self.obs_encoder(inputs).float()
 
-    def features_and_goal(self, inputs: dict[str, torch.Tensor],
-                          goal_inputs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:  # fmt: skip
+    def features_and_goal(
+        self, inputs: dict[str, torch.Tensor], goal_inputs: dict[str, torch.Tensor]
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """:meth:`features` and CLA's goal features ``(B, D)``, the static encoder run once over both batches."""
         with self.precision():
             features, goal = self.obs_encoder.with_goal(inputs, goal_inputs)
@@ -130,7 +149,10 @@ class MDTPolicy(nn.Module):
             return self.transformer.decode(x_in, c_noise, context).float()
 
     def loss_terms(
-        self, batch: dict[str, torch.Tensor], obs_features: torch.Tensor, context: torch.Tensor,
+        self,
+        batch: dict[str, torch.Tensor],
+        obs_features: torch.Tensor,
+        context: torch.Tensor,
         goal: torch.Tensor | None = None,
     ) -> LossTerms:
         """The weighted loss terms of one batch (MuGIL adds its own); ``goal``: CLA's goal features, if computed."""
@@ -158,7 +180,10 @@ class MDTPolicy(nn.Module):
         return self.observation_inputs(batch, GOAL, augment=self.training, cameras=self.config.cameras[:1])
 
     def cla_loss(
-        self, batch: dict[str, torch.Tensor], obs_features: torch.Tensor, context: torch.Tensor,
+        self,
+        batch: dict[str, torch.Tensor],
+        obs_features: torch.Tensor,
+        context: torch.Tensor,
         goal: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """Symmetric InfoNCE between the static-token latents of the language and the visual-goal pass.
@@ -197,7 +222,10 @@ class MDTPolicy(nn.Module):
 
     @torch.inference_mode()
     def sample(
-        self, batch: dict[str, torch.Tensor], language: torch.Tensor, generator: torch.Generator | None = None,
+        self,
+        batch: dict[str, torch.Tensor],
+        language: torch.Tensor,
+        generator: torch.Generator | None = None,
         noise: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """Action chunks ``(B, Ta, 7)`` by DDIM from ``N(0, sigma_max^2)``; the encoder runs once for all steps.
@@ -235,9 +263,15 @@ class MDTAgent(ChunkedAgent):
 
     name = "mdt"
 
-    def __init__(self, policy: MDTPolicy, vocabulary: Vocabulary, env_kwargs: dict[str, Any],
-                 seed: int | None = None, device: str | torch.device | None = None,
-                 execute_steps: int | None = None):  # fmt: skip
+    def __init__(
+        self,
+        policy: MDTPolicy,
+        vocabulary: Vocabulary,
+        env_kwargs: dict[str, Any],
+        seed: int | None = None,
+        device: str | torch.device | None = None,
+        execute_steps: int | None = None,
+    ):
         super().__init__(execute_steps if execute_steps is not None else policy.config.execute_steps)
         self.device = torch.device(device) if device is not None else next(policy.parameters()).device
         self.policy = policy.to(self.device).eval()
@@ -251,8 +285,10 @@ class MDTAgent(ChunkedAgent):
         keys = [C.CAMERA_KEYS[cam] for cam in c.cameras] if c.obs_mode == "rgb" else [C.OBS_PROPRIO, C.OBS_STATE]
         missing = [k for k in keys if k not in obs]
         if missing:
-            raise ValueError(f"{self.name}: observation lacks {missing} (trained on {keys}; build the env with "
-                             f"agent.env_kwargs = {self.env_kwargs}), got keys {sorted(obs)}")  # fmt: skip
+            raise ValueError(
+                f"{self.name}: observation lacks {missing} (trained on {keys}; build the env with "
+                f"agent.env_kwargs = {self.env_kwargs}), got keys {sorted(obs)}"
+            )
         return {k: torch.as_tensor(np.asarray(obs[k]))[None].to(self.device) for k in keys}
 
     def _language(self, language: str) -> torch.Tensor:
@@ -263,8 +299,9 @@ class MDTAgent(ChunkedAgent):
         chunk = self.policy.sample(self._batch(obs), self._language(language), self._generator)
         return chunk[0].float().cpu().numpy()
 
-    def predict_action_chunks(self, observations: list[dict[str, np.ndarray]], languages: list[str],
-                              generators: list[torch.Generator | None]) -> np.ndarray:  # fmt: skip
+    def predict_action_chunks(
+        self, observations: list[dict[str, np.ndarray]], languages: list[str], generators: list[torch.Generator | None]
+    ) -> np.ndarray:
         """float32 ``(B, chunk, 7)``: one policy pass over ``B`` observations of ``B`` episodes.
 
         Each episode's noise comes from its own generator (``None``: torch's global one), drawn as
@@ -272,8 +309,10 @@ class MDTAgent(ChunkedAgent):
         the float rounding of a batched pass.
         """
         if not len(observations) == len(languages) == len(generators) > 0:
-            raise ValueError(f"need as many observations, languages and generators (>= 1), got "
-                             f"{len(observations)}, {len(languages)}, {len(generators)}")  # fmt: skip
+            raise ValueError(
+                f"need as many observations, languages and generators (>= 1), got "
+                f"{len(observations)}, {len(languages)}, {len(generators)}"
+            )
         c = self.policy.config
         batches = [self._batch(obs) for obs in observations]
         batch = {k: torch.cat([b[k] for b in batches]) for k in batches[0]}

@@ -47,8 +47,12 @@ class MuGILPolicy(MDTPolicy):
     @classmethod
     def dataset_kwargs(cls, config: MuGILConfig) -> dict[str, Any]:
         """MDT's plus the language mode probabilities, the fine kind and the stage labels."""
-        return {**super().dataset_kwargs(config), "language_ratios": config.language_ratios,
-                "fine_kind": config.fine_kind, "need_labels": True}  # fmt: skip
+        return {
+            **super().dataset_kwargs(config),
+            "language_ratios": config.language_ratios,
+            "fine_kind": config.fine_kind,
+            "need_labels": True,
+        }
 
     @classmethod
     def policy_kwargs(cls, dataset: DemoDataset, vocabulary: Vocabulary) -> dict[str, Any]:
@@ -63,7 +67,10 @@ class MuGILPolicy(MDTPolicy):
         return self.stage_head(tokens.mean(dim=1))
 
     def loss_terms(
-        self, batch: dict[str, torch.Tensor], obs_features: torch.Tensor, context: torch.Tensor,
+        self,
+        batch: dict[str, torch.Tensor],
+        obs_features: torch.Tensor,
+        context: torch.Tensor,
         goal: torch.Tensor | None = None,
     ) -> LossTerms:
         """MDT's terms plus ``sal`` = cross-entropy of the stage head."""

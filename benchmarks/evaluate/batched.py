@@ -45,8 +45,12 @@ _INFO_KEYS = ("is_success", "stages_reached", "instruction", "task_name", "num_s
 
 def can_batch(agent: Any, spec: EvalSpec, recorder: Any = None) -> bool:
     """Whether ``agent`` evaluates under ``spec`` on the batched path (module docstring)."""
-    return (callable(getattr(agent, "predict_action_chunks", None)) and getattr(agent, "seed", None) is None
-            and recorder is None and spec.language != "predicted")  # fmt: skip
+    return (
+        callable(getattr(agent, "predict_action_chunks", None))
+        and getattr(agent, "seed", None) is None
+        and recorder is None
+        and spec.language != "predicted"
+    )
 
 
 def _brief(info: dict[str, Any]) -> dict[str, Any]:
@@ -74,13 +78,16 @@ def _worker(conn, spec: EvalSpec, env_kwargs: dict[str, Any]) -> None:
                         env, suite = make_env(spec, episode.suite, env_kwargs), episode.suite
                         chunked = ActionChunk(env, max_actions=MAX_CHUNK)
                     seed_globals(episode.seed)
-                    obs, info = env.reset(seed=episode.seed,
-                                          options={"task_id": episode.task_id, "init_state": episode.init_state})
+                    obs, info = env.reset(
+                        seed=episode.seed, options={"task_id": episode.task_id, "init_state": episode.init_state}
+                    )
                     conn.send(("ok", (obs, _brief(info))))
                 else:
                     obs, _, terminated, truncated, info = chunked.step(arg)
-                    flags = [{"is_success": i["is_success"], "stages_reached": i["stages_reached"]}
-                             for i in info["chunk_infos"]]  # fmt: skip
+                    flags = [
+                        {"is_success": i["is_success"], "stages_reached": i["stages_reached"]}
+                        for i in info["chunk_infos"]
+                    ]
                     conn.send(("ok", (obs, bool(terminated or truncated), flags, _brief(info))))
             except Exception as e:  # noqa: BLE001 - reported to the parent, which raises it with the episode
                 conn.send(("error", f"{type(e).__name__}: {e}\n{traceback.format_exc()}"))
@@ -123,8 +130,14 @@ class _Slot:
         return value
 
 
-def run_batched(todo: list[EpisodeSpec], spec: EvalSpec, env_kwargs: dict[str, Any], workers: int,
-                mp_context: str = "forkserver", agent: Any = None) -> Iterator[EpisodeRecord]:  # fmt: skip
+def run_batched(
+    todo: list[EpisodeSpec],
+    spec: EvalSpec,
+    env_kwargs: dict[str, Any],
+    workers: int,
+    mp_context: str = "forkserver",
+    agent: Any = None,
+) -> Iterator[EpisodeRecord]:
     """Run ``todo`` on ``workers`` env processes, one batched policy call per group and turn; yield each record.
 
     ``agent``: the spec's agent, already built here (default: built from ``spec.agent``).

@@ -132,8 +132,12 @@ def _probe_agent(spec: EvalSpec) -> tuple[dict[str, Any], dict[str, Any], Any]:
         )
     agent_env = dict(getattr(probe, "env_kwargs", None) or {})
     check_env_kwargs(f"agent {probe.name!r} env_kwargs", agent_env)
-    agent_info = {"label": spec.agent.row_label, "name": probe.name, "target": spec.agent.target,
-                  "kwargs": spec.recorded_kwargs()}  # fmt: skip
+    agent_info = {
+        "label": spec.agent.row_label,
+        "name": probe.name,
+        "target": spec.agent.target,
+        "kwargs": spec.recorded_kwargs(),
+    }
     return {**agent_env, **spec.env_kwargs}, agent_info, probe
 
 

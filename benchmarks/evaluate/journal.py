@@ -15,6 +15,7 @@ from benchmarks.results import (
 
 __all__ = ["EpisodeJournal"]
 
+
 class EpisodeJournal:
     """Append-only JSONL of finished episodes: a header line, then one record per line.
 

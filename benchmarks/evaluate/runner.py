@@ -17,8 +17,20 @@ from benchmarks.results import EpisodeRecord
 from mugil_envs import env_id
 from mugil_envs.annotate.assign import first_segment_of_class
 
-__all__ = ["LANGUAGE_KEYS", "MAX_CHUNK", "EpisodeRecorder", "EpisodeRunner", "EpisodeTally", "RecorderFactory",
-           "init_worker", "language_for", "make_env", "run_in_worker", "seed_globals"]
+__all__ = [
+    "LANGUAGE_KEYS",
+    "MAX_CHUNK",
+    "EpisodeRecorder",
+    "EpisodeRunner",
+    "EpisodeTally",
+    "RecorderFactory",
+    "init_worker",
+    "language_for",
+    "make_env",
+    "run_in_worker",
+    "seed_globals",
+]
+
 
 class EpisodeRecorder(Protocol):
     """Per-episode hook, called in the worker (e.g. a rerun recording)."""
@@ -45,8 +57,9 @@ def make_env(spec: EvalSpec, suite: str, env_kwargs: dict[str, Any]):
     """The env ``spec`` evaluates ``suite`` in: its step limit and settle steps, the agent's and spec's kwargs."""
     import gymnasium as gym
 
-    return gym.make(env_id(suite), max_episode_steps=spec.step_limit(suite), settle_steps=spec.settle_steps,
-                    **env_kwargs)  # fmt: skip
+    return gym.make(
+        env_id(suite), max_episode_steps=spec.step_limit(suite), settle_steps=spec.settle_steps, **env_kwargs
+    )
 
 
 class EpisodeRunner:
@@ -124,8 +137,11 @@ class EpisodeRunner:
             return language_for(mode, info)
         classes = int(self.agent.num_stage_classes)
         stage_class = self.agent.predict_stage(obs, info["instruction"]["coarse"])
-        if isinstance(stage_class, bool) or not isinstance(stage_class, int | np.integer) \
-                or not 0 <= stage_class < classes:  # fmt: skip
+        if (
+            isinstance(stage_class, bool)
+            or not isinstance(stage_class, int | np.integer)
+            or not 0 <= stage_class < classes
+        ):
             raise ValueError(
                 f"{self.agent.name}.predict_stage must return an int in [0, {classes}), got {stage_class!r}"
             )
@@ -168,19 +184,32 @@ class EpisodeTally:
         for step_info in step_infos:
             self.steps += 1
             self.success = self.success or bool(step_info["is_success"])
-            self.first = [s if s is not None or not f else self.steps
-                          for s, f in zip(self.first, step_info["stages_reached"], strict=True)]  # fmt: skip
+            self.first = [
+                s if s is not None or not f else self.steps
+                for s, f in zip(self.first, step_info["stages_reached"], strict=True)
+            ]
 
     def record(self, info: dict[str, Any], wall_s: float) -> EpisodeRecord:
         """The finished episode's record, from its last ``info``."""
         e = self.episode
         return EpisodeRecord(
-            suite=e.suite, task_id=e.task_id, task_name=info["task_name"], episode=e.episode, init_state=e.init_state,
-            seed=e.seed, success=self.success, steps=self.steps, num_stages=int(info["num_stages"]),
-            stages_reached=[bool(f) for f in info["stages_reached"]], furthest_stage=int(info["stage"]),
-            stage_first_step=self.first, premise_ok=None if self.premise is None else bool(self.premise),
-            host=socket.gethostname(), wall_s=round(wall_s, 3), batched=self.batched,
-        )  # fmt: skip
+            suite=e.suite,
+            task_id=e.task_id,
+            task_name=info["task_name"],
+            episode=e.episode,
+            init_state=e.init_state,
+            seed=e.seed,
+            success=self.success,
+            steps=self.steps,
+            num_stages=int(info["num_stages"]),
+            stages_reached=[bool(f) for f in info["stages_reached"]],
+            furthest_stage=int(info["stage"]),
+            stage_first_step=self.first,
+            premise_ok=None if self.premise is None else bool(self.premise),
+            host=socket.gethostname(),
+            wall_s=round(wall_s, 3),
+            batched=self.batched,
+        )
 
 
 def seed_globals(seed: int) -> None:

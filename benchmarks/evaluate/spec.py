@@ -23,8 +23,16 @@ from mugil_envs.tasks.suites import (
     suite_tasks,
 )
 
-__all__ = ["ENV_KWARGS", "LANGUAGES", "AgentFactory", "EpisodeSpec", "EvalSpec", "check_env_kwargs", "episode_seed",
-           "identity_of"]
+__all__ = [
+    "ENV_KWARGS",
+    "LANGUAGES",
+    "AgentFactory",
+    "EpisodeSpec",
+    "EvalSpec",
+    "check_env_kwargs",
+    "episode_seed",
+    "identity_of",
+]
 
 LANGUAGES = ("coarse", "oracle-fine", "oracle-both", "predicted")
 """Conditioning language modes of the protocol."""
@@ -85,8 +93,10 @@ class AgentFactory:
             try:
                 signature.bind(**self.kwargs)
             except TypeError as e:
-                raise ValueError(f"agent {self.target!r}: {e} (its signature: {name}{signature}; got keyword "
-                                 f"arguments {sorted(self.kwargs)})") from e  # fmt: skip
+                raise ValueError(
+                    f"agent {self.target!r}: {e} (its signature: {name}{signature}; got keyword "
+                    f"arguments {sorted(self.kwargs)})"
+                ) from e
         agent = obj(**self.kwargs)
         if not isinstance(agent, Agent):
             raise ValueError(

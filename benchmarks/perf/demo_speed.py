@@ -48,8 +48,11 @@ def main(argv: list[str] | None = None) -> None:
     for quality in args.render_quality:
         r = measure(task, args.demos, args.size, quality)
         rate = r["demos"] / (r["seconds"] / 60)
-        print(f"| {quality} | {r['demos']} | {r['failed']} | {r['seconds']:.1f} | {r['steps'] / r['seconds']:.1f} "
-              f"| {rate:.2f} |", flush=True)  # fmt: skip
+        print(
+            f"| {quality} | {r['demos']} | {r['failed']} | {r['seconds']:.1f} | {r['steps'] / r['seconds']:.1f} "
+            f"| {rate:.2f} |",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

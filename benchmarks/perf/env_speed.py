@@ -97,8 +97,10 @@ def measure_physics_interleaved(task, steps: int, repeats: int, modes: tuple[str
                 for action in actions:
                     bench.step(action)
                 rates[i].append(steps / (time.perf_counter() - start))
-        return [{"steps_per_s": float(np.median(r)), "reset_s": float(np.median(t))}
-                for r, t in zip(rates, resets, strict=True)]  # fmt: skip
+        return [
+            {"steps_per_s": float(np.median(r)), "reset_s": float(np.median(t))}
+            for r, t in zip(rates, resets, strict=True)
+        ]
     finally:
         for bench in envs:
             bench.env.close()
@@ -113,8 +115,7 @@ def measure_ours_rgb(task, steps: int, size: int, quality: str, chunk: int = 1) 
     """
     import gymnasium as gym
 
-    env = gym.make(f"MuGIL/{task.suite}", task_id=task.index, obs_mode="rgb", camera_size=size,
-                   render_quality=quality)  # fmt: skip
+    env = gym.make(f"MuGIL/{task.suite}", task_id=task.index, obs_mode="rgb", camera_size=size, render_quality=quality)
     if chunk > 1:
         from mugil_envs.wrappers import ActionChunk
 
@@ -153,11 +154,16 @@ def main(argv: list[str] | None = None) -> None:
         ("physics only, exact", physics[0], upstream),
         ("physics only, robosuite's loop", physics[1], upstream),
         ("physics only, lean (not bit-identical)", physics[2], upstream),
-        *((f"rgb {size}² agentview, {q}", measure_ours_rgb(task, n, size, q), upstream_rgb)
-          for q in RENDER_QUALITIES),
-        *((f"rgb {size}² agentview, fast, chunks of {k}", measure_ours_rgb(task, n, size, "fast", chunk=k),
-           upstream_rgb) for k in (5, 10)),
-    ]  # fmt: skip
+        *((f"rgb {size}² agentview, {q}", measure_ours_rgb(task, n, size, q), upstream_rgb) for q in RENDER_QUALITIES),
+        *(
+            (
+                f"rgb {size}² agentview, fast, chunks of {k}",
+                measure_ours_rgb(task, n, size, "fast", chunk=k),
+                upstream_rgb,
+            )
+            for k in (5, 10)
+        ),
+    ]
     lines = [
         f"{task.name}; ours and LIBERO's envs in the same run. Physics only: the median of {args.repeats} "
         f"interleaved rounds of {n} steps (LIBERO's env, then ours in each mode, every round). Rgb: LIBERO's "
@@ -165,15 +171,20 @@ def main(argv: list[str] | None = None) -> None:
         "",
         "| mode | ours steps/s | LIBERO steps/s | ratio | ours reset s | LIBERO reset s | ratio |",
         "|---|---|---|---|---|---|---|",
-        *(f"| {mode} | {o['steps_per_s']:.1f} | {u['steps_per_s']:.1f} | {o['steps_per_s'] / u['steps_per_s']:.2f}x "
-          f"| {o['reset_s']:.2f} | {u['reset_s']:.2f} | {u['reset_s'] / o['reset_s']:.1f}x faster |"
-          for mode, o, u in rows),
+        *(
+            f"| {mode} | {o['steps_per_s']:.1f} | {u['steps_per_s']:.1f} | {o['steps_per_s'] / u['steps_per_s']:.2f}x "
+            f"| {o['reset_s']:.2f} | {u['reset_s']:.2f} | {u['reset_s'] / o['reset_s']:.1f}x faster |"
+            for mode, o, u in rows
+        ),
         "",
         f"| renderer alone, one {size}² camera | ours fps | LIBERO fps | ratio |",
         "|---|---|---|---|",
-        *(f"| {mode.split(', ')[1]} | {o['render_fps']:.1f} | {u['render_fps']:.1f} | "
-          f"{o['render_fps'] / u['render_fps']:.2f}x |" for mode, o, u in rows[3:5]),
-    ]  # fmt: skip
+        *(
+            f"| {mode.split(', ')[1]} | {o['render_fps']:.1f} | {u['render_fps']:.1f} | "
+            f"{o['render_fps'] / u['render_fps']:.2f}x |"
+            for mode, o, u in rows[3:5]
+        ),
+    ]
     text = "\n".join(lines) + "\n"
     print(text)
     if args.write:

@@ -81,11 +81,17 @@ def _instrumented(timers: _Timers, agent_cls) -> Iterator[None]:
     from mugil_envs.sim.scene import LiberoScene
     from mugil_envs.tasks.tracker import StageTracker
 
-    patches = [(LiberoScene, "__init__", "construction"), (FastRenderModel, "__init__", "construction"),
-               (SceneRenderer, "__init__", "construction"), (LiberoScene, "step", "physics"),
-               (LiberoScene, "render", "frames"), (StageTracker, "update", "tracker"), (LiberoEnv, "reset", "reset"),
-               (agent_cls, "predict_action_chunk", "inference"),
-               (agent_cls, "predict_action_chunks", "inference")]  # fmt: skip
+    patches = [
+        (LiberoScene, "__init__", "construction"),
+        (FastRenderModel, "__init__", "construction"),
+        (SceneRenderer, "__init__", "construction"),
+        (LiberoScene, "step", "physics"),
+        (LiberoScene, "render", "frames"),
+        (StageTracker, "update", "tracker"),
+        (LiberoEnv, "reset", "reset"),
+        (agent_cls, "predict_action_chunk", "inference"),
+        (agent_cls, "predict_action_chunks", "inference"),
+    ]
     patches = [(owner, name, part) for owner, name, part in patches if hasattr(owner, name)]
     originals = [(owner, name, owner.__dict__.get(name)) for owner, name, _ in patches]
     try:
@@ -104,8 +110,15 @@ def _spec(checkpoint: str, label: str, suite: str, tasks: tuple[int, ...], rollo
     from benchmarks.evaluate import AgentFactory, EvalSpec
 
     factory = AgentFactory("agents.registry:make_agent", {"spec": "mdt", "checkpoint": checkpoint}, label=label)
-    return EvalSpec(agent=factory, suites=(suite,), task_ids=tasks, rollouts=rollouts, seed=0,  # the study's episodes
-                    env_kwargs={"render_quality": "fast"}, preset="eval-profile")  # fmt: skip
+    return EvalSpec(
+        agent=factory,
+        suites=(suite,),
+        task_ids=tasks,
+        rollouts=rollouts,
+        seed=0,  # the study's episodes
+        env_kwargs={"render_quality": "fast"},
+        preset="eval-profile",
+    )
 
 
 def profile_evaluation(spec) -> dict[str, Any]:
@@ -131,9 +144,15 @@ def profile_evaluation(spec) -> dict[str, Any]:
     out: dict[str, Any] = {part: timers.seconds.get(part, 0.0) for part in _PARTS}
     out["rest"] = total - sum(out.values())
     obs_mode = env_kwargs.get("obs_mode", "state")
-    return {**out, "total": total, "steps": steps, "episodes": len(spec.episodes()), "obs_mode": obs_mode,
-            "frames_rendered": timers.calls.get("frames", 0),
-            "builds": timers.calls.get("construction", 0)}  # fmt: skip
+    return {
+        **out,
+        "total": total,
+        "steps": steps,
+        "episodes": len(spec.episodes()),
+        "obs_mode": obs_mode,
+        "frames_rendered": timers.calls.get("frames", 0),
+        "builds": timers.calls.get("construction", 0),
+    }
 
 
 def time_layouts(spec, layouts: list[tuple[str, int, bool]]) -> list[dict[str, Any]]:
@@ -149,11 +168,19 @@ def time_layouts(spec, layouts: list[tuple[str, int, bool]]) -> list[dict[str, A
             # spawned workers are this process's children, so that their CPU time is counted once they are joined
             result = evaluate(spec, results, workers=workers, batched=batched, mp_context="spawn")
             wall, cpu = time.perf_counter() - start, _cpu_seconds() - cpu
-        rows.append({"label": label, "workers": workers, "batched": batched, "wall": wall, "cpu": cpu,
-                     "outcomes": {e.key: e.success for e in result.episodes},
-                     "steps": sum(e.steps for e in result.episodes),
-                     "successes": sum(e.success for e in result.episodes),
-                     "parent_inference": timers.seconds.get("inference", 0.0)})  # fmt: skip
+        rows.append(
+            {
+                "label": label,
+                "workers": workers,
+                "batched": batched,
+                "wall": wall,
+                "cpu": cpu,
+                "outcomes": {e.key: e.success for e in result.episodes},
+                "steps": sum(e.steps for e in result.episodes),
+                "successes": sum(e.success for e in result.episodes),
+                "parent_inference": timers.seconds.get("inference", 0.0),
+            }
+        )
         _say(f"{label}: {wall:.1f} s wall, {cpu:.0f} CPU s, {rows[-1]['steps']} env steps")
     return rows
 
@@ -175,8 +202,10 @@ def report(label: str, checkpoint: str, profile: dict[str, Any], layouts: list[d
     from benchmarks.tables import markdown_table
 
     steps, total = profile["steps"], profile["total"]
-    rows = [[part, f"{profile[part]:.1f}", f"{1e3 * profile[part] / steps:.2f}", f"{profile[part] / total:.0%}"]
-            for part in (*_PARTS, "rest")]  # fmt: skip
+    rows = [
+        [part, f"{profile[part]:.1f}", f"{1e3 * profile[part] / steps:.2f}", f"{profile[part] / total:.0%}"]
+        for part in (*_PARTS, "rest")
+    ]
     rows.append(["total", f"{total:.1f}", f"{1e3 * total / steps:.2f}", "100%"])
     image = profile["obs_mode"] != "state"
     per_step = (profile["physics"] + (profile["frames"] if image else 0.0)) / steps
@@ -189,34 +218,67 @@ def report(label: str, checkpoint: str, profile: dict[str, Any], layouts: list[d
         lost = sum(reference[k] and not r["outcomes"][k] for k in reference)
         floor = per_step * r["steps"] / cores
         ratio = r["wall"] / floor
-        lrows.append([r["label"], f"{r['wall']:.1f}", f"{r['cpu']:.0f}", str(r["steps"]), f"{floor:.1f}",
-                      f"**{ratio:.2f}x**",
-                      "yes" if ratio <= target else "no", f"{r['parent_inference']:.1f}" if r["batched"] else "-",
-                      str(r["successes"]), f"+{gained} / -{lost}"])  # fmt: skip
-    return "\n".join([
-        f"## {label}", "",
-        f"`{checkpoint}` ({profile['obs_mode']} observations). The profile: {profile['episodes']} episodes in one "
-        f"process, one torch thread, {steps} env steps, {profile['frames_rendered']} frame renders, "
-        f"{profile['builds']} scene builds.", "",
-        markdown_table(["part", "seconds", "ms per env step", "share"], rows), "",
-        "The layouts: the same checkpoint on more episodes, each layout "
-        f"a whole `evaluate` call (start-up included). Floor: their env steps' {floor_name} at the profile's "
-        f"{1e3 * per_step:.2f} ms per step, over {cores} cores. Target: within {target}x. *vs first layout*: "
-        "episodes that succeeded here and failed in the first layout, and the reverse (the same episodes and "
-        "seeds; a batched call may round otherwise).", "",
-        markdown_table(["layout", "wall s", "CPU s", "env steps", "floor s", "vs floor", f"within {target}x",
-                        "parent inference s", "successes", "vs first layout"], lrows),  # fmt: skip
-    ])  # fmt: skip
+        lrows.append(
+            [
+                r["label"],
+                f"{r['wall']:.1f}",
+                f"{r['cpu']:.0f}",
+                str(r["steps"]),
+                f"{floor:.1f}",
+                f"**{ratio:.2f}x**",
+                "yes" if ratio <= target else "no",
+                f"{r['parent_inference']:.1f}" if r["batched"] else "-",
+                str(r["successes"]),
+                f"+{gained} / -{lost}",
+            ]
+        )
+    return "\n".join(
+        [
+            f"## {label}",
+            "",
+            f"`{checkpoint}` ({profile['obs_mode']} observations). The profile: {profile['episodes']} episodes in one "
+            f"process, one torch thread, {steps} env steps, {profile['frames_rendered']} frame renders, "
+            f"{profile['builds']} scene builds.",
+            "",
+            markdown_table(["part", "seconds", "ms per env step", "share"], rows),
+            "",
+            "The layouts: the same checkpoint on more episodes, each layout "
+            f"a whole `evaluate` call (start-up included). Floor: their env steps' {floor_name} at the profile's "
+            f"{1e3 * per_step:.2f} ms per step, over {cores} cores. Target: within {target}x. *vs first layout*: "
+            "episodes that succeeded here and failed in the first layout, and the reverse (the same episodes and "
+            "seeds; a batched call may round otherwise).",
+            "",
+            markdown_table(
+                [
+                    "layout",
+                    "wall s",
+                    "CPU s",
+                    "env steps",
+                    "floor s",
+                    "vs floor",
+                    f"within {target}x",
+                    "parent inference s",
+                    "successes",
+                    "vs first layout",
+                ],
+                lrows,
+            ),
+        ]
+    )
 
 
 def main(argv: list[str] | None = None) -> None:
     """Profile each ``--run`` checkpoint and time the layouts; print (and with ``--write`` save) the tables."""
     from benchmarks.perf.report import emit
 
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.perf.eval_profile",
-                                     description=__doc__.splitlines()[0])  # fmt: skip
-    parser.add_argument("--run", action="append", required=True, metavar="LABEL=CHECKPOINT",
-                        help="an MDT or MuGIL checkpoint and its section's name; repeatable")
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.perf.eval_profile", description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--run",
+        action="append",
+        required=True,
+        metavar="LABEL=CHECKPOINT",
+        help="an MDT or MuGIL checkpoint and its section's name; repeatable",
+    )
     parser.add_argument("--suite", default="LIBERO-Object")
     parser.add_argument("--tasks", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     parser.add_argument("--rollouts", type=int, default=8, help="episodes per task for the layouts")
@@ -244,10 +306,13 @@ def main(argv: list[str] | None = None) -> None:
         timed = time_layouts(_spec(checkpoint, label, args.suite, tasks, args.rollouts), layouts)
         sections.append(report(label, checkpoint, profile, timed, cores))
         _say(sections[-1])  # a long run cut short keeps what it measured
-    body = "\n\n".join([
-        f"{args.suite} tasks {args.tasks}: the profile on {args.profile_rollouts} episodes per task, the layouts on "
-        f"{args.rollouts} (the study's seeds and init states, coarse language, `fast` frames).",
-        *sections])  # fmt: skip
+    body = "\n\n".join(
+        [
+            f"{args.suite} tasks {args.tasks}: the profile on {args.profile_rollouts} episodes per task, the layouts "
+            f"on {args.rollouts} (the study's seeds and init states, coarse language, `fast` frames).",
+            *sections,
+        ]
+    )
     emit("eval_profile", "Where an evaluation's time goes", body, args.write, args.note)
 
 

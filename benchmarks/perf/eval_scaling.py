@@ -39,10 +39,15 @@ def measure(spec: EvalSpec, configs: list[tuple[str, int, str | None]]) -> list[
 def table(rows: list[dict[str, Any]], episodes: int) -> str:
     """The Markdown table, speed-ups against the one-worker row."""
     one = next((r for r in rows if r["workers"] == 1 and r["label"].startswith("processes")), rows[0])
-    body = [[r["label"], f"{r['wall_s']:.0f}", f"{r['per_hour']:.0f}", f"{r['per_hour'] / one['per_hour']:.2f}x"]
-            for r in rows]  # fmt: skip
-    return (f"{episodes} episodes per configuration, wall time including worker start-up.\n\n"
-            + markdown_table(["configuration", "wall s", "episodes / hour", "vs 1 worker"], body) + "\n")
+    body = [
+        [r["label"], f"{r['wall_s']:.0f}", f"{r['per_hour']:.0f}", f"{r['per_hour'] / one['per_hour']:.2f}x"]
+        for r in rows
+    ]
+    return (
+        f"{episodes} episodes per configuration, wall time including worker start-up.\n\n"
+        + markdown_table(["configuration", "wall s", "episodes / hour", "vs 1 worker"], body)
+        + "\n"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -65,11 +70,19 @@ def main(argv: list[str] | None = None) -> int:
     env_kwargs: dict[str, Any] = {"render_quality": "fast"}
     if args.agent in ("scripted", "random"):
         env_kwargs["obs_mode"] = "state"
-    spec = EvalSpec(agent=AgentFactory("agents.registry:make_agent", kwargs, label=args.agent), suites=(args.suite,),
-                    task_ids=tuple(args.tasks), rollouts=args.rollouts, env_kwargs=env_kwargs,
-                    preset="scaling")  # fmt: skip
-    configs: list[tuple[str, int, str | None]] = [("in process (workers=0)", 0, None), ("processes, 1 worker", 1, None),
-                                                  ("processes, 2 workers", 2, None)]  # fmt: skip
+    spec = EvalSpec(
+        agent=AgentFactory("agents.registry:make_agent", kwargs, label=args.agent),
+        suites=(args.suite,),
+        task_ids=tuple(args.tasks),
+        rollouts=args.rollouts,
+        env_kwargs=env_kwargs,
+        preset="scaling",
+    )
+    configs: list[tuple[str, int, str | None]] = [
+        ("in process (workers=0)", 0, None),
+        ("processes, 1 worker", 1, None),
+        ("processes, 2 workers", 2, None),
+    ]
     if args.ray:
         configs.append(("Ray local, 2 actors", 2, "local"))
     body = table(measure(spec, configs), len(spec.episodes()))

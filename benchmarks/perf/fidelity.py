@@ -150,18 +150,29 @@ def choose_whole(tasks, size: int = 128, target: float = 31.0, chosen: dict | No
                 continue
             model = scene.model
             files = {m.get("name"): m.get("file") for m in ET.fromstring(scene.base.model.get_xml()).iter("mesh")}
-            faces = {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_MESH, i): int(model.mesh_facenum[i])
-                     for i in range(model.nmesh)}  # fmt: skip
-            candidates = {file_digest(files[m]): m for m in visual_only_meshes(model)
-                          if files.get(m) and faces[m] > DEFAULT_MAX_FACES}  # fmt: skip
-            gains = sorted(((fast_psnr(scene, full, {*chosen, d}, size) - current, d) for d in candidates
-                            if d not in chosen), reverse=True)  # fmt: skip
+            faces = {
+                mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_MESH, i): int(model.mesh_facenum[i])
+                for i in range(model.nmesh)
+            }
+            candidates = {
+                file_digest(files[m]): m
+                for m in visual_only_meshes(model)
+                if files.get(m) and faces[m] > DEFAULT_MAX_FACES
+            }
+            gains = sorted(
+                ((fast_psnr(scene, full, {*chosen, d}, size) - current, d) for d in candidates if d not in chosen),
+                reverse=True,
+            )
             for gain, digest in gains:
                 if current >= target or gain <= 0:
                     break
                 name = candidates[digest]
-                chosen[digest] = {"file": "/".join(Path(files[name]).parts[-3:]), "faces": faces[name],
-                                  "chosen_on": f"{task.suite} {task.index}", "gain_db": round(gain, 2)}  # fmt: skip
+                chosen[digest] = {
+                    "file": "/".join(Path(files[name]).parts[-3:]),
+                    "faces": faces[name],
+                    "chosen_on": f"{task.suite} {task.index}",
+                    "gain_db": round(gain, 2),
+                }
                 current = fast_psnr(scene, full, set(chosen), size)
         finally:
             scene.close()
@@ -174,8 +185,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--suite", default="eval", help="a suite name, or 'eval' for the four evaluation suites")
     parser.add_argument("--size", type=int, default=128)
     parser.add_argument("--write", action="store_true", help="also write benchmarks/perf/results/fidelity.md")
-    parser.add_argument("--choose", action="store_true",
-                        help="choose the meshes fast draws whole (mugil_envs/sim/data/whole_meshes.json), then compare")
+    parser.add_argument(
+        "--choose",
+        action="store_true",
+        help="choose the meshes fast draws whole (mugil_envs/sim/data/whole_meshes.json), then compare",
+    )
     parser.add_argument("--target", type=float, default=31.0, help="--choose: first-frame PSNR each task must reach")
     parser.add_argument("--note", default="", help="a sentence for the report's header (e.g. what else ran)")
     args = parser.parse_args(argv)
@@ -188,15 +202,24 @@ def main(argv: list[str] | None = None) -> None:
         from mugil_envs.sim import fast_render
 
         chosen = choose_whole(progress_bar(tasks, desc="choose", leave=False), args.size, args.target)
-        write_json_atomic(fast_render.WHOLE_MESHES, {
-            "chosen_by": "python -m benchmarks.perf.fidelity --choose" + (f" --suite {args.suite}" if args.suite !=
-                                                                          "eval" else ""),
-            "date": time.strftime("%Y-%m-%d"), "target_db": args.target, "size": args.size,
-            "meshes": dict(sorted(chosen.items(), key=lambda kv: kv[1]["file"]))})  # fmt: skip
+        write_json_atomic(
+            fast_render.WHOLE_MESHES,
+            {
+                "chosen_by": "python -m benchmarks.perf.fidelity --choose"
+                + (f" --suite {args.suite}" if args.suite != "eval" else ""),
+                "date": time.strftime("%Y-%m-%d"),
+                "target_db": args.target,
+                "size": args.size,
+                "meshes": dict(sorted(chosen.items(), key=lambda kv: kv[1]["file"])),
+            },
+        )
         fast_render.whole_meshes.cache_clear()
         print(f"{len(chosen)} meshes drawn whole: {fast_render.WHOLE_MESHES}")
-    rows = ["| suite | task | PSNR dB start / 40 / 80 | SSIM start / 40 / 80 | ms / frame: full, fast, fast with "
-            "every mesh decimated | fast / every mesh decimated |", "|---|---|---|---|---|---|"]  # fmt: skip
+    rows = [
+        "| suite | task | PSNR dB start / 40 / 80 | SSIM start / 40 / 80 | ms / frame: full, fast, fast with "
+        "every mesh decimated | fast / every mesh decimated |",
+        "|---|---|---|---|---|---|",
+    ]
     print("\n".join(rows))
     psnrs, ssims, slower = [], [], []
     for task in progress_bar(tasks, desc="tasks", leave=False):
@@ -223,8 +246,10 @@ def main(argv: list[str] | None = None) -> None:
     if args.write:
         from benchmarks.perf.report import write_report
 
-        body = "Full and fast scenes stepped with the same seeded random actions, agentview " \
+        body = (
+            "Full and fast scenes stepped with the same seeded random actions, agentview "
             f"{args.size}², compared after settling and after 40 and 80 steps.\n\n{summary}\n\n" + "\n".join(rows)
+        )
         write_report("fidelity", "Fast-render fidelity against full, per task", body, note=args.note)
 
 

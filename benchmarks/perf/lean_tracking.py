@@ -64,16 +64,21 @@ def main(argv: list[str] | None = None) -> None:
         rows.append([suite, str(i), "never" if first is None else str(first), f"{worst:.1e}"])
     within = sum(f is None for f in firsts)
     parted = sorted(f for f in firsts if f is not None)
-    body = "\n".join([
-        f"Every evaluation task from init state 0, {args.steps} uniform random actions in [-1, 1] "
-        f"(`default_rng([task_id, 7, 0])`), the same in both modes; tolerance {args.tolerance * 1e3:g} mm on every "
-        f"site's position. {time.perf_counter() - start:.0f} s.", "",
-        f"**{within} of {len(tasks)} tasks stay within the tolerance for all {args.steps} steps**"
-        + (f"; the others part at steps {', '.join(map(str, parted))}." if parted else ".")
-        + f" Largest difference: median {statistics.median(worsts):.1e} m, worst {max(worsts):.1e} m.", "",
-        markdown_table(["suite", "task", f"first step above {args.tolerance * 1e3:g} mm", "largest difference (m)"],
-                       rows),
-    ])  # fmt: skip
+    body = "\n".join(
+        [
+            f"Every evaluation task from init state 0, {args.steps} uniform random actions in [-1, 1] "
+            f"(`default_rng([task_id, 7, 0])`), the same in both modes; tolerance {args.tolerance * 1e3:g} mm on every "
+            f"site's position. {time.perf_counter() - start:.0f} s.",
+            "",
+            f"**{within} of {len(tasks)} tasks stay within the tolerance for all {args.steps} steps**"
+            + (f"; the others part at steps {', '.join(map(str, parted))}." if parted else ".")
+            + f" Largest difference: median {statistics.median(worsts):.1e} m, worst {max(worsts):.1e} m.",
+            "",
+            markdown_table(
+                ["suite", "task", f"first step above {args.tolerance * 1e3:g} mm", "largest difference (m)"], rows
+            ),
+        ]
+    )
     emit("lean_tracking", "Lean physics against exact: how long the trajectories agree", body, args.write)
 
 

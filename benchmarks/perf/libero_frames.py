@@ -91,13 +91,16 @@ def main(argv: list[str] | None = None) -> None:
     header = ["suite", "task", *(f"{k.split('/')[0]} {'wrist' if k.endswith('hand') else 'agentview'}" for k in keys)]
     median = ["", "median", *(_db(float(np.median([v[k] for v in values]))) for k in keys)]
     worst = ["", "worst", *(_db(min(v[k] for v in values)) for k in keys)]
-    body = "\n".join([
-        f"PSNR (dB) of our frames against LIBERO's guarded `OffScreenRenderEnv`, {args.size}x{args.size}, init state "
-        f"{args.init_state} of each task; {len(tasks)} tasks, {time.perf_counter() - start:.0f} s. Columns `full` and "
-        "`fast`: our render quality; `unguarded`: LIBERO's own frame with robosuite's collision geoms drawn (numpy 2 "
-        "without the guard) against its guarded frame. *identical*: every pixel equal.", "",
-        markdown_table(header, [*rows, median, worst]),
-    ])  # fmt: skip
+    body = "\n".join(
+        [
+            f"PSNR (dB) of our frames against LIBERO's guarded `OffScreenRenderEnv`, {args.size}x{args.size}, init "
+            f"state {args.init_state} of each task; {len(tasks)} tasks, {time.perf_counter() - start:.0f} s. Columns "
+            "`full` and `fast`: our render quality; `unguarded`: LIBERO's own frame with robosuite's collision geoms "
+            "drawn (numpy 2 without the guard) against its guarded frame. *identical*: every pixel equal.",
+            "",
+            markdown_table(header, [*rows, median, worst]),
+        ]
+    )
     emit("libero_frames", "Our frames against LIBERO's", body, args.write)
 
 

@@ -53,9 +53,16 @@ def compare(reference, *candidates) -> tuple[list[list[str]], int, int]:
         inside += ok
         clo, chi = wilson_interval(k_cand, n)
         flipped = sum(ref[key][e] != cand[key][e] for e in episodes)
-        rows.append([key[0], str(key[1]), f"{k_ref}/{n} [{100 * lo:.0f}, {100 * hi:.0f}]",
-                     f"{k_cand}/{n} [{100 * clo:.0f}, {100 * chi:.0f}]", "yes" if ok else "**no**",
-                     str(flipped)])  # fmt: skip
+        rows.append(
+            [
+                key[0],
+                str(key[1]),
+                f"{k_ref}/{n} [{100 * lo:.0f}, {100 * hi:.0f}]",
+                f"{k_cand}/{n} [{100 * clo:.0f}, {100 * chi:.0f}]",
+                "yes" if ok else "**no**",
+                str(flipped),
+            ]
+        )
     return rows, inside, len(common)
 
 
@@ -83,10 +90,20 @@ def main(argv: list[str] | None = None) -> int:
     """The command line (see the module docstring)."""
     p = argparse.ArgumentParser(prog="python -m benchmarks.perf.physics_check", description=__doc__.splitlines()[0])
     p.add_argument("--reference", required=True, help="a result file (e.g. physics exact)")
-    p.add_argument("--candidate", required=True, nargs="+",
-                   help="result files of the same agent and episodes (e.g. lean), one or one per suite")  # fmt: skip
-    p.add_argument("--write", nargs="?", const="physics_check", default=None, metavar="NAME",
-                   help="save as benchmarks/perf/results/NAME.md (default NAME: physics_check)")  # fmt: skip
+    p.add_argument(
+        "--candidate",
+        required=True,
+        nargs="+",
+        help="result files of the same agent and episodes (e.g. lean), one or one per suite",
+    )
+    p.add_argument(
+        "--write",
+        nargs="?",
+        const="physics_check",
+        default=None,
+        metavar="NAME",
+        help="save as benchmarks/perf/results/NAME.md (default NAME: physics_check)",
+    )
     p.add_argument("--note", default="", help="a sentence for the header, e.g. how the runs were made")
     args = p.parse_args(argv)
     reference, candidates = load_result(Path(args.reference)), [load_result(Path(c)) for c in args.candidate]
@@ -95,17 +112,25 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"the candidate runs mix physics modes {sorted(set(modes[1:]))}: compare one mode at a time")
     rows, inside, total = compare(reference, *candidates)
     names = ", ".join(f"`{c.run_id}`" for c in candidates)
-    body = (f"Reference `{reference.run_id}` (physics {modes[0]}), candidate {names} (physics "
-            f"{modes[1]}), agent {reference.agent['label']}. Success per task with 95% Wilson intervals; *inside*: "
-            "the candidate's rate lies in the reference's interval; *flipped*: paired episodes (same task, init "
-            f"state and seed) whose outcome differs.\n\n"
-            + markdown_table(["suite", "reference", "candidate", "candidate − reference (points)"],
-                             suite_summary(reference, *candidates))
-            + f"\n\n**{inside} of {total} tasks inside.**\n\n"
-            + markdown_table(["suite", "task", "reference", "candidate", "inside", "flipped"], rows)
-            + "\n")  # fmt: skip
-    emit(args.write or "physics_check", f"Physics {modes[1]} against {modes[0]}: outcomes per task", body,
-         args.write is not None, note=args.note)  # fmt: skip
+    body = (
+        f"Reference `{reference.run_id}` (physics {modes[0]}), candidate {names} (physics "
+        f"{modes[1]}), agent {reference.agent['label']}. Success per task with 95% Wilson intervals; *inside*: "
+        "the candidate's rate lies in the reference's interval; *flipped*: paired episodes (same task, init "
+        f"state and seed) whose outcome differs.\n\n"
+        + markdown_table(
+            ["suite", "reference", "candidate", "candidate − reference (points)"], suite_summary(reference, *candidates)
+        )
+        + f"\n\n**{inside} of {total} tasks inside.**\n\n"
+        + markdown_table(["suite", "task", "reference", "candidate", "inside", "flipped"], rows)
+        + "\n"
+    )
+    emit(
+        args.write or "physics_check",
+        f"Physics {modes[1]} against {modes[0]}: outcomes per task",
+        body,
+        args.write is not None,
+        note=args.note,
+    )
     return 0 if inside == total else 1
 
 

@@ -36,8 +36,14 @@ def write_report(name: str, title: str, body: str, note: str = "", argv: list[st
     module = sys.modules["__main__"].__spec__.name if getattr(sys.modules["__main__"], "__spec__", None) else name
     args = sys.argv[1:] if argv is None else argv
     command = " ".join(["python", "-m", module, *map(shlex.quote, args)])
-    header = [f"# {title}", "", f"Command: `{command}`.", f"Machine: {machine()}.",
-              f"Date: {time.strftime('%Y-%m-%d')}." + (f" {note}" if note else ""), ""]  # fmt: skip
+    header = [
+        f"# {title}",
+        "",
+        f"Command: `{command}`.",
+        f"Machine: {machine()}.",
+        f"Date: {time.strftime('%Y-%m-%d')}." + (f" {note}" if note else ""),
+        "",
+    ]
     text = portable_text("\n".join(header) + body.rstrip() + "\n")  # no machine's folders in a committed table
     return write_text_atomic(RESULTS / f"{name}.md", text)
 

@@ -98,8 +98,14 @@ def measure(checkpoints: list[str], requests: int = 50, warmup: int = 3) -> list
     with serve(FixedPolicy(), port=0) as server:
         client = _client(server.port)
         (times,) = _interleaved((lambda: client.infer(element),), requests, warmup)
-    rows.append({"label": "protocol only (fixed 10-step chunk)", "ms": 1e3 * statistics.median(times),
-                 "per_s": 1 / statistics.mean(times), "baseline_ms": None})  # fmt: skip
+    rows.append(
+        {
+            "label": "protocol only (fixed 10-step chunk)",
+            "ms": 1e3 * statistics.median(times),
+            "per_s": 1 / statistics.mean(times),
+            "baseline_ms": None,
+        }
+    )
     for path in checkpoints:
         agent = load_agent(path, seed=0)
         ours, prompt = first_observation(agent.env_kwargs), element["prompt"]
@@ -108,22 +114,41 @@ def measure(checkpoints: list[str], requests: int = 50, warmup: int = 3) -> list
             calls = (lambda a=agent, o=ours, p=prompt: a.predict_action_chunk(o, p), lambda c=client: c.infer(element))
             local, served = _interleaved(calls, requests, warmup)
         name = f"{agent.name} ({Path(path).parent.name}, {agent.env_kwargs.get('obs_mode', 'rgb')})"
-        rows.append({"label": f"{name}, in process", "ms": 1e3 * statistics.median(local),
-                     "per_s": 1 / statistics.mean(local), "baseline_ms": None})  # fmt: skip
-        rows.append({"label": f"{name}, served", "ms": 1e3 * statistics.median(served),
-                     "per_s": 1 / statistics.mean(served), "baseline_ms": 1e3 * statistics.median(local)})  # fmt: skip
+        rows.append(
+            {
+                "label": f"{name}, in process",
+                "ms": 1e3 * statistics.median(local),
+                "per_s": 1 / statistics.mean(local),
+                "baseline_ms": None,
+            }
+        )
+        rows.append(
+            {
+                "label": f"{name}, served",
+                "ms": 1e3 * statistics.median(served),
+                "per_s": 1 / statistics.mean(served),
+                "baseline_ms": 1e3 * statistics.median(local),
+            }
+        )
     return rows
 
 
 def table(rows: list[dict[str, Any]], requests: int) -> str:
     """The Markdown table."""
-    lines = [f"{requests} requests per row after 3 warm-up requests; median ms per request, requests/s from the mean; "
-             "one torch thread; client and server in one process on 127.0.0.1; a checkpoint's two rows are timed "
-             "alternately, request by request.", "",
-             "| path | ms / chunk | chunks / s | served / in process |", "|---|---|---|---|"]  # fmt: skip
+    lines = [
+        f"{requests} requests per row after 3 warm-up requests; median ms per request, requests/s from the mean; "
+        "one torch thread; client and server in one process on 127.0.0.1; a checkpoint's two rows are timed "
+        "alternately, request by request.",
+        "",
+        "| path | ms / chunk | chunks / s | served / in process |",
+        "|---|---|---|---|",
+    ]
     for row in rows:
-        ratio = f"{row['ms'] / row['baseline_ms']:.2f}x ({row['ms'] - row['baseline_ms']:+.1f} ms)" if row[
-            "baseline_ms"] else "-"  # fmt: skip
+        ratio = (
+            f"{row['ms'] / row['baseline_ms']:.2f}x ({row['ms'] - row['baseline_ms']:+.1f} ms)"
+            if row["baseline_ms"]
+            else "-"
+        )
         lines.append(f"| {row['label']} | {row['ms']:.1f} | {row['per_s']:.1f} | {ratio} |")
     return "\n".join(lines) + "\n"
 

@@ -60,8 +60,16 @@ def _setup(agent: str, data: str, preset: str, overrides: dict, cache_dir: str |
     return config, dataset, vocabulary, policy
 
 
-def measure(agent: str, data: str, preset: str, overrides: dict, steps: int, warmup: int, chunks: int,
-            cache_dir: str | None = None) -> dict[str, float]:  # fmt: skip
+def measure(
+    agent: str,
+    data: str,
+    preset: str,
+    overrides: dict,
+    steps: int,
+    warmup: int,
+    chunks: int,
+    cache_dir: str | None = None,
+) -> dict[str, float]:
     """Run ``warmup + steps`` training steps and ``chunks`` inferences; return the timings."""
     config, dataset, vocabulary, policy = _setup(agent, data, preset, overrides, cache_dir)
     ema = EMA(policy, config.ema_max_decay)
@@ -162,12 +170,16 @@ def profile(agent: str, data: str, preset: str, overrides: dict, steps: int = 5,
         rows.append((label, ms))
     top = sorted(self_ms.items(), key=lambda kv: -kv[1])[:4]
     rows.append((f"the other ops (top: {', '.join(f'`{k}`' for k, _ in top)})", sum(self_ms.values())))
-    lines = [f"One step of `{agent}` (`{' '.join(f'{k}={v}' for k, v in overrides.items())}`, batch "
-             f"{config.batch_size}): {flops / 1e9:.1f} GFLOP of matmuls and convolutions (forward and backward, "
-             f"PyTorch's FLOP counter). This CPU core multiplies {dtype} 4096x1024 by 1024x1024 at "
-             f"{gemm / 1e9:.0f} GFLOP/s, so those FLOPs alone need {1e3 * flops / gemm:.0f} ms; the step takes "
-             f"{1e3 * wall:.0f} ms under the profiler ({total:.0f} ms of it in ops' own time):", "",
-             "| ops | ms per step | share of the ops' time |", "|---|---|---|"]  # fmt: skip
+    lines = [
+        f"One step of `{agent}` (`{' '.join(f'{k}={v}' for k, v in overrides.items())}`, batch "
+        f"{config.batch_size}): {flops / 1e9:.1f} GFLOP of matmuls and convolutions (forward and backward, "
+        f"PyTorch's FLOP counter). This CPU core multiplies {dtype} 4096x1024 by 1024x1024 at "
+        f"{gemm / 1e9:.0f} GFLOP/s, so those FLOPs alone need {1e3 * flops / gemm:.0f} ms; the step takes "
+        f"{1e3 * wall:.0f} ms under the profiler ({total:.0f} ms of it in ops' own time):",
+        "",
+        "| ops | ms per step | share of the ops' time |",
+        "|---|---|---|",
+    ]
     lines += [f"| {label} | {ms:.0f} | {ms / total:.0%} |" for label, ms in rows]
     return "\n".join(lines)
 
@@ -177,11 +189,27 @@ def profile(agent: str, data: str, preset: str, overrides: dict, steps: int = 5,
 
 def _measure_in(tree: Path, args: argparse.Namespace, overrides: list[str]) -> dict[str, float]:
     """One measurement by the ``train_speed`` of the checkout ``tree``, in a fresh process; its printed numbers."""
-    cmd = [sys.executable, "-m", "benchmarks.perf.train_speed", "--data", args.data, "--agent", args.agent,
-           "--preset", args.preset, "--steps", str(args.steps), "--warmup", str(args.warmup),
-           "--chunks", str(args.chunks), "--threads", str(args.threads or 1),
-           *(["--cache-dir", args.cache_dir] if args.cache_dir else []),
-           *(x for item in overrides for x in ("--set", item))]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "benchmarks.perf.train_speed",
+        "--data",
+        args.data,
+        "--agent",
+        args.agent,
+        "--preset",
+        args.preset,
+        "--steps",
+        str(args.steps),
+        "--warmup",
+        str(args.warmup),
+        "--chunks",
+        str(args.chunks),
+        "--threads",
+        str(args.threads or 1),
+        *(["--cache-dir", args.cache_dir] if args.cache_dir else []),
+        *(x for item in overrides for x in ("--set", item)),
+    ]
     env = {**os.environ, "PYTHONPATH": str(tree), "OMP_NUM_THREADS": str(args.threads or 1)}
     done = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True)
     if done.returncode:
@@ -203,8 +231,11 @@ def compare(args: argparse.Namespace) -> str:
     rows = [_parse_row(r) for r in args.row]
     with tempfile.TemporaryDirectory(prefix="train_speed_") as tmp:
         base = Path(tmp) / "base"
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(base), args.compare],
-                       check=True, capture_output=True)  # fmt: skip
+        subprocess.run(
+            ["git", "-C", str(ROOT), "worktree", "add", "--detach", str(base), args.compare],
+            check=True,
+            capture_output=True,
+        )
         try:
             plan = [("base", *rows[0])] + [("this", label, sets) for label, sets in rows]
             runs: dict[tuple[str, str], list[dict[str, float]]] = {}
@@ -217,25 +248,35 @@ def compare(args: argparse.Namespace) -> str:
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(base)], capture_output=True)
     reference = statistics.median(r["train_samples_per_s"] for r in runs[("base", rows[0][0])])
-    lines = ["| config | code | train samples/s (median; min-max) | x the old code | step ms | data share | "
-             "inference ms / chunk |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+    lines = [
+        "| config | code | train samples/s (median; min-max) | x the old code | step ms | data share | "
+        "inference ms / chunk |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for (code, label), results in runs.items():
         sps = [r["train_samples_per_s"] for r in results]
         sets = dict(rows)[label]
         name = f"{label} (`{' '.join(sets)}`)" if sets else label
-        lines.append(f"| {name} | {args.compare if code == 'base' else 'this'} | {statistics.median(sps):.0f}; "
-                     f"{min(sps):.0f}-{max(sps):.0f} | {statistics.median(sps) / reference:.2f} | "
-                     f"{statistics.median(r['step_ms'] for r in results):.0f} | "
-                     f"{statistics.median(r['data_share'] for r in results):.1%} | "
-                     f"{statistics.median(r['inference_ms_per_chunk'] for r in results):.1f} |")  # fmt: skip
+        lines.append(
+            f"| {name} | {args.compare if code == 'base' else 'this'} | {statistics.median(sps):.0f}; "
+            f"{min(sps):.0f}-{max(sps):.0f} | {statistics.median(sps) / reference:.2f} | "
+            f"{statistics.median(r['step_ms'] for r in results):.0f} | "
+            f"{statistics.median(r['data_share'] for r in results):.1%} | "
+            f"{statistics.median(r['inference_ms_per_chunk'] for r in results):.1f} |"
+        )
     from agents.attention import cpu_has_bf16
 
     bf16 = cpu_has_bf16()
-    return "\n".join([
-        f"`{args.agent}` on `{args.data}` (preset `{args.preset}`), {args.steps} steps after {args.warmup} of warm-up, "
-        f"{args.threads or 1} thread(s), {args.rounds} interleaved rounds, each measurement in its own process; "
-        f"torch {torch.__version__}; the CPU {'has' if bf16 else 'lacks'} native bf16 (`avx512_bf16` or `amx_bf16`).",
-        "", *lines])  # fmt: skip
+    return "\n".join(
+        [
+            f"`{args.agent}` on `{args.data}` (preset `{args.preset}`), {args.steps} steps after {args.warmup} of "
+            f"warm-up, {args.threads or 1} thread(s), {args.rounds} interleaved rounds, each measurement in its own "
+            f"process; torch {torch.__version__}; the CPU {'has' if bf16 else 'lacks'} native bf16 (`avx512_bf16` or "
+            "`amx_bf16`).",
+            "",
+            *lines,
+        ]
+    )
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -251,13 +292,21 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--cache-dir", default=None)
     parser.add_argument("--compare", default=None, metavar="REF", help="git ref of the code to measure against")
-    parser.add_argument("--row", action="append", default=[], metavar="LABEL=KEY=VALUE,...",
-                        help="a configuration of the --compare table (repeatable; the first is also run at REF)")
+    parser.add_argument(
+        "--row",
+        action="append",
+        default=[],
+        metavar="LABEL=KEY=VALUE,...",
+        help="a configuration of the --compare table (repeatable; the first is also run at REF)",
+    )
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--write", action="store_true", help="with --compare: save results/train_speed.md")
     parser.add_argument("--note", default="", help="with --write: a sentence on the conditions (e.g. the load)")
-    parser.add_argument("--profile", action="store_true",
-                        help="with --compare: add where the last row's step spends its time (FLOPs and ops)")
+    parser.add_argument(
+        "--profile",
+        action="store_true",
+        help="with --compare: add where the last row's step spends its time (FLOPs and ops)",
+    )
     args = parser.parse_args(argv)
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -273,10 +322,20 @@ def main(argv: list[str] | None = None) -> None:
             body += "\n\n" + profile(args.agent, args.data, args.preset, last, cache_dir=args.cache_dir)
         emit("train_speed", "Training and inference speed of MDT / MuGIL", body, args.write, args.note)
         return
-    result = measure(args.agent, args.data, args.preset, parse_overrides(args.set), args.steps, args.warmup,
-                     args.chunks, args.cache_dir)  # fmt: skip
-    print(f"# {args.agent} {args.preset} {' '.join(args.set)} | torch {torch.__version__}, "
-          f"{torch.get_num_threads()} threads, {platform.processor() or platform.machine()}")  # fmt: skip
+    result = measure(
+        args.agent,
+        args.data,
+        args.preset,
+        parse_overrides(args.set),
+        args.steps,
+        args.warmup,
+        args.chunks,
+        args.cache_dir,
+    )
+    print(
+        f"# {args.agent} {args.preset} {' '.join(args.set)} | torch {torch.__version__}, "
+        f"{torch.get_num_threads()} threads, {platform.processor() or platform.machine()}"
+    )
     for key, value in result.items():
         print(f"{key:24s} {value:10.3f}")
 

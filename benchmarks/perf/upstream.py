@@ -15,8 +15,13 @@ from mugil_envs.tasks.suites import TaskSpec, task_file
 __all__ = ["libero_env", "libero_init_states"]
 
 
-def libero_env(task: TaskSpec, size: int | None = None, cameras: tuple[str, ...] = ("agentview",),
-               guarded: bool = True, hard_reset: bool = True):  # fmt: skip
+def libero_env(
+    task: TaskSpec,
+    size: int | None = None,
+    cameras: tuple[str, ...] = ("agentview",),
+    guarded: bool = True,
+    hard_reset: bool = True,
+):
     """LIBERO's ``ControlEnv`` (no renderer), or with ``size`` its ``OffScreenRenderEnv`` with ``cameras`` (ours).
 
     ``guarded=False`` leaves group 0 (robosuite's collision geoms) drawn, as LIBERO's env draws under numpy 2
@@ -29,11 +34,17 @@ def libero_env(task: TaskSpec, size: int | None = None, cameras: tuple[str, ...]
 
     bddl = task_file(task, "bddl")
     if not size:
-        return ControlEnv(bddl_file_name=bddl, has_offscreen_renderer=False, use_camera_obs=False,
-                          hard_reset=hard_reset)  # fmt: skip
+        return ControlEnv(
+            bddl_file_name=bddl, has_offscreen_renderer=False, use_camera_obs=False, hard_reset=hard_reset
+        )
     guard_robosuite()
-    env = OffScreenRenderEnv(bddl_file_name=bddl, camera_names=[C.MUJOCO_CAMERAS[c] for c in cameras],
-                             camera_heights=size, camera_widths=size, hard_reset=hard_reset)  # fmt: skip
+    env = OffScreenRenderEnv(
+        bddl_file_name=bddl,
+        camera_names=[C.MUJOCO_CAMERAS[c] for c in cameras],
+        camera_heights=size,
+        camera_widths=size,
+        hard_reset=hard_reset,
+    )
     if not guarded:  # what robosuite's two writes leave under numpy 2 without the guard: groups 0 and 1 drawn
         show_geom_groups(env.env, collision=True)
     return env

@@ -11,5 +11,17 @@
 from benchmarks.study.arms import ARMS, DEMOS_PER_TASK, EVAL_SEED, PRESET, ROLLOUTS, TRAIN_PRESET, Arm, Job, jobs
 from benchmarks.study.runner import main, robustness_variants, run_job
 
-__all__ = ["ARMS", "DEMOS_PER_TASK", "EVAL_SEED", "PRESET", "ROLLOUTS", "TRAIN_PRESET", "Arm", "Job", "jobs", "main",
-           "robustness_variants", "run_job"]
+__all__ = [
+    "ARMS",
+    "DEMOS_PER_TASK",
+    "EVAL_SEED",
+    "PRESET",
+    "ROLLOUTS",
+    "TRAIN_PRESET",
+    "Arm",
+    "Job",
+    "jobs",
+    "main",
+    "robustness_variants",
+    "run_job",
+]

@@ -12,10 +12,33 @@ from typing import Any
 
 from mugil_envs.tasks.suites import EVAL_SUITES
 
-__all__ = ["ARMS", "DEMOS_PER_TASK", "EVAL_SEED", "PRESET", "ROBUSTNESS_KINDS", "ROBUSTNESS_ROLLOUTS", "ROLLOUTS",
-           "SEEDS", "SMOKE_PRESET", "TRAIN_PRESET", "Arm", "Job", "jobs", "BASELINE", "METHODS", "IMAGE_METHODS",
-           "PIXEL_METHODS", "PIXEL_CHECKS", "LONG", "LONG_OVERRIDES", "LONG_METHODS", "SAL_PAIRS", "BUDGET_PAIRS",
-           "ROBUSTNESS_PAIRS", "TITLES"]
+__all__ = [
+    "ARMS",
+    "DEMOS_PER_TASK",
+    "EVAL_SEED",
+    "PRESET",
+    "ROBUSTNESS_KINDS",
+    "ROBUSTNESS_ROLLOUTS",
+    "ROLLOUTS",
+    "SEEDS",
+    "SMOKE_PRESET",
+    "TRAIN_PRESET",
+    "Arm",
+    "Job",
+    "jobs",
+    "BASELINE",
+    "METHODS",
+    "IMAGE_METHODS",
+    "PIXEL_METHODS",
+    "PIXEL_CHECKS",
+    "LONG",
+    "LONG_OVERRIDES",
+    "LONG_METHODS",
+    "SAL_PAIRS",
+    "BUDGET_PAIRS",
+    "ROBUSTNESS_PAIRS",
+    "TITLES",
+]
 
 PRESET = "study"
 """The result files' preset name."""
@@ -42,8 +65,14 @@ IMAGE = {"obs_mode": "rgb", "mgf_weight": 0.1, "batch_size": 64, "epochs": 6}
 
 LONG_OVERRIDES = {"epochs": 32}
 """The training-budget probe: the ``quick`` network for 16000 steps instead of 4000 (about 45 min on one core)."""
-PIXELS = {"obs_mode": "rgb", "mgf_weight": 0.1, "batch_size": 64, "epochs": 50, "steps_per_epoch": 0,
-          "precision": "bf16"}
+PIXELS = {
+    "obs_mode": "rgb",
+    "mgf_weight": 0.1,
+    "batch_size": 64,
+    "epochs": 50,
+    "steps_per_epoch": 0,
+    "precision": "bf16",
+}
 """The pixel study: the ``quick`` preset's 64 px agentview ResNet (width 16) with MGF, trained for the paper's budget,
 50 passes over the suite's demo frames at batch 64 (``steps_per_epoch = 0``: an epoch is one pass), with bf16
 matmuls and convolutions (``mdt-rgb-fp32`` is the same arm in float32, the check that bf16 changes nothing)."""
@@ -91,47 +120,145 @@ class Arm:
 
 ARMS: tuple[Arm, ...] = (
     Arm("mdt", "mdt", {}, _ALL, SEEDS, "MDT: coarse language only"),
-    Arm("mugil", "mugil", {}, _ALL, SEEDS, "MuGIL: mixed language 0.6:0.1:0.3 and SAL (lambda 0.2)",
-        {"LIBERO-10": ("coarse", "predicted")}),
+    Arm(
+        "mugil",
+        "mugil",
+        {},
+        _ALL,
+        SEEDS,
+        "MuGIL: mixed language 0.6:0.1:0.3 and SAL (lambda 0.2)",
+        {"LIBERO-10": ("coarse", "predicted")},
+    ),
     Arm("mugil-nosal", "mugil", {"sal_weight": 0.0}, _ALL, (0,), "MuGIL: mixed language, SAL off"),
-    Arm("mugil-nonsemantic", "mugil", {"fine_kind": "non_semantic"}, _GOAL_10, (0,),
-        'ablation: fine language "Task k. Step j"'),
+    Arm(
+        "mugil-nonsemantic",
+        "mugil",
+        {"fine_kind": "non_semantic"},
+        _GOAL_10,
+        (0,),
+        'ablation: fine language "Task k. Step j"',
+    ),
     Arm("mugil-r523", "mugil", {"language_ratios": (0.5, 0.2, 0.3)}, _GOAL_10, (0,), "ablation: ratios 0.5:0.2:0.3"),
     Arm("mugil-r703", "mugil", {"language_ratios": (0.7, 0.0, 0.3)}, _GOAL_10, (0,), "ablation: ratios 0.7:0.0:0.3"),
     Arm("mugil-sal0.05", "mugil", {"sal_weight": 0.05}, _OBJECT_10, (0,), "SAL sensitivity: lambda 0.05"),
     Arm("mugil-sal0.1", "mugil", {"sal_weight": 0.1}, _OBJECT_10, (0,), "SAL sensitivity: lambda 0.1"),
-    Arm("mugil-salobs", "mugil", {"sal_input": "observation"}, _OBJECT_10, (0,),
-        "SAL's head reads the observation tokens only (not the language token)"),
+    Arm(
+        "mugil-salobs",
+        "mugil",
+        {"sal_input": "observation"},
+        _OBJECT_10,
+        (0,),
+        "SAL's head reads the observation tokens only (not the language token)",
+    ),
     Arm("mdt-16k", "mdt", LONG_OVERRIDES, _ALL, SEEDS, "training budget: MDT, 16000 steps (4x)"),
-    Arm("mugil-16k", "mugil", LONG_OVERRIDES, _ALL, SEEDS, "training budget: MuGIL, 16000 steps (4x)",
-        {**dict.fromkeys(("LIBERO-Goal", "LIBERO-Object", "LIBERO-Spatial"), ("coarse", "oracle-both", "oracle-fine")),
-         "LIBERO-10": ("coarse", "predicted")}),
-    Arm("mugil-nosal-16k", "mugil", {**LONG_OVERRIDES, "sal_weight": 0.0}, _ALL, (0,),
-        "training budget: MuGIL with SAL off, 16000 steps"),
-    Arm("mugil-sal0.1-16k", "mugil", {**LONG_OVERRIDES, "sal_weight": 0.1}, _OBJECT_10, (0,),
-        "training budget: SAL sensitivity, lambda 0.1, 16000 steps"),
-    Arm("mugil-sal0.05-16k", "mugil", {**LONG_OVERRIDES, "sal_weight": 0.05}, _OBJECT_10, (0,),
-        "training budget: SAL sensitivity, lambda 0.05, 16000 steps"),
-    Arm("mugil-salobs-16k", "mugil", {**LONG_OVERRIDES, "sal_input": "observation"}, _OBJECT_10, (0,),
-        "training budget: SAL's head on the observation tokens only, 16000 steps"),
+    Arm(
+        "mugil-16k",
+        "mugil",
+        LONG_OVERRIDES,
+        _ALL,
+        SEEDS,
+        "training budget: MuGIL, 16000 steps (4x)",
+        {
+            **dict.fromkeys(
+                ("LIBERO-Goal", "LIBERO-Object", "LIBERO-Spatial"), ("coarse", "oracle-both", "oracle-fine")
+            ),
+            "LIBERO-10": ("coarse", "predicted"),
+        },
+    ),
+    Arm(
+        "mugil-nosal-16k",
+        "mugil",
+        {**LONG_OVERRIDES, "sal_weight": 0.0},
+        _ALL,
+        (0,),
+        "training budget: MuGIL with SAL off, 16000 steps",
+    ),
+    Arm(
+        "mugil-sal0.1-16k",
+        "mugil",
+        {**LONG_OVERRIDES, "sal_weight": 0.1},
+        _OBJECT_10,
+        (0,),
+        "training budget: SAL sensitivity, lambda 0.1, 16000 steps",
+    ),
+    Arm(
+        "mugil-sal0.05-16k",
+        "mugil",
+        {**LONG_OVERRIDES, "sal_weight": 0.05},
+        _OBJECT_10,
+        (0,),
+        "training budget: SAL sensitivity, lambda 0.05, 16000 steps",
+    ),
+    Arm(
+        "mugil-salobs-16k",
+        "mugil",
+        {**LONG_OVERRIDES, "sal_input": "observation"},
+        _OBJECT_10,
+        (0,),
+        "training budget: SAL's head on the observation tokens only, 16000 steps",
+    ),
     Arm("mdt-rgb64", "mdt", IMAGE, ("LIBERO-Object",), (0,), "image variant: MDT on a 64 px agentview", frames=64),
-    Arm("mugil-rgb64", "mugil", IMAGE, ("LIBERO-Object",), (0,), "image variant: MuGIL on a 64 px agentview",
-        frames=64),
+    Arm(
+        "mugil-rgb64", "mugil", IMAGE, ("LIBERO-Object",), (0,), "image variant: MuGIL on a 64 px agentview", frames=64
+    ),
     Arm("mdt-rgb", "mdt", PIXELS, _ALL, SEEDS, "from pixels: MDT, 64 px agentview, 50 passes at batch 64", frames=64),
-    Arm("mugil-rgb", "mugil", PIXELS, _ALL, SEEDS, "from pixels: MuGIL (0.6:0.1:0.3, SAL lambda 0.2), 50 passes",
-        frames=64),
-    Arm("mugil-nosal-rgb", "mugil", {**PIXELS, "sal_weight": 0.0}, _ALL, SEEDS, "from pixels: MuGIL, SAL off",
-        frames=64, suite_seeds=_PIXEL_SAL_OFF_SEEDS),
-    Arm("mdt-rgb-fp32", "mdt", {**PIXELS, "precision": "fp32"}, ("LIBERO-Object",), (0,),
-        "from pixels: MDT in float32 (the bf16 check)", frames=64),
-    Arm("mdt-rgb128", "mdt", PIXELS_128, ("LIBERO-Object",), (0,), "from pixels: MDT at 128 px (the resolution check)",
-        frames=128),
+    Arm(
+        "mugil-rgb",
+        "mugil",
+        PIXELS,
+        _ALL,
+        SEEDS,
+        "from pixels: MuGIL (0.6:0.1:0.3, SAL lambda 0.2), 50 passes",
+        frames=64,
+    ),
+    Arm(
+        "mugil-nosal-rgb",
+        "mugil",
+        {**PIXELS, "sal_weight": 0.0},
+        _ALL,
+        SEEDS,
+        "from pixels: MuGIL, SAL off",
+        frames=64,
+        suite_seeds=_PIXEL_SAL_OFF_SEEDS,
+    ),
+    Arm(
+        "mdt-rgb-fp32",
+        "mdt",
+        {**PIXELS, "precision": "fp32"},
+        ("LIBERO-Object",),
+        (0,),
+        "from pixels: MDT in float32 (the bf16 check)",
+        frames=64,
+    ),
+    Arm(
+        "mdt-rgb128",
+        "mdt",
+        PIXELS_128,
+        ("LIBERO-Object",),
+        (0,),
+        "from pixels: MDT at 128 px (the resolution check)",
+        frames=128,
+    ),
     Arm("mugil-rgb128", "mugil", PIXELS_128, ("LIBERO-Object",), (0,), "from pixels: MuGIL at 128 px", frames=128),
-    Arm("mdt-rgb-50k", "mdt", PIXELS_PAPER_EPOCHS, ("LIBERO-Object",), (0,),
-        "from pixels: MDT, 50 epochs of 1000 steps (3.2 M samples)", frames=64),
-    Arm("mugil-rgb-50k", "mugil", PIXELS_PAPER_EPOCHS, ("LIBERO-Object",), (0,),
-        "from pixels: MuGIL, 50 epochs of 1000 steps (3.2 M samples)", frames=64),
-)  # fmt: skip
+    Arm(
+        "mdt-rgb-50k",
+        "mdt",
+        PIXELS_PAPER_EPOCHS,
+        ("LIBERO-Object",),
+        (0,),
+        "from pixels: MDT, 50 epochs of 1000 steps (3.2 M samples)",
+        frames=64,
+    ),
+    Arm(
+        "mugil-rgb-50k",
+        "mugil",
+        PIXELS_PAPER_EPOCHS,
+        ("LIBERO-Object",),
+        (0,),
+        "from pixels: MuGIL, 50 epochs of 1000 steps (3.2 M samples)",
+        frames=64,
+    ),
+)
 """Every arm of the study (the leaderboard's study section reads them by name)."""
 
 
@@ -153,8 +280,9 @@ class Job:
         return {**self.arm.overrides, "seed": self.seed}
 
 
-def jobs(suites: tuple[str, ...] = _ALL, arms: tuple[str, ...] | None = None,
-         seeds: tuple[int, ...] | None = None) -> list[Job]:  # fmt: skip
+def jobs(
+    suites: tuple[str, ...] = _ALL, arms: tuple[str, ...] | None = None, seeds: tuple[int, ...] | None = None
+) -> list[Job]:
     """The study's jobs, suite by suite; within a suite the first seed of every arm comes first."""
     by_name = {a.name: a for a in ARMS}
     unknown = sorted(set(arms or ()) - set(by_name))
@@ -167,10 +295,16 @@ def jobs(suites: tuple[str, ...] = _ALL, arms: tuple[str, ...] | None = None,
         raise ValueError(f"no chosen arm has training seed(s) {missing}; each arm's seeds: {have}")
     out = []
     for suite in suites:
-        suite_jobs = [Job(suite, arm, s) for arm in chosen if suite in arm.suites for s in arm.seeds_for(suite)
-                      if seeds is None or s in seeds]  # fmt: skip
+        suite_jobs = [
+            Job(suite, arm, s)
+            for arm in chosen
+            if suite in arm.suites
+            for s in arm.seeds_for(suite)
+            if seeds is None or s in seeds
+        ]
         out += sorted(suite_jobs, key=lambda j: (j.arm.seeds_for(suite).index(j.seed), chosen.index(j.arm)))
     return out
+
 
 # --- what the report compares -----------------------------------------------------------------
 
@@ -193,13 +327,23 @@ BUDGET_PAIRS = tuple((m, m + LONG) for m in (*METHODS, "mugil-sal0.05", "mugil-s
 """(study arm, the same arm trained 4x longer): the training-budget table."""
 ROBUSTNESS_PAIRS = (("mdt", "mugil"), ("mdt" + LONG, "mugil" + LONG))
 """(MDT, MuGIL) at each budget: the perturbation table's MuGIL − MDT on each variant and on its base suite."""
-TITLES = {"mdt": "MDT", "mugil-nosal": "MuGIL (mixed language)", "mugil": "MuGIL (mixed language + SAL)",
-          "mugil-sal0.05": "MuGIL (mixed language + SAL, λ = 0.05)",
-          "mugil-sal0.1": "MuGIL (mixed language + SAL, λ = 0.1)",
-          "mugil-salobs": "MuGIL (mixed language + SAL on the observation tokens)",
-          "mdt-rgb64": "MDT, 64 px agentview", "mugil-rgb64": "MuGIL, 64 px agentview",
-          "mdt-rgb": "MDT", "mugil-nosal-rgb": "MuGIL (mixed language)", "mugil-rgb": "MuGIL (mixed language + SAL)",
-          "mdt-rgb-fp32": "MDT, float32", "mdt-rgb128": "MDT, 128 px", "mugil-rgb128": "MuGIL, 128 px",
-          "mdt-rgb-50k": "MDT, 50 x 1000 steps", "mugil-rgb-50k": "MuGIL, 50 x 1000 steps"}  # fmt: skip
+TITLES = {
+    "mdt": "MDT",
+    "mugil-nosal": "MuGIL (mixed language)",
+    "mugil": "MuGIL (mixed language + SAL)",
+    "mugil-sal0.05": "MuGIL (mixed language + SAL, λ = 0.05)",
+    "mugil-sal0.1": "MuGIL (mixed language + SAL, λ = 0.1)",
+    "mugil-salobs": "MuGIL (mixed language + SAL on the observation tokens)",
+    "mdt-rgb64": "MDT, 64 px agentview",
+    "mugil-rgb64": "MuGIL, 64 px agentview",
+    "mdt-rgb": "MDT",
+    "mugil-nosal-rgb": "MuGIL (mixed language)",
+    "mugil-rgb": "MuGIL (mixed language + SAL)",
+    "mdt-rgb-fp32": "MDT, float32",
+    "mdt-rgb128": "MDT, 128 px",
+    "mugil-rgb128": "MuGIL, 128 px",
+    "mdt-rgb-50k": "MDT, 50 x 1000 steps",
+    "mugil-rgb-50k": "MuGIL, 50 x 1000 steps",
+}
 TITLES.update({m + LONG: TITLES[m] for m, _ in BUDGET_PAIRS})
 """Each reported arm's name in the tables."""

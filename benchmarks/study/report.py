@@ -43,7 +43,6 @@ PIXEL_PLOT = "study-rgb-stagewise-{suite}.png"
 """File name pattern of the pixel study's stage-wise plots."""
 
 
-
 def _study_rows(rows: Sequence[Row], language: str = "coarse") -> dict[str, Row]:
     return {r.label: r for r in rows if r.preset == PRESET and r.language == language}
 
@@ -94,8 +93,9 @@ def _difference(a: Sequence[EpisodeRecord], b: Sequence[EpisodeRecord]) -> str:
 
 def _seed_level(a: Row, b: Row, suite: str, seeds: Sequence) -> str:
     """``a − b`` on ``suite`` from their training ``seeds``, with the seed-level interval (:func:`seed_difference`)."""
-    diff, lo, hi = seed_difference({k: a.seed_episodes(suite, [k]) for k in seeds},
-                                   {k: b.seed_episodes(suite, [k]) for k in seeds})  # fmt: skip
+    diff, lo, hi = seed_difference(
+        {k: a.seed_episodes(suite, [k]) for k in seeds}, {k: b.seed_episodes(suite, [k]) for k in seeds}
+    )
     return f"{diff:+.1f} [{lo:+.1f}, {hi:+.1f}]"
 
 
@@ -146,22 +146,40 @@ def study_section(rows: Sequence[Row]) -> list[str]:
         *(f"![study stage-wise, {s}]({PLOT.format(suite=s)})" for s in suites),
         *([""] if suites else []),
     ]
-    lines += _variant_lines(main, PIXEL_METHODS, "From pixels: the paper's regime",
-                            "The policy reads the 64 px agentview frame (`fast` rendering) instead of the privileged "
-                            "state, as the paper's policies read the static camera: the `quick` preset's image network "
-                            "(ResNet-18 of width 16, MGF and CLA on), trained for the paper's budget of 50 passes over "
-                            "the suite's demo frames at batch 64, with bf16 matmuls; measured so far on {suites}.",
-                            plots=PIXEL_PLOT, average=True)  # fmt: skip
-    lines += _variant_lines(main, ("mdt-rgb", *PIXEL_CHECKS), "From pixels: the checks",
-                            "`mdt-rgb` on LIBERO-Object (seed 0) against itself in float32, at 128 px, and trained "
-                            "for the `paper` preset's 50 epochs of 1000 steps (3.2 M samples).")  # fmt: skip
-    lines += _variant_lines(main, LONG_METHODS, "16000 training steps",
-                            "The same protocol with four times the training (16000 steps at batch 128), measured so "
-                            "far on {suites}.", plots=LONG_PLOT, average=True)  # fmt: skip
-    lines += _variant_lines(main, IMAGE_METHODS, "Image variant",
-                            "The same protocol with the policy reading a 64 px agentview frame (`fast` rendering) "
-                            "instead of the privileged state: the `quick` preset's image variant (ResNet-18 of width "
-                            "16, MGF on), 3000 steps at batch 64, demos recorded with frames.")  # fmt: skip
+    lines += _variant_lines(
+        main,
+        PIXEL_METHODS,
+        "From pixels: the paper's regime",
+        "The policy reads the 64 px agentview frame (`fast` rendering) instead of the privileged "
+        "state, as the paper's policies read the static camera: the `quick` preset's image network "
+        "(ResNet-18 of width 16, MGF and CLA on), trained for the paper's budget of 50 passes over "
+        "the suite's demo frames at batch 64, with bf16 matmuls; measured so far on {suites}.",
+        plots=PIXEL_PLOT,
+        average=True,
+    )
+    lines += _variant_lines(
+        main,
+        ("mdt-rgb", *PIXEL_CHECKS),
+        "From pixels: the checks",
+        "`mdt-rgb` on LIBERO-Object (seed 0) against itself in float32, at 128 px, and trained "
+        "for the `paper` preset's 50 epochs of 1000 steps (3.2 M samples).",
+    )
+    lines += _variant_lines(
+        main,
+        LONG_METHODS,
+        "16000 training steps",
+        "The same protocol with four times the training (16000 steps at batch 128), measured so far on {suites}.",
+        plots=LONG_PLOT,
+        average=True,
+    )
+    lines += _variant_lines(
+        main,
+        IMAGE_METHODS,
+        "Image variant",
+        "The same protocol with the policy reading a 64 px agentview frame (`fast` rendering) "
+        "instead of the privileged state: the `quick` preset's image variant (ResNet-18 of width "
+        "16, MGF on), 3000 steps at batch 64, demos recorded with frames.",
+    )
     lines += _budget_lines(main)
     lines += _perturbation_lines(main)
     lines += _language_lines(rows, main)
@@ -188,8 +206,15 @@ def _language_lines(rows: Sequence[Row], main: dict[str, Row]) -> list[str]:
                     continue
                 guided = other[m].suite_episodes(s)
                 coarse = main[m].seed_episodes(s, other[m].seeds_on(s))
-                body.append([f"{m} · {s}", f"`{language}`", other[m].rate(s).cell(), Rate.of(coarse).cell(),
-                             _difference(guided, coarse)])  # fmt: skip
+                body.append(
+                    [
+                        f"{m} · {s}",
+                        f"`{language}`",
+                        other[m].rate(s).cell(),
+                        Rate.of(coarse).cell(),
+                        _difference(guided, coarse),
+                    ]
+                )
                 used += [language] if language not in used else []
     if not body:
         return []
@@ -205,8 +230,14 @@ def _language_lines(rows: Sequence[Row], main: dict[str, Row]) -> list[str]:
     ]
 
 
-def _variant_lines(main: dict[str, Row], methods: Sequence[str], title: str, about: str,
-                   plots: str | None = None, average: bool = False) -> list[str]:  # fmt: skip
+def _variant_lines(
+    main: dict[str, Row],
+    methods: Sequence[str],
+    title: str,
+    about: str,
+    plots: str | None = None,
+    average: bool = False,
+) -> list[str]:
     """A subsection comparing ``methods`` (the first the baseline), when any of them was measured.
 
     ``about`` may name the measured suites as ``{suites}``; ``plots``: the stage-wise plots' file name
@@ -218,8 +249,16 @@ def _variant_lines(main: dict[str, Row], methods: Sequence[str], title: str, abo
     complete = len(_measured_suites(main, methods)) == len(EVAL_SUITES)
     table, suites = _comparison_table(main, methods, average=average and complete)
     figures = [f"![{title}, stage-wise, {s}]({plots.format(suite=s)})" for s in suites] if plots else []
-    return [f"### {title}", "", about.replace("{suites}", ", ".join(suites)), "", table, "", *figures,
-            *([""] if figures else [])]  # fmt: skip
+    return [
+        f"### {title}",
+        "",
+        about.replace("{suites}", ", ".join(suites)),
+        "",
+        table,
+        "",
+        *figures,
+        *([""] if figures else []),
+    ]
 
 
 def _budget_lines(main: dict[str, Row]) -> list[str]:
@@ -235,8 +274,16 @@ def _budget_lines(main: dict[str, Row]) -> list[str]:
             if a and b:
                 shared = _shared_seeds(main[long], main[short], s)
                 demos = "same" if _same_demos(main[long], main[short], [s], shared) else "other draw"
-                body.append([f"{TITLES[short]} · {s}", ", ".join(map(str, shared)), demos, Rate.of(b).cell(),
-                             Rate.of(a).cell(), _seed_level(main[long], main[short], s, shared)])  # fmt: skip
+                body.append(
+                    [
+                        f"{TITLES[short]} · {s}",
+                        ", ".join(map(str, shared)),
+                        demos,
+                        Rate.of(b).cell(),
+                        Rate.of(a).cell(),
+                        _seed_level(main[long], main[short], s, shared),
+                    ]
+                )
     if not body:
         return []
     return [
@@ -304,8 +351,15 @@ def _perturbation_lines(main: dict[str, Row]) -> list[str]:
                 base_a, base_b = (main[mugil].seed_episodes(key[0], seeds), main[mdt].seed_episodes(key[0], seeds))
                 on_base[key] = _seed_level(main[mugil], main[mdt], key[0], seeds) if base_a and base_b else ""
             if on_base[key]:
-                body.append([f"{variant} · {mdt} vs {mugil}", Rate.of(b).cell(), Rate.of(a).cell(),
-                             _seed_level(main[mugil], main[mdt], variant, seeds), on_base[key]])  # fmt: skip
+                body.append(
+                    [
+                        f"{variant} · {mdt} vs {mugil}",
+                        Rate.of(b).cell(),
+                        Rate.of(a).cell(),
+                        _seed_level(main[mugil], main[mdt], variant, seeds),
+                        on_base[key],
+                    ]
+                )
     if not body:
         return []
     return [
@@ -333,8 +387,11 @@ def study_files(rows: Sequence[Row]) -> dict[str, bytes]:
     """``study-stagewise-<suite>.png`` per suite with study rows; :data:`LONG_PLOT` per suite with 16000-step rows."""
     main = _study_rows(rows)
     files = {}
-    for methods, pattern, budget in ((METHODS, PLOT, "4000 steps"), (LONG_METHODS, LONG_PLOT, "16000 steps"),
-                                     (PIXEL_METHODS, PIXEL_PLOT, "from pixels, 50 passes")):  # fmt: skip
+    for methods, pattern, budget in (
+        (METHODS, PLOT, "4000 steps"),
+        (LONG_METHODS, LONG_PLOT, "16000 steps"),
+        (PIXEL_METHODS, PIXEL_PLOT, "from pixels, 50 passes"),
+    ):
         for s in EVAL_SUITES:
             if any(m in main and main[m].rate(s) for m in methods):
                 files[pattern.format(suite=s)] = _plot(s, main, methods, budget)
@@ -356,16 +413,29 @@ def _paper_difference(suites: Sequence[str]) -> str:
 def _readme_table(main: dict[str, Row], methods: Sequence[str]) -> str:
     """Suites and their average: MDT, MuGIL with SAL off, MuGIL, MuGIL − MDT, SAL on − off, the paper's difference."""
     mdt, nosal, mugil = methods
-    header = ["suite", "MDT", "MuGIL, SAL off", "MuGIL as the paper (SAL λ = 0.2)", "MuGIL − MDT", "SAL on − off",
-              "the paper's MuGIL − MDT"]  # fmt: skip
+    header = [
+        "suite",
+        "MDT",
+        "MuGIL, SAL off",
+        "MuGIL as the paper (SAL λ = 0.2)",
+        "MuGIL − MDT",
+        "SAL on − off",
+        "the paper's MuGIL − MDT",
+    ]
     suites = _measured_suites(main, methods)
     groups = [(s, [s]) for s in suites]
     if len(suites) == len(EVAL_SUITES):
         groups.append(("the four suites", list(EVAL_SUITES)))
-    body = [[label, *(_method_cell(main.get(m), group) for m in methods),
-             _difference_cell(main.get(mugil), main.get(mdt), group),
-             _difference_cell(main.get(mugil), main.get(nosal), group), _paper_difference(group)]
-            for label, group in groups]  # fmt: skip
+    body = [
+        [
+            label,
+            *(_method_cell(main.get(m), group) for m in methods),
+            _difference_cell(main.get(mugil), main.get(mdt), group),
+            _difference_cell(main.get(mugil), main.get(nosal), group),
+            _paper_difference(group),
+        ]
+        for label, group in groups
+    ]
     return markdown_table(header, body)
 
 
@@ -377,14 +447,24 @@ def readme_results(rows: Sequence[Row]) -> str:
     main = _study_rows(rows)
     parts = []
     if any(m in main for m in PIXEL_METHODS):
-        parts += ["**From pixels** (64 px agentview, 50 passes over the demos at batch 64; the paper's regime):", "",
-                  _readme_table(main, PIXEL_METHODS), ""]  # fmt: skip
+        parts += [
+            "**From pixels** (64 px agentview, 50 passes over the demos at batch 64; the paper's regime):",
+            "",
+            _readme_table(main, PIXEL_METHODS),
+            "",
+        ]
     if any(m in main for m in LONG_METHODS):
-        parts += ["**Privileged state** (proprio + object poses, 16000 steps at batch 128):", "",
-                  _readme_table(main, LONG_METHODS), ""]  # fmt: skip
-    cell = ("Cells: success (%) as the mean ± s.d. over training seeds (k seeds) · the pooled rate with its 95% "
-            "Wilson interval (evaluation noise only) and n. Differences: points with a 95% hierarchical bootstrap "
-            "interval (training seeds, then tasks, then episodes); the paper's from its Table II.")  # fmt: skip
+        parts += [
+            "**Privileged state** (proprio + object poses, 16000 steps at batch 128):",
+            "",
+            _readme_table(main, LONG_METHODS),
+            "",
+        ]
+    cell = (
+        "Cells: success (%) as the mean ± s.d. over training seeds (k seeds) · the pooled rate with its 95% "
+        "Wilson interval (evaluation noise only) and n. Differences: points with a 95% hierarchical bootstrap "
+        "interval (training seeds, then tasks, then episodes); the paper's from its Table II."
+    )
     return "\n".join([README_BEGIN, *parts, cell, README_END])
 
 

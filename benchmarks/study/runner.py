@@ -73,8 +73,15 @@ def suite_data(suite: str, out: Path, workers: int, frames: int = 0) -> Path:
     from mugil_envs.tasks.suites import suite_tasks
 
     kind = f"rgb{frames}-{DEMOS_PER_TASK}" if frames else f"state-{DEMOS_PER_TASK}"
-    demos = expert_demos(suite_tasks(suite), out / "demos" / kind / suite, DEMOS_PER_TASK, frames or 128, "fast",
-                         workers, ("agentview",) if frames else ())  # fmt: skip
+    demos = expert_demos(
+        suite_tasks(suite),
+        out / "demos" / kind / suite,
+        DEMOS_PER_TASK,
+        frames or 128,
+        "fast",
+        workers,
+        ("agentview",) if frames else (),
+    )
     annotated = out / "annotated" / kind / suite
     annotate_demos(demos, annotated, progress=False)
     return annotated
@@ -115,8 +122,9 @@ def robustness_variants(suite: str) -> tuple[str, ...]:
     return tuple(f"{suite}-{k}" for k in ROBUSTNESS_KINDS if f"{suite}-{k}" in ROBUSTNESS_SUITES)
 
 
-def _spec(job: Job, language: str, checkpoint: Path, extra: dict[str, Any], suite: str | None = None,
-          smoke: bool = False):  # fmt: skip
+def _spec(
+    job: Job, language: str, checkpoint: Path, extra: dict[str, Any], suite: str | None = None, smoke: bool = False
+):
     from benchmarks.evaluate import AgentFactory, EvalSpec
 
     config = {"arm": job.arm.name, **extra}
@@ -124,14 +132,21 @@ def _spec(job: Job, language: str, checkpoint: Path, extra: dict[str, Any], suit
     suite = suite or job.suite
     rollouts = ROLLOUTS if suite == job.suite else ROBUSTNESS_ROLLOUTS
     return EvalSpec(
-        agent=AgentFactory("agents.registry:make_agent", kwargs, label=job.arm.name), suites=(suite,),
-        rollouts=1 if smoke else rollouts, task_ids=(0,) if smoke else None, seed=EVAL_SEED, language=language,
-        preset=SMOKE_PRESET if smoke else PRESET, config=config, env_kwargs={"render_quality": "fast"},
-    )  # fmt: skip
+        agent=AgentFactory("agents.registry:make_agent", kwargs, label=job.arm.name),
+        suites=(suite,),
+        rollouts=1 if smoke else rollouts,
+        task_ids=(0,) if smoke else None,
+        seed=EVAL_SEED,
+        language=language,
+        preset=SMOKE_PRESET if smoke else PRESET,
+        config=config,
+        env_kwargs={"render_quality": "fast"},
+    )
 
 
-def run_job(job: Job, data: Path, out: Path, results: Path, robustness: bool = False, workers: int = 1,
-            smoke: bool = False) -> list[Path]:  # fmt: skip
+def run_job(
+    job: Job, data: Path, out: Path, results: Path, robustness: bool = False, workers: int = 1, smoke: bool = False
+) -> list[Path]:
     """Train ``job`` (resuming a checkpoint) and evaluate it; returns its result files.
 
     ``robustness``: also evaluate the checkpoint on :func:`robustness_variants` of its suite (coarse language).
@@ -144,8 +159,14 @@ def run_job(job: Job, data: Path, out: Path, results: Path, robustness: bool = F
     from benchmarks.evaluate import evaluate
     from benchmarks.results import load_result
 
-    checkpoint = train_or_reuse(job.arm.agent, "smoke" if smoke else TRAIN_PRESET, data, out / "train" / job.key,
-                                job.overrides(), progress=False)  # fmt: skip
+    checkpoint = train_or_reuse(
+        job.arm.agent,
+        "smoke" if smoke else TRAIN_PRESET,
+        data,
+        out / "train" / job.key,
+        job.overrides(),
+        progress=False,
+    )
     extra = {**checkpoint_config(checkpoint, load_checkpoint(checkpoint)), "data_digest": data_digest(data)}
     languages = job.arm.languages_for(job.suite)
     specs = [_spec(job, language, checkpoint, extra, smoke=smoke) for language in languages if language == "coarse"]
@@ -169,9 +190,12 @@ def _finished(results: Path) -> set[tuple[str, str, int, str]]:
     """``(arm, suite, seed, language)`` of every study result in ``results`` (read once; any checkpoint)."""
     from benchmarks.results import load_results
 
-    return {(run.config.get("arm"), suite, run.config.get("seed"), run.protocol["language"])
-            for run in (load_results(results) if results.exists() else []) if run.preset == PRESET
-            for suite in run.protocol["tasks"]}  # fmt: skip
+    return {
+        (run.config.get("arm"), suite, run.config.get("seed"), run.protocol["language"])
+        for run in (load_results(results) if results.exists() else [])
+        if run.preset == PRESET
+        for suite in run.protocol["tasks"]
+    }
 
 
 def _wanted(job: Job, robustness: bool = False) -> list[tuple[str, str]]:
@@ -196,13 +220,17 @@ def _write_evaluating(folder: Path, spec, results: Path) -> None:
 
     from mugil_envs.files import write_text_atomic
 
-    record = {"journal": str(results / f"{spec.run_id()}.episodes.jsonl"), "episodes": len(spec.episodes()),
-              "what": f"{spec.suites[0]} {spec.language}"}  # fmt: skip
+    record = {
+        "journal": str(results / f"{spec.run_id()}.episodes.jsonl"),
+        "episodes": len(spec.episodes()),
+        "what": f"{spec.suites[0]} {spec.language}",
+    }
     write_text_atomic(folder / "evaluating.json", json.dumps(record))
 
 
-def _list_line(job: Job, finished: set[tuple[str, str, int, str]], robustness: bool = False,
-               out: Path | None = None) -> str:  # fmt: skip
+def _list_line(
+    job: Job, finished: set[tuple[str, str, int, str]], robustness: bool = False, out: Path | None = None
+) -> str:
     """``done``/``to do``, the job and its arm, and where a job under way stands (its folder in ``out``).
 
     A job with some results names the evaluations it lacks.
@@ -228,13 +256,20 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--arms", default=None, help=f"comma list of arms (default all: {', '.join(a.name for a in ARMS)})")
     p.add_argument("--seeds", default=None, help="comma list of training seeds (default: each arm's)")
     p.add_argument("--jobs", type=int, default=2, help="jobs in parallel, one core each")
-    p.add_argument("--workers", type=int, default=2,
-                   help="processes for demo generation; each job evaluates on --workers/--jobs of them")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=2,
+        help="processes for demo generation; each job evaluates on --workers/--jobs of them",
+    )
     p.add_argument("--out", default="runs/study", help="cache of demos, annotations and checkpoints")
     add_output_options(p)
-    p.add_argument("--robustness", action="store_true",
-                   help=f"also evaluate each checkpoint on its suite's {'/'.join(ROBUSTNESS_KINDS)} variants "
-                        f"({ROBUSTNESS_ROLLOUTS} rollouts per task)")
+    p.add_argument(
+        "--robustness",
+        action="store_true",
+        help=f"also evaluate each checkpoint on its suite's {'/'.join(ROBUSTNESS_KINDS)} variants "
+        f"({ROBUSTNESS_ROLLOUTS} rollouts per task)",
+    )
     p.add_argument("--list", action="store_true", help="list the jobs and whether each is done, then exit")
     p.add_argument("--job", default=None, help=argparse.SUPPRESS)  # internal: run one job in this process
     p.add_argument("--data", default=None, help=argparse.SUPPRESS)  # internal: the job's annotated demos
@@ -311,10 +346,24 @@ def _drive(todo: list[Job], suites: tuple[str, ...], args, out: Path, results: P
             while pending and len(running) < args.jobs:
                 job = pending.pop(0)
                 log = open(logs / f"{job.key}.log", "w")  # noqa: SIM115 - closed when the job ends
-                cmd = [sys.executable, "-m", "benchmarks.study", "--job", job.key, "--data", str(data[job.arm.frames]),
-                       "--suite", suite, "--out", str(out), "--results", str(results),
-                       "--workers", str(max(1, args.workers // args.jobs)),
-                       *(["--robustness"] if args.robustness else [])]  # fmt: skip
+                cmd = [
+                    sys.executable,
+                    "-m",
+                    "benchmarks.study",
+                    "--job",
+                    job.key,
+                    "--data",
+                    str(data[job.arm.frames]),
+                    "--suite",
+                    suite,
+                    "--out",
+                    str(out),
+                    "--results",
+                    str(results),
+                    "--workers",
+                    str(max(1, args.workers // args.jobs)),
+                    *(["--robustness"] if args.robustness else []),
+                ]
                 env = {**os.environ, "OMP_NUM_THREADS": "1"}
                 running[subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)] = (job, log)
             time.sleep(2)
@@ -327,6 +376,8 @@ def _drive(todo: list[Job], suites: tuple[str, ...], args, out: Path, results: P
                 bar.update(1)
     bar.close()
     write(build(load_results(results)), args.leaderboard)
-    print(f"study: {len(todo)} jobs in {time.perf_counter() - start:.0f} s; leaderboard regenerated in "
-          f"{args.leaderboard}/" + (f"; failed: {', '.join(failures)}" if failures else ""))  # fmt: skip
+    print(
+        f"study: {len(todo)} jobs in {time.perf_counter() - start:.0f} s; leaderboard regenerated in "
+        f"{args.leaderboard}/" + (f"; failed: {', '.join(failures)}" if failures else "")
+    )
     return 1 if failures else 0

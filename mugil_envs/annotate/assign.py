@@ -15,8 +15,14 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["check_keyframes", "first_segment_of_class", "keyframes_of", "merge_segments", "segment_index",
-           "stage_labels"]
+__all__ = [
+    "check_keyframes",
+    "first_segment_of_class",
+    "keyframes_of",
+    "merge_segments",
+    "segment_index",
+    "stage_labels",
+]
 
 
 def check_keyframes(keyframes, num_steps: int) -> np.ndarray:

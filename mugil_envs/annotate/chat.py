@@ -43,9 +43,13 @@ def build_messages(request: SegmentRequest) -> list[dict]:
     lines = [f"Task: {request.task.language}", f"Segments: {request.num_segments}"]
     for j in range(request.num_segments):
         e = request.events(j)
-        gripper = "closes at its start" if e["gripper_event"] == "closes" else (
-            "opens at its start" if e["gripper_event"] == "opens" else
-            ("closed" if e["closed_at_end"] else "open"))  # fmt: skip
+        gripper = (
+            "closes at its start"
+            if e["gripper_event"] == "closes"
+            else (
+                "opens at its start" if e["gripper_event"] == "opens" else ("closed" if e["closed_at_end"] else "open")
+            )
+        )
         dx, dy, dz = (100 * e["ee_delta"]).round(1)
         lines.append(
             f"Segment {j + 1}: steps {e['start']}-{e['end']}, gripper {gripper}, "
@@ -97,8 +101,16 @@ class ChatGenerator:
     name = "openai"
     uses_frames = True
 
-    def __init__(self, url: str, model: str, api_key: str | None = None, timeout: float = 120.0,
-                 temperature: float = 0.0, retries: int = RETRIES, backoff: float = 0.5):  # fmt: skip
+    def __init__(
+        self,
+        url: str,
+        model: str,
+        api_key: str | None = None,
+        timeout: float = 120.0,
+        temperature: float = 0.0,
+        retries: int = RETRIES,
+        backoff: float = 0.5,
+    ):
         if not url.startswith(("http://", "https://")):
             raise ValueError(f"url must be an http(s) API base such as http://127.0.0.1:8000/v1, got {url!r}")
         self.url = url.rstrip("/") + "/chat/completions"
@@ -118,8 +130,9 @@ class ChatGenerator:
         import requests
 
         try:
-            response = self.session.post(self.url, data=json.dumps(body).encode(), headers=headers,
-                                         timeout=self.timeout)  # fmt: skip
+            response = self.session.post(
+                self.url, data=json.dumps(body).encode(), headers=headers, timeout=self.timeout
+            )
         except requests.exceptions.RetryError as error:  # still 429 / 5xx after every retry
             raise ChatReplyError(f"{self.url} kept failing after {self.retries} retries: {error}") from error
         except requests.exceptions.ConnectionError as error:
@@ -141,9 +154,17 @@ def _session(retries: int, backoff: float):
 
     if not isinstance(retries, int) or retries < 0:
         raise ValueError(f"retries must be an int >= 0, got {retries!r}")
-    policy = Retry(total=retries, connect=retries, read=0, status=retries, backoff_factor=backoff,
-                   status_forcelist=(429, 500, 502, 503, 504), allowed_methods=None, respect_retry_after_header=True,
-                   raise_on_status=True)  # fmt: skip
+    policy = Retry(
+        total=retries,
+        connect=retries,
+        read=0,
+        status=retries,
+        backoff_factor=backoff,
+        status_forcelist=(429, 500, 502, 503, 504),
+        allowed_methods=None,
+        respect_retry_after_header=True,
+        raise_on_status=True,
+    )
     session = requests.Session()
     session.mount("http://", HTTPAdapter(max_retries=policy))
     session.mount("https://", HTTPAdapter(max_retries=policy))

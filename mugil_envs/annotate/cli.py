@@ -25,10 +25,17 @@ def _annotate_parser() -> argparse.ArgumentParser:
         description="Annotate demo files with fine instructions; --accept FILE imports a review; "
         "'score --in DIR' measures the annotation against the expert's ground truth.",
     )
-    p.add_argument("--in", dest="in_dir", help="folder of LIBERO-layout demo files (official or ours), or a "
-                   "LeRobotDataset v3 with joint positions (this project's export)")
-    p.add_argument("--out", dest="out_dir", help="folder for the annotated copies (same relative paths), or the "
-                   "annotated LeRobotDataset")
+    p.add_argument(
+        "--in",
+        dest="in_dir",
+        help="folder of LIBERO-layout demo files (official or ours), or a "
+        "LeRobotDataset v3 with joint positions (this project's export)",
+    )
+    p.add_argument(
+        "--out",
+        dest="out_dir",
+        help="folder for the annotated copies (same relative paths), or the annotated LeRobotDataset",
+    )
     p.add_argument("--generator", default="template", choices=GENERATORS)
     p.add_argument("--url", help="OpenAI-compatible API base for --generator openai, e.g. https://api.openai.com/v1")
     p.add_argument("--model", help="chat model for --generator openai, e.g. gpt-4o")
@@ -94,8 +101,7 @@ def main(argv: list[str] | None = None) -> None:
 
         if args.review_dir:
             parser.error("--review-dir works on demo files: annotate the HDF5 files, review, then export")
-        rows = annotate_lerobot(args.in_dir, args.out_dir, generator, params, args.stage_classes,
-                                not args.no_progress)  # fmt: skip
+        rows = annotate_lerobot(args.in_dir, args.out_dir, generator, params, args.stage_classes, not args.no_progress)
     else:
         from mugil_envs.annotate.pipeline import annotate_dir
 

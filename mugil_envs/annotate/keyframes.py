@@ -264,8 +264,9 @@ class Kinematics:
         ee = np.asarray(ee_pos, np.float64)
         closed = np.asarray(closed, bool)
         if ee.shape != (len(velocities), 3) or closed.shape != (len(velocities),):
-            raise ValueError(f"expected ee_pos (T, 3) and closed (T,) with T = {len(velocities)}, "
-                             f"got {ee.shape} and {closed.shape}")  # fmt: skip
+            raise ValueError(
+                f"expected ee_pos (T, 3) and closed (T,) with T = {len(velocities)}, got {ee.shape} and {closed.shape}"
+            )
         vz = np.gradient(ee[:, 2]) * params.hz
         return cls(np.abs(velocities).max(axis=1), closed, ee, vz, velocities)
 

@@ -58,9 +58,11 @@ def annotate_lerobot(
     tasks = open_lerobot(src)
     missing = [f"{t.task.suite} task {t.task.index}" for t in tasks if "joint_states" not in t.demo(0)["obs"]]
     if missing:
-        raise DemoFileError(f"{src}: annotating needs the joint positions (the 'observation.proprio' feature of this "
-                            f"project's export) for keyframes from joint velocities; {missing[0]} has only "
-                            "'observation.state' (8-D end-effector state)")  # fmt: skip
+        raise DemoFileError(
+            f"{src}: annotating needs the joint positions (the 'observation.proprio' feature of this "
+            f"project's export) for keyframes from joint velocities; {missing[0]} has only "
+            "'observation.state' (8-D end-effector state)"
+        )
     rows: list[dict] = []
 
     def episodes():
@@ -71,13 +73,22 @@ def annotate_lerobot(
                 annotation = annotate_demo(group, demos.task, generator, params, demos.attrs.get("image_flip"))
                 t = len(group["actions"])
                 segment = segment_index(annotation.keyframes, t)
-                labels = {"segment": segment, "stage_label": stage_labels(segment, len(annotation.keyframes),
-                          num_classes), "fine_instructions": annotation.instructions,
-                          "num_stage_classes": num_classes}  # fmt: skip
+                labels = {
+                    "segment": segment,
+                    "stage_label": stage_labels(segment, len(annotation.keyframes), num_classes),
+                    "fine_instructions": annotation.instructions,
+                    "num_stage_classes": num_classes,
+                }
                 counts.append(len(annotation.keyframes))
                 yield episode_of(demos.task, demos.source(i), group, demos.attrs, labels)
-            rows.append({"file": f"{demos.task.suite} task {demos.task.index}", "status": "annotated",
-                         "demos": len(counts), "segments": counts})  # fmt: skip
+            rows.append(
+                {
+                    "file": f"{demos.task.suite} task {demos.task.index}",
+                    "status": "annotated",
+                    "demos": len(counts),
+                    "segments": counts,
+                }
+            )
 
     config = annotation_config(generator, params, num_classes, src)
     total = sum(t.num_demos for t in tasks)

@@ -133,8 +133,13 @@ def is_annotated(path: str | os.PathLike) -> bool:
 
 def annotation_config(generator: InstructionGenerator, params: KeyframeParams, num_classes: int, source) -> dict:
     """What an annotated file or dataset records of its annotation: generator, thresholds, S, source, version."""
-    config = {"generator": generator.name, "thresholds": params.to_dict(), "S": int(num_classes),
-              "source": str(Path(source).resolve()), "version": ANNOTATION_VERSION}  # fmt: skip
+    config = {
+        "generator": generator.name,
+        "thresholds": params.to_dict(),
+        "S": int(num_classes),
+        "source": str(Path(source).resolve()),
+        "version": ANNOTATION_VERSION,
+    }
     if getattr(generator, "model", None):
         config["model"] = generator.model
     return config
@@ -225,9 +230,16 @@ def write_task_review(annotated: str | os.PathLike, review_dir: str | os.PathLik
                 write_png(thumb, frame)
                 thumbs.append(str(thumb.relative_to(path.parent)))
             recording = record_demo(f, i, folder / f"{key}.rrd")
-            demos.append(DemoReview(key, int(f.demo(i).attrs["num_samples"]), [int(k) for k in keyframes],
-                                    list(labels["fine_instructions"]), thumbs,
-                                    str(recording.relative_to(path.parent))))  # fmt: skip
+            demos.append(
+                DemoReview(
+                    key,
+                    int(f.demo(i).attrs["num_samples"]),
+                    [int(k) for k in keyframes],
+                    list(labels["fine_instructions"]),
+                    thumbs,
+                    str(recording.relative_to(path.parent)),
+                )
+            )
         task = f.task
     review = Review(
         suite=task.suite,

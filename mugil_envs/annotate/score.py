@@ -152,8 +152,14 @@ def score_dir(in_dir: str | os.PathLike, tolerance: int = 3) -> dict[str, Counts
                 labels = f.labels(i)
                 if "stage" not in labels:
                     break
-                counts = score_demo(labels["keyframes"], labels["fine_instructions"], labels["stage"], fine, tolerance,
-                                    labels.get("tracker_stage"))  # fmt: skip
+                counts = score_demo(
+                    labels["keyframes"],
+                    labels["fine_instructions"],
+                    labels["stage"],
+                    fine,
+                    tolerance,
+                    labels.get("tracker_stage"),
+                )
                 scores.setdefault(f.task.suite, Counts()).add(counts)
     if not scores:
         raise ValueError(f"no annotated demo files with ground-truth stages (ours) under {in_dir}")

@@ -49,10 +49,20 @@ SYMBOL_COSTS: dict[str, tuple[tuple[float, ...], tuple[float, ...]]] = {
 }
 """Per-step cost of each (gripper, motion) symbol under each stage family."""
 
-_FAMILY = {"grasp": "grasp", "carry": "carry", "place_on": "place", "place_in": "place",
-           "reach_handle": "reach_part", "reach_door": "reach_part", "reach_knob": "reach_part",
-           "open": "manipulate", "close": "manipulate", "turn_on": "manipulate", "turn_off": "manipulate",
-           "push": "manipulate"}  # fmt: skip
+_FAMILY = {
+    "grasp": "grasp",
+    "carry": "carry",
+    "place_on": "place",
+    "place_in": "place",
+    "reach_handle": "reach_part",
+    "reach_door": "reach_part",
+    "reach_knob": "reach_part",
+    "open": "manipulate",
+    "close": "manipulate",
+    "turn_on": "manipulate",
+    "turn_off": "manipulate",
+    "push": "manipulate",
+}
 
 
 def step_symbols(request: SegmentRequest, still_gap: int = 2) -> tuple[np.ndarray, np.ndarray]:

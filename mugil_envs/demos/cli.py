@@ -27,8 +27,11 @@ def main(argv: list[str] | None = None) -> None:
     gen.add_argument("--workers", type=int, default=1, help="processes (0: in this one; default 1)")
     gen.add_argument("--size", type=int, default=128)
     gen.add_argument("--render-quality", default="fast", choices=("full", "fast"))
-    gen.add_argument("--cameras", default=",".join(DEFAULT_CAMERAS),
-                     help="comma list of cameras to record, or 'none' for state-only demos")  # fmt: skip
+    gen.add_argument(
+        "--cameras",
+        default=",".join(DEFAULT_CAMERAS),
+        help="comma list of cameras to record, or 'none' for state-only demos",
+    )
     exp = sub.add_parser("export", help="demo files (ours, or annotated official ones) as another dataset format")
     exp.add_argument("--format", required=True, choices=("lerobot",), help="lerobot: a LeRobotDataset v3.0")
     exp.add_argument("--in", dest="src", required=True, help="a folder of *_demo.hdf5 files (annotated or not)")
@@ -45,19 +48,24 @@ def main(argv: list[str] | None = None) -> None:
         import json
 
         info = json.loads((out / "meta" / "info.json").read_text())
-        print(f"wrote a LeRobotDataset v3.0 to {out.resolve()}: {info['total_episodes']} episodes, "
-              f"{info['total_frames']} frames, {info['total_tasks']} tasks")  # fmt: skip
+        print(
+            f"wrote a LeRobotDataset v3.0 to {out.resolve()}: {info['total_episodes']} episodes, "
+            f"{info['total_frames']} frames, {info['total_tasks']} tasks"
+        )
         return
     if args.demos_per_task <= 0 or args.workers < 0 or args.size <= 0:
-        parser.error(f"--demos-per-task and --size must be positive and --workers >= 0, got "
-                     f"{args.demos_per_task}, {args.size} and {args.workers}")
+        parser.error(
+            f"--demos-per-task and --size must be positive and --workers >= 0, got "
+            f"{args.demos_per_task}, {args.size} and {args.workers}"
+        )
     try:
         cameras = parse_cameras(args.cameras)
     except ValueError as error:
         parser.error(str(error))
     tasks = select_tasks(resolve_suites(args.suite), args.tasks)
-    results = generate_tasks(tasks, args.out, args.demos_per_task, args.size, args.render_quality, args.workers,
-                             cameras)  # fmt: skip
+    results = generate_tasks(
+        tasks, args.out, args.demos_per_task, args.size, args.render_quality, args.workers, cameras
+    )
     print("| suite | task | demos | failed attempts | file |\n|---|---|---|---|---|")
     for suite, index, r in results:
         if "error" in r:

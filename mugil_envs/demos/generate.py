@@ -69,8 +69,13 @@ def generate_task(
     parts = Path(out) / ".parts" / task.name
     parts.mkdir(parents=True, exist_ok=True)
     cameras = tuple(cameras)
-    env_kwargs = {"obs_mode": "rgb+state" if cameras else "state", "cameras": cameras, "camera_size": size,
-                  "image_flip": "vertical", "render_quality": render_quality}  # fmt: skip
+    env_kwargs = {
+        "obs_mode": "rgb+state" if cameras else "state",
+        "cameras": cameras,
+        "camera_size": size,
+        "image_flip": "vertical",
+        "render_quality": render_quality,
+    }
     if path.exists():
         with load(path, expect_task=task) as existing:
             return {"written": existing.num_demos, "failed": _count(parts, ".failed"), "path": str(path)}
@@ -103,17 +108,29 @@ def generate_task(
             f"in {attempts} attempts from sampled placements"
         )
     demos = [_read_part(p) for p in successes]
-    attrs = {"env_args": {"type": 1, "env_name": "MuGIL/" + task.suite, "problem_name": task.name,
-                          "bddl_file": task.bddl_file, "env_kwargs": env_kwargs},
-             "render_quality": render_quality, "obs_convention": "pre-action", "image_flip": "vertical",
-             "macros_image_convention": "opengl", "source": "mugil_envs.expert", "cameras": list(cameras),
-             "initial_states": {
-                 "source": "sampled",
-                 "how": "LIBERO's placement samplers over the task's BDDL regions, reset(options={'init_state': "
-                        "'sampled'}); LIBERO's fixed init states are held out for evaluation",
-                 "seed": "SeedSequence([DEMO_SEED_NAMESPACE, suite index, task index, attempt]).generate_state(1)[0]",
-                 "seed_namespace": DEMO_SEED_NAMESPACE,
-                 "attempts": [int(p.stem.split("_")[1]) for p in successes]}}  # fmt: skip
+    attrs = {
+        "env_args": {
+            "type": 1,
+            "env_name": "MuGIL/" + task.suite,
+            "problem_name": task.name,
+            "bddl_file": task.bddl_file,
+            "env_kwargs": env_kwargs,
+        },
+        "render_quality": render_quality,
+        "obs_convention": "pre-action",
+        "image_flip": "vertical",
+        "macros_image_convention": "opengl",
+        "source": "mugil_envs.expert",
+        "cameras": list(cameras),
+        "initial_states": {
+            "source": "sampled",
+            "how": "LIBERO's placement samplers over the task's BDDL regions, reset(options={'init_state': "
+            "'sampled'}); LIBERO's fixed init states are held out for evaluation",
+            "seed": "SeedSequence([DEMO_SEED_NAMESPACE, suite index, task index, attempt]).generate_state(1)[0]",
+            "seed_namespace": DEMO_SEED_NAMESPACE,
+            "attempts": [int(p.stem.split("_")[1]) for p in successes],
+        },
+    }
     write_demo_file(path, task, demos, attrs)
     return {"written": len(demos), "failed": _count(parts, ".failed"), "path": str(path)}
 
@@ -128,8 +145,9 @@ def _read_part(path: Path) -> dict:
         demo = {k: g[k][()] for k in g if k not in ("obs", "mugil")}
         demo["obs"] = {k: g["obs"][k][()] for k in g["obs"]}
         demo["labels"] = {k: g["mugil"][k][()] for k in g["mugil"]}
-        demo["label_attrs"] = {k: json.loads(v) if isinstance(v, str) and v[:1] == "[" else v
-                               for k, v in g["mugil"].attrs.items()}  # fmt: skip
+        demo["label_attrs"] = {
+            k: json.loads(v) if isinstance(v, str) and v[:1] == "[" else v for k, v in g["mugil"].attrs.items()
+        }
         demo.update({k: g.attrs[k] for k in ("model_file", "init_state")})
         demo["attrs"] = {k: g.attrs[k] for k in g.attrs if k not in DEMO_ATTRS}
     return demo

@@ -132,8 +132,10 @@ class DemoFile:
         """Our label arrays and attrs of demo ``i``; a clear error for official files without them."""
         group = self.demo(i)
         if LABEL_GROUP not in group:
-            raise DemoFileError(f"{self.path}: demo_{i} has no '{LABEL_GROUP}' label group (an official file?); "
-                                "annotate it first with `python -m mugil_envs.annotate`")  # fmt: skip
+            raise DemoFileError(
+                f"{self.path}: demo_{i} has no '{LABEL_GROUP}' label group (an official file?); "
+                "annotate it first with `python -m mugil_envs.annotate`"
+            )
         labels = group[LABEL_GROUP]
         out = {k: labels[k][()] for k in labels}
         out.update({k: _maybe_json(v) for k, v in labels.attrs.items()})

@@ -52,8 +52,17 @@ LEROBOT_FLIP = "horizontal"
 CAMERAS = {"agentview_rgb": "observation.images.image", "eye_in_hand_rgb": "observation.images.wrist_image"}
 """Our demo files' frame datasets -> LeRobot's LIBERO feature names."""
 STATE_NAMES = ["eef_x", "eef_y", "eef_z", "eef_ax", "eef_ay", "eef_az", "gripper_left", "gripper_right"]
-PROPRIO_NAMES = [f"joint_{i}" for i in range(7)] + ["gripper_left", "gripper_right", "eef_x", "eef_y", "eef_z",
-                                                     "eef_qx", "eef_qy", "eef_qz", "eef_qw"]  # fmt: skip
+PROPRIO_NAMES = [f"joint_{i}" for i in range(7)] + [
+    "gripper_left",
+    "gripper_right",
+    "eef_x",
+    "eef_y",
+    "eef_z",
+    "eef_qx",
+    "eef_qy",
+    "eef_qz",
+    "eef_qw",
+]
 ACTION_NAMES = ["dx", "dy", "dz", "drx", "dry", "drz", "gripper"]
 INDEX_FEATURES = ("timestamp", "frame_index", "episode_index", "index", "task_index")
 """The features LeRobot adds to every frame."""
@@ -140,9 +149,11 @@ class LeRobotTask:
         """``segment``, ``stage_label``, ``fine_instructions``, ``num_stage_classes`` of episode ``i``."""
         labels = self._episodes[i]["labels"]
         if not labels:
-            raise DemoFileError(f"{self.path}: episode {self._episodes[i]['episode_index']} has no subtask_index "
-                                "and stage_label columns (MuGIL needs them; MDT trains without); annotate the "
-                                f"dataset with `python -m mugil_envs.annotate --in {self.path} --out DIR`")  # fmt: skip
+            raise DemoFileError(
+                f"{self.path}: episode {self._episodes[i]['episode_index']} has no subtask_index "
+                "and stage_label columns (MuGIL needs them; MDT trains without); annotate the "
+                f"dataset with `python -m mugil_envs.annotate --in {self.path} --out DIR`"
+            )
         return labels
 
     def close(self) -> None:
@@ -181,8 +192,10 @@ def open_lerobot(root: str | os.PathLike) -> list[LeRobotTask]:
         raise DemoFileError(f"{root}: expected 'action' and 'observation.state' features, got {sorted(features)}")
     videos = [k for k, v in features.items() if v.get("dtype") == "video"]
     if videos:
-        raise DemoFileError(f"{root}: the features {videos} are videos; this reader decodes image features only "
-                            "(re-encode them as images with LeRobot; our export stores PNG frames)")  # fmt: skip
+        raise DemoFileError(
+            f"{root}: the features {videos} are videos; this reader decodes image features only "
+            "(re-encode them as images with LeRobot; our export stores PNG frames)"
+        )
     images = {ours_key: theirs for ours_key, theirs in CAMERAS.items() if theirs in features}
     by_task: dict[int, list[dict[str, Any]]] = {}
     for path in sorted((root / "data").rglob("*.parquet")):
@@ -191,8 +204,11 @@ def open_lerobot(root: str | os.PathLike) -> list[LeRobotTask]:
         for ep in np.unique(episode_column):
             rows = table.filter(episode_column == ep)
             rows = rows.take(np.argsort(rows.column("frame_index").to_numpy()))
-            arr = {name: _numpy(rows.column(name)) for name in rows.column_names
-                   if features.get(name, {}).get("dtype") != "image"}  # fmt: skip
+            arr = {
+                name: _numpy(rows.column(name))
+                for name in rows.column_names
+                if features.get(name, {}).get("dtype") != "image"
+            }
             state = arr[state_key].astype(np.float32)
             obs = _Group(ee_states=state[:, :6], ee_pos=state[:, :3], gripper_states=state[:, 6:8])
             group = _Group(actions=arr["action"].astype(np.float32), obs=obs)
@@ -210,16 +226,23 @@ def open_lerobot(root: str | os.PathLike) -> list[LeRobotTask]:
                 fine = list(dict.fromkeys(ids.tolist()))  # the episode's subtasks in order of first appearance
                 position = {s: j for j, s in enumerate(fine)}
                 classes = (hint or {}).get("num_stage_classes") or int(arr["stage_label"].max()) + 1
-                labels = {"segment": np.array([position[i] for i in ids.tolist()], np.int64),
-                          "stage_label": arr["stage_label"].astype(np.int64),
-                          "fine_instructions": [subtasks[i] for i in fine],
-                          "num_stage_classes": int(classes)}  # fmt: skip
+                labels = {
+                    "segment": np.array([position[i] for i in ids.tolist()], np.int64),
+                    "stage_label": arr["stage_label"].astype(np.int64),
+                    "fine_instructions": [subtasks[i] for i in fine],
+                    "num_stage_classes": int(classes),
+                }
             by_task.setdefault(int(arr["task_index"][0]), []).append(
-                {"episode_index": int(ep), "group": group, "labels": labels, "hint": hint})
+                {"episode_index": int(ep), "group": group, "labels": labels, "hint": hint}
+            )
     out = []
-    attrs = {"image_flip": ours.get("image_flip", LEROBOT_FLIP), "render_quality": ours.get("render_quality", "full"),
-             "source": ours.get("source", "lerobot"), "fps": info.get("fps"),
-             "obs_convention": ours.get("obs_convention", OBS_CONVENTION_OFFICIAL)}  # fmt: skip
+    attrs = {
+        "image_flip": ours.get("image_flip", LEROBOT_FLIP),
+        "render_quality": ours.get("render_quality", "full"),
+        "source": ours.get("source", "lerobot"),
+        "fps": info.get("fps"),
+        "obs_convention": ours.get("obs_convention", OBS_CONVENTION_OFFICIAL),
+    }
     if "initial_states" in ours:
         attrs["initial_states"] = ours["initial_states"]
     for task_index in sorted(by_task):

@@ -72,12 +72,14 @@ def episode_of(task: TaskSpec, source: str, group, attrs, labels: dict[str, Any]
     obs = group["obs"]
     columns = {
         "action": group["actions"][()].astype(np.float32),
-        "observation.state": np.concatenate([obs["ee_states"][()], obs["gripper_states"][()]],
-                                            axis=1).astype(np.float32),  # fmt: skip
+        "observation.state": np.concatenate([obs["ee_states"][()], obs["gripper_states"][()]], axis=1).astype(
+            np.float32
+        ),
     }
     if "joint_states" in obs:
-        columns["observation.proprio"] = np.concatenate([obs["joint_states"][()], group["robot_states"][()]],
-                                                        axis=1).astype(np.float32)  # fmt: skip
+        columns["observation.proprio"] = np.concatenate(
+            [obs["joint_states"][()], group["robot_states"][()]], axis=1
+        ).astype(np.float32)
     if "object_state" in obs:
         columns["observation.environment_state"] = obs["object_state"][()].astype(np.float32)
     kept = {k: attrs[k] for k in FILE_ATTRS if k in attrs}
@@ -132,8 +134,13 @@ def _aggregate(per_episode: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray
     means = np.stack([s["mean"] for s in per_episode])
     mean = np.tensordot(w, means, 1)
     var = np.tensordot(w, np.stack([s["std"] ** 2 for s in per_episode]) + (means - mean) ** 2, 1)
-    out = {"min": np.min([s["min"] for s in per_episode], 0), "max": np.max([s["max"] for s in per_episode], 0),
-           "mean": mean, "std": np.sqrt(var), "count": np.array([int(counts.sum())], np.int64)}  # fmt: skip
+    out = {
+        "min": np.min([s["min"] for s in per_episode], 0),
+        "max": np.max([s["max"] for s in per_episode], 0),
+        "mean": mean,
+        "std": np.sqrt(var),
+        "count": np.array([int(counts.sum())], np.int64),
+    }
     for q in ("q01", "q10", "q50", "q90", "q99"):
         out[q] = np.tensordot(w, np.stack([s[q] for s in per_episode]), 1)
     return out
@@ -143,12 +150,32 @@ def _pandas_indexed(table, index: str):
     """``table`` with the pandas metadata that makes ``pd.read_parquet`` restore ``index`` as its index."""
     import pyarrow as pa
 
-    columns = [{"name": n, "field_name": n, "pandas_type": "unicode" if pa.types.is_string(t) else "int64",
-                "numpy_type": "object" if pa.types.is_string(t) else "int64", "metadata": None}
-               for n, t in zip(table.column_names, table.schema.types, strict=True)]  # fmt: skip
-    meta = {"index_columns": [index], "column_indexes": [{"name": None, "field_name": None, "pandas_type": "unicode",
-            "numpy_type": "object", "metadata": {"encoding": "UTF-8"}}], "columns": columns, "attributes": {},
-            "creator": {"library": "pyarrow", "version": pa.__version__}, "pandas_version": "2.2.3"}  # fmt: skip
+    columns = [
+        {
+            "name": n,
+            "field_name": n,
+            "pandas_type": "unicode" if pa.types.is_string(t) else "int64",
+            "numpy_type": "object" if pa.types.is_string(t) else "int64",
+            "metadata": None,
+        }
+        for n, t in zip(table.column_names, table.schema.types, strict=True)
+    ]
+    meta = {
+        "index_columns": [index],
+        "column_indexes": [
+            {
+                "name": None,
+                "field_name": None,
+                "pandas_type": "unicode",
+                "numpy_type": "object",
+                "metadata": {"encoding": "UTF-8"},
+            }
+        ],
+        "columns": columns,
+        "attributes": {},
+        "creator": {"library": "pyarrow", "version": pa.__version__},
+        "pandas_version": "2.2.3",
+    }
     return table.replace_schema_metadata({b"pandas": json.dumps(meta).encode()})
 
 
@@ -161,13 +188,17 @@ def _hf_features(features: dict[str, dict[str, Any]]) -> bytes:
         elif spec["shape"] == [1]:
             out[name] = {"dtype": spec["dtype"], "_type": "Value"}
         else:
-            out[name] = {"feature": {"dtype": spec["dtype"], "_type": "Value"}, "length": spec["shape"][0],
-                         "_type": "List"}  # fmt: skip
+            out[name] = {
+                "feature": {"dtype": spec["dtype"], "_type": "Value"},
+                "length": spec["shape"][0],
+                "_type": "List",
+            }
     return json.dumps({"info": {"features": out}}).encode()
 
 
-def write_lerobot(src: str | os.PathLike, out: str | os.PathLike, repo_id: str = "mugil/libero",
-                  progress: bool = True) -> Path:  # fmt: skip
+def write_lerobot(
+    src: str | os.PathLike, out: str | os.PathLike, repo_id: str = "mugil/libero", progress: bool = True
+) -> Path:
     """Write the demos under ``src`` (LIBERO-layout HDF5, ours or annotated official) as a LeRobotDataset v3.0.
 
     The dataset is written to a temporary sibling of ``out`` and renamed into place when complete.
@@ -180,9 +211,16 @@ def write_lerobot(src: str | os.PathLike, out: str | os.PathLike, repo_id: str =
     return write_episodes(_episodes(files), out, src, repo_id, progress, total=len(files), unit="file")
 
 
-def write_episodes(episodes: Iterable[LeRobotEpisode], out: str | os.PathLike, src, repo_id: str = "mugil/libero",
-                   progress: bool = True, total: int | None = None, unit: str = "episode",
-                   meta: dict[str, Any] | None = None) -> Path:  # fmt: skip
+def write_episodes(
+    episodes: Iterable[LeRobotEpisode],
+    out: str | os.PathLike,
+    src,
+    repo_id: str = "mugil/libero",
+    progress: bool = True,
+    total: int | None = None,
+    unit: str = "episode",
+    meta: dict[str, Any] | None = None,
+) -> Path:
     """Write ``episodes`` as a LeRobotDataset v3.0 in ``out`` (a temporary sibling, renamed into place when whole).
 
     Args:
@@ -239,17 +277,24 @@ class _DatasetWriter:
         self._file, self._file_index, self._file_bytes = None, 0, 0
 
     def _check(self, episode: LeRobotEpisode) -> None:
-        this = (tuple(sorted(episode.columns)), tuple(sorted(episode.frames)),
-                tuple((k, v.shape[1:]) for k, v in sorted(episode.frames.items())))  # fmt: skip
+        this = (
+            tuple(sorted(episode.columns)),
+            tuple(sorted(episode.frames)),
+            tuple((k, v.shape[1:]) for k, v in sorted(episode.frames.items())),
+        )
         self.signature = self.signature or this
         if this != self.signature:
-            raise DemoFileError(f"{episode.source}: its features {this[:2]} differ from the first episode's "
-                                f"{self.signature[:2]}; export files of one kind (all annotated or none, all with "
-                                "frames or none, one frame size)")  # fmt: skip
+            raise DemoFileError(
+                f"{episode.source}: its features {this[:2]} differ from the first episode's "
+                f"{self.signature[:2]}; export files of one kind (all annotated or none, all with "
+                "frames or none, one frame size)"
+            )
         for key, value in episode.attrs.items():
             if self.attrs.setdefault(key, value) != value and key in ("render_quality", "obs_convention"):
-                raise DemoFileError(f"{episode.source}: {key} {value!r}, earlier files {self.attrs[key]!r}; "
-                                    "export files of one rendering and one observation convention")  # fmt: skip
+                raise DemoFileError(
+                    f"{episode.source}: {key} {value!r}, earlier files {self.attrs[key]!r}; "
+                    "export files of one rendering and one observation convention"
+                )
 
     def _columns(self, episode: LeRobotEpisode) -> dict[str, np.ndarray]:
         """LeRobot's per-frame columns of ``episode``: its own, the subtask index, then the index features."""
@@ -269,12 +314,15 @@ class _DatasetWriter:
         return columns
 
     def _declare(self, episode: LeRobotEpisode, columns: dict[str, np.ndarray]) -> dict[str, dict[str, Any]]:
-        features = {name: _feature("image", frames.shape[1:], ["height", "width", "channels"])
-                    for name, frames in episode.frames.items()}  # fmt: skip
+        features = {
+            name: _feature("image", frames.shape[1:], ["height", "width", "channels"])
+            for name, frames in episode.frames.items()
+        }
         names = {"observation.state": STATE_NAMES, "observation.proprio": PROPRIO_NAMES, "action": ACTION_NAMES}
         for name, values in columns.items():
-            features[name] = _feature("float32" if values.dtype == np.float32 else "int64", values.shape[1:] or (1,),
-                                      names.get(name))  # fmt: skip
+            features[name] = _feature(
+                "float32" if values.dtype == np.float32 else "int64", values.shape[1:] or (1,), names.get(name)
+            )
         return features
 
     def _table(self, episode: LeRobotEpisode, columns: dict[str, np.ndarray]):
@@ -290,8 +338,9 @@ class _DatasetWriter:
             else:
                 arrays.append(pa.FixedSizeListArray.from_arrays(pa.array(columns[name].reshape(-1)), spec["shape"][0]))
         fields = [pa.field(name, array.type) for name, array in zip(self.features, arrays, strict=True)]
-        return pa.Table.from_arrays(arrays, schema=pa.schema(fields, metadata={b"huggingface": _hf_features(
-            self.features)}))  # fmt: skip
+        return pa.Table.from_arrays(
+            arrays, schema=pa.schema(fields, metadata={b"huggingface": _hf_features(self.features)})
+        )
 
     def _write(self, table) -> None:
         import pyarrow.parquet as pq
@@ -313,14 +362,34 @@ class _DatasetWriter:
         self.features = self.features or self._declare(episode, columns)
         self._write(self._table(episode, columns))
         ep, t = len(self.episodes), episode.length
-        self.stats.append({name: _stats(episode.frames[name] if spec["dtype"] == "image" else columns[name])
-                           for name, spec in self.features.items()})  # fmt: skip
-        self.episodes.append({"episode_index": ep, "tasks": [episode.task.language], "length": t,
-                              "data/chunk_index": 0, "data/file_index": self._file_index,
-                              "dataset_from_index": self.frames, "dataset_to_index": self.frames + t})  # fmt: skip
-        self.provenance.append({"episode_index": ep, "suite": episode.task.suite, "task_id": episode.task.index,
-                                "task_name": episode.task.name, "source": episode.source,
-                                "fine_instructions": episode.fine, "num_stage_classes": episode.classes})  # fmt: skip
+        self.stats.append(
+            {
+                name: _stats(episode.frames[name] if spec["dtype"] == "image" else columns[name])
+                for name, spec in self.features.items()
+            }
+        )
+        self.episodes.append(
+            {
+                "episode_index": ep,
+                "tasks": [episode.task.language],
+                "length": t,
+                "data/chunk_index": 0,
+                "data/file_index": self._file_index,
+                "dataset_from_index": self.frames,
+                "dataset_to_index": self.frames + t,
+            }
+        )
+        self.provenance.append(
+            {
+                "episode_index": ep,
+                "suite": episode.task.suite,
+                "task_id": episode.task.index,
+                "task_name": episode.task.name,
+                "source": episode.source,
+                "fine_instructions": episode.fine,
+                "num_stage_classes": episode.classes,
+            }
+        )
         self.frames += t
 
     def close(self, repo_id: str, src, meta: dict[str, Any]) -> None:
@@ -329,8 +398,17 @@ class _DatasetWriter:
         if self.features is None:
             raise DemoFileError(f"{src}: no demos to export")
         provenance = {**self.attrs, **meta, "subtasks": list(self.subtasks), "episodes": self.provenance}
-        _write_meta(self.root, repo_id, self.features, self.tasks, self.subtasks, self.episodes, self.stats,
-                    provenance, self.frames)  # fmt: skip
+        _write_meta(
+            self.root,
+            repo_id,
+            self.features,
+            self.tasks,
+            self.subtasks,
+            self.episodes,
+            self.stats,
+            provenance,
+            self.frames,
+        )
 
     def abort(self) -> None:
         """Close the open data file, if any."""

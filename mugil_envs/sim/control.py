@@ -119,8 +119,11 @@ class ExactStep:
         """One control step with ``action`` (7,); returns LIBERO's success check after it."""
         base = self.base
         robot = base.robots[0]
-        if base.sim.model._model is not self._model or robot.controller is not self.controller \
-                or base._observables is not self._observables_of:  # fmt: skip
+        if (
+            base.sim.model._model is not self._model
+            or robot.controller is not self.controller
+            or base._observables is not self._observables_of
+        ):
             self._bind()  # a reset rebuilds the controller (and a hard reset the model and observables)
         if base.done:
             raise ValueError("executing action in terminated episode")
@@ -168,9 +171,25 @@ class ExactStep:
                     goal_pos = np.array(c.goal_pos, dtype=np.float64)
                     goal_ori = np.array(c.goal_ori, dtype=np.float64)
                 torques, clipped = robosuite_osc_torques(
-                    jacp, jacr, full_m, qpos, qvel, bias, site_xpos, site_xmat, site, self._qpos_array,
-                    self._qvel_array, goal_pos, goal_ori, self._kp, self._kd, self._initial_joint,
-                    self._torque_low, self._torque_high)  # fmt: skip
+                    jacp,
+                    jacr,
+                    full_m,
+                    qpos,
+                    qvel,
+                    bias,
+                    site_xpos,
+                    site_xmat,
+                    site,
+                    self._qpos_array,
+                    self._qvel_array,
+                    goal_pos,
+                    goal_ori,
+                    self._kp,
+                    self._kd,
+                    self._initial_joint,
+                    self._torque_low,
+                    self._torque_high,
+                )
             ctrl[grip_act] = grip_ctrl[i]
             ctrl[arm_act] = clipped
             mujoco.mj_step(model, data)
@@ -282,9 +301,26 @@ class LeanStep(ExactStep):
                 goal_ori = np.ascontiguousarray(c.goal_ori, dtype=np.float64)
             mujoco.mj_jacSite(model, data, jacp, jacr, site)
             mujoco.mj_fullM(model, full_m, qm)
-            torques = osc_torques(jacp, jacr, full_m, qpos, qvel, bias, site_xpos, site_xmat, site, self._qpos_array,
-                                  self._qvel_array, goal_pos, goal_ori, self._kp, self._kd, self._initial_joint,
-                                  self._torque_low, self._torque_high)  # fmt: skip
+            torques = osc_torques(
+                jacp,
+                jacr,
+                full_m,
+                qpos,
+                qvel,
+                bias,
+                site_xpos,
+                site_xmat,
+                site,
+                self._qpos_array,
+                self._qvel_array,
+                goal_pos,
+                goal_ori,
+                self._kp,
+                self._kd,
+                self._initial_joint,
+                self._torque_low,
+                self._torque_high,
+            )
             ctrl[grip_act] = grip_ctrl[i]
             ctrl[arm_act] = torques
             mujoco.mj_step2(model, data)

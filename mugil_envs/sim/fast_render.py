@@ -22,8 +22,14 @@ import numpy as np
 
 from mugil_envs.sim.meshes import decimated_file, file_digest
 
-__all__ = ["DEFAULT_MAX_FACES", "DEFAULT_MIN_FRACTION", "WHOLE_MESHES", "FastRenderModel", "visual_only_meshes",
-           "whole_meshes"]
+__all__ = [
+    "DEFAULT_MAX_FACES",
+    "DEFAULT_MIN_FRACTION",
+    "WHOLE_MESHES",
+    "FastRenderModel",
+    "visual_only_meshes",
+    "whole_meshes",
+]
 
 DEFAULT_MAX_FACES = 1000
 DEFAULT_MIN_FRACTION = 0.1

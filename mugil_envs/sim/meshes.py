@@ -24,8 +24,16 @@ import numpy as np
 
 from mugil_envs.files import atomic_write
 
-__all__ = ["ALGORITHM_VERSION", "Mesh", "cache_dir", "decimate", "decimated_file", "file_digest", "read_mesh",
-           "write_msh"]
+__all__ = [
+    "ALGORITHM_VERSION",
+    "Mesh",
+    "cache_dir",
+    "decimate",
+    "decimated_file",
+    "file_digest",
+    "read_mesh",
+    "write_msh",
+]
 
 ALGORITHM_VERSION = 1
 """Bump when the decimation changes: old cache entries are then ignored."""

@@ -149,8 +149,26 @@ def osc_torques(
 
 
 @numba.njit(cache=True)
-def robosuite_osc_torques(jacp, jacr, full_mass, qpos, qvel, qfrc_bias, site_xpos, site_xmat, site, qpos_index,
-                          qvel_index, goal_pos, goal_ori, kp, kd, initial_joint, low, high):  # fmt: skip
+def robosuite_osc_torques(
+    jacp,
+    jacr,
+    full_mass,
+    qpos,
+    qvel,
+    qfrc_bias,
+    site_xpos,
+    site_xmat,
+    site,
+    qpos_index,
+    qvel_index,
+    goal_pos,
+    goal_ori,
+    kp,
+    kd,
+    initial_joint,
+    low,
+    high,
+):
     """The torques of robosuite's ``Controller.update`` and ``run_controller``, with robosuite's rounding.
 
     The same expressions in the same order as robosuite 1.4's OSC (fixed impedance, delta pose), on

@@ -75,9 +75,14 @@ class SceneRenderer:
             for camera, camera_id in self._camera_ids.items():
                 self._camera.fixedcamid = camera_id
                 mujoco.mjv_updateScene(
-                    self.model, data, self._option, self._perturb, self._camera, mujoco.mjtCatBit.mjCAT_ALL,
+                    self.model,
+                    data,
+                    self._option,
+                    self._perturb,
+                    self._camera,
+                    mujoco.mjtCatBit.mjCAT_ALL,
                     self._scene,
-                )  # fmt: skip
+                )
                 mujoco.mjr_render(self._rect, self._scene, self._context)
                 mujoco.mjr_readPixels(self._pixels, None, self._rect, self._context)
                 frames[camera] = self._pixels[::-1].copy()  # OpenGL rows run bottom-up

@@ -33,8 +33,14 @@ except ImportError as _error:  # pragma: no cover - exercised only without the d
 mjv_arrays.check()
 mjv_arrays.guard_robosuite()  # LIBERO's own env, built in this process, draws the white Panda too
 
-__all__ = ["ROBOT_INIT_NOISE", "LiberoScene", "descends", "is_collision_geom", "textureless_compile",
-           "without_textures"]
+__all__ = [
+    "ROBOT_INIT_NOISE",
+    "LiberoScene",
+    "descends",
+    "is_collision_geom",
+    "textureless_compile",
+    "without_textures",
+]
 
 ROBOT_INIT_NOISE = 0.02
 """robosuite's ``initialization_noise="default"``: s.d. (rad) of the Gaussian noise on the arm's initial joint

@@ -19,12 +19,24 @@ def export(suites: tuple[str, ...]) -> list[dict]:
     for suite in suites:
         for task in suite_tasks(suite):
             plan = plan_for(task)
-            rows.append({
-                "suite": suite, "task_id": task.index, "coarse": task.language,
-                "keep": [" ".join(a) for a in plan.keep],
-                "stages": [{"name": s.name, "kind": s.kind, "goal": " ".join(s.goal) if s.goal else None,
-                            "fine": s.fine, "non_semantic": s.non_semantic} for s in plan.stages],
-            })  # fmt: skip
+            rows.append(
+                {
+                    "suite": suite,
+                    "task_id": task.index,
+                    "coarse": task.language,
+                    "keep": [" ".join(a) for a in plan.keep],
+                    "stages": [
+                        {
+                            "name": s.name,
+                            "kind": s.kind,
+                            "goal": " ".join(s.goal) if s.goal else None,
+                            "fine": s.fine,
+                            "non_semantic": s.non_semantic,
+                        }
+                        for s in plan.stages
+                    ],
+                }
+            )
     return rows
 
 
@@ -52,11 +64,13 @@ def to_markdown(rows: list[dict], suite: str = "eval") -> str:
 def main(argv: list[str] | None = None) -> None:
     """CLI entry point."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--suite", default="eval",
-                        help=f"one of {list(SUITES)}, a robustness variant, 'eval' (the four), 'all' or 'robustness'")
+    parser.add_argument(
+        "--suite",
+        default="eval",
+        help=f"one of {list(SUITES)}, a robustness variant, 'eval' (the four), 'all' or 'robustness'",
+    )
     parser.add_argument("--format", default="md", choices=("md", "json"))
     args = parser.parse_args(argv)
     suites = {"eval": EVAL_SUITES, "all": SUITES, "robustness": ROBUSTNESS_SUITES}.get(args.suite, (args.suite,))
     rows = export(tuple(check_suite(s) for s in suites))
     print(to_markdown(rows, args.suite) if args.format == "md" else json.dumps(rows, indent=1))
-

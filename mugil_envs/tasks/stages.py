@@ -32,8 +32,14 @@ from mugil_envs.tasks.suites import TaskSpec
 
 __all__ = ["Stage", "StagePlan", "count_stage_reaches", "plan_for"]
 
-_VERBS = {"on": ("put", "place", "pick", "push"), "in": ("put", "place", "pick"), "open": ("open",),
-          "close": ("close",), "turnon": ("turn",), "turnoff": ("turn",)}  # fmt: skip
+_VERBS = {
+    "on": ("put", "place", "pick", "push"),
+    "in": ("put", "place", "pick"),
+    "open": ("open",),
+    "close": ("close",),
+    "turnon": ("turn",),
+    "turnoff": ("turn",),
+}
 _OPENABLE_SITES = ("top_region", "middle_region", "bottom_region")
 _CONTAINER_CATEGORIES_WITH_DOORS = ("microwave",)
 
@@ -96,8 +102,12 @@ def _templates(problem: Problem, atom: Predicate, push: bool) -> list[tuple[str,
         obj, target = atom[1], atom[2]
         if push and kind == "on":
             return [("reach", obj, None, None), ("push", obj, target, atom)]
-        return [("reach", obj, None, None), ("grasp", obj, None, None), ("carry", obj, target, None),
-                (f"place_{kind}", obj, target, atom)]  # fmt: skip
+        return [
+            ("reach", obj, None, None),
+            ("grasp", obj, None, None),
+            ("carry", obj, target, None),
+            (f"place_{kind}", obj, target, atom),
+        ]
     if kind in ("open", "close"):
         reach = "reach_door" if problem.category(atom[1]) in _CONTAINER_CATEGORIES_WITH_DOORS else "reach_handle"
         return [(reach, atom[1], None, None), (kind, atom[1], None, atom)]

@@ -373,16 +373,27 @@ def _variant_rows(base_rows: list[dict]) -> list[dict]:
             in_base_order = sorted(matched, key=lambda m: -1 if m is None else m) == list(range(len(base)))
             for k, (f, init, count) in enumerate(zip(files, inits, counts, strict=True)):
                 info = get_problem_info(os.path.join(bddl_root, variant, f))
-                language = info["language_instruction"] if kind in INSTRUCTION_PERTURBATIONS \
-                    else grab_language_from_filename(f)  # fmt: skip
-                rows.append(asdict(TaskSpec(
-                    suite=f"{suite}-{kind}", index=matched[k] if in_base_order else k, name=f[: -len(".bddl")],
-                    language=language, bddl_language=info["language_instruction"], bddl_file=f"{variant}/{f}",
-                    init_states_file=init, num_init_states=count,
-                    max_episode_steps=SUITE_MAX_STEPS[suite],
-                )))  # fmt: skip
+                language = (
+                    info["language_instruction"]
+                    if kind in INSTRUCTION_PERTURBATIONS
+                    else grab_language_from_filename(f)
+                )
+                rows.append(
+                    asdict(
+                        TaskSpec(
+                            suite=f"{suite}-{kind}",
+                            index=matched[k] if in_base_order else k,
+                            name=f[: -len(".bddl")],
+                            language=language,
+                            bddl_language=info["language_instruction"],
+                            bddl_file=f"{variant}/{f}",
+                            init_states_file=init,
+                            num_init_states=count,
+                            max_episode_steps=SUITE_MAX_STEPS[suite],
+                        )
+                    )
+                )
     return sorted(rows, key=lambda r: (EVAL_SUITES.index(_base_of(r["suite"])), r["suite"], r["index"]))
-
 
 
 def main(argv: list[str] | None = None) -> None:

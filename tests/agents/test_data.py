@@ -23,8 +23,15 @@ def _file(root):
 
 
 def test_samples_are_the_files_steps_upright_with_padded_chunks(annotated_demos):
-    dataset = DemoDataset(annotated_demos, obs_mode="rgb", cameras=("agentview", "eye_in_hand"), chunk=10,
-                          future_offset=3, goal_window=49, **MUGIL)  # fmt: skip
+    dataset = DemoDataset(
+        annotated_demos,
+        obs_mode="rgb",
+        cameras=("agentview", "eye_in_hand"),
+        chunk=10,
+        future_offset=3,
+        goal_window=49,
+        **MUGIL,
+    )
     with load(_file(annotated_demos)) as demos:
         group, labels = demos.demo(1), demos.labels(1)
         actions, frames = group["actions"][()], group["obs/agentview_rgb"][()]
@@ -74,8 +81,9 @@ def test_language_modes_follow_the_ratios_and_name_the_right_instruction(annotat
 
 
 def test_non_semantic_fine_instructions(annotated_demos):
-    dataset = DemoDataset(annotated_demos, obs_mode="state", future_offset=None, goal_window=None,
-                          fine_kind="non_semantic", **MUGIL)  # fmt: skip
+    dataset = DemoDataset(
+        annotated_demos, obs_mode="state", future_offset=None, goal_window=None, fine_kind="non_semantic", **MUGIL
+    )
     with load(_file(annotated_demos)) as demos:
         task = demos.task
     assert non_semantic_instruction(task.index, 1) in dataset.texts

@@ -25,10 +25,24 @@ from mugil_envs.frames import flip
 
 pq = pytest.importorskip("pyarrow.parquet")
 
-INDEX = {"timestamp": "float32", "frame_index": "int64", "episode_index": "int64", "index": "int64",
-         "task_index": "int64"}  # fmt: skip
-EPISODE_COLUMNS = {"episode_index", "tasks", "length", "data/chunk_index", "data/file_index", "dataset_from_index",
-                   "dataset_to_index", "meta/episodes/chunk_index", "meta/episodes/file_index"}  # fmt: skip
+INDEX = {
+    "timestamp": "float32",
+    "frame_index": "int64",
+    "episode_index": "int64",
+    "index": "int64",
+    "task_index": "int64",
+}
+EPISODE_COLUMNS = {
+    "episode_index",
+    "tasks",
+    "length",
+    "data/chunk_index",
+    "data/file_index",
+    "dataset_from_index",
+    "dataset_to_index",
+    "meta/episodes/chunk_index",
+    "meta/episodes/file_index",
+}
 STATS = ("min", "max", "mean", "std", "count", "q01", "q10", "q50", "q90", "q99")
 
 
@@ -41,12 +55,21 @@ def exported(annotated_demos, tmp_path_factory):
 def _hdf5_demos(folder):
     (path,) = find_demo_files(folder)
     with load(path) as f:
-        return f.task, [
-            {"actions": f.demo(i)["actions"][()], "agentview": f.demo(i)["obs/agentview_rgb"][()],
-             "wrist": f.demo(i)["obs/eye_in_hand_rgb"][()], "ee": f.demo(i)["obs/ee_states"][()],
-             "gripper": f.demo(i)["obs/gripper_states"][()], **f.labels(i)}
-            for i in range(f.num_demos)
-        ], f.attrs.get("image_flip", "vertical")  # fmt: skip
+        return (
+            f.task,
+            [
+                {
+                    "actions": f.demo(i)["actions"][()],
+                    "agentview": f.demo(i)["obs/agentview_rgb"][()],
+                    "wrist": f.demo(i)["obs/eye_in_hand_rgb"][()],
+                    "ee": f.demo(i)["obs/ee_states"][()],
+                    "gripper": f.demo(i)["obs/gripper_states"][()],
+                    **f.labels(i),
+                }
+                for i in range(f.num_demos)
+            ],
+            f.attrs.get("image_flip", "vertical"),
+        )
 
 
 def test_the_export_follows_lerobots_v3_layout(exported):
@@ -79,8 +102,13 @@ def test_the_export_follows_lerobots_v3_layout(exported):
     episodes = pq.read_table(exported / "meta" / "episodes" / "chunk-000" / "file-000.parquet").to_pydict()
     assert EPISODE_COLUMNS <= set(episodes)
     assert all(f"stats/{name}/{s}" in episodes for name in features for s in STATS)
-    for e, start, stop, length in zip(episodes["episode_index"], episodes["dataset_from_index"],
-                                      episodes["dataset_to_index"], episodes["length"], strict=True):  # fmt: skip
+    for e, start, stop, length in zip(
+        episodes["episode_index"],
+        episodes["dataset_from_index"],
+        episodes["dataset_to_index"],
+        episodes["length"],
+        strict=True,
+    ):
         assert stop - start == length == int((episode == e).sum()) and (episode[start:stop] == e).all()
     for name, key in (("tasks", "task"), ("subtasks", "subtask")):
         meta_table = pq.read_table(exported / "meta" / f"{name}.parquet")
@@ -90,7 +118,10 @@ def test_the_export_follows_lerobots_v3_layout(exported):
     np.testing.assert_allclose(stats["action"]["mean"], actions.mean(0), atol=1e-6)
     np.testing.assert_allclose(stats["action"]["std"], actions.std(0), atol=1e-6)
     assert stats["action"]["count"] == [len(table)] and np.array(stats["observation.images.image"]["mean"]).shape == (
-        3, 1, 1)  # fmt: skip
+        3,
+        1,
+        1,
+    )
 
 
 def test_frames_actions_and_subtasks_come_back_as_the_hdf5_has_them(exported, annotated_demos):
@@ -126,15 +157,24 @@ def test_training_reads_the_lerobot_dataset_as_the_hdf5(exported, annotated_demo
     from agents.data import DemoDataset
     from agents.train import train
 
-    for kwargs in ({"obs_mode": "rgb", "cameras": ("agentview", "eye_in_hand"), "language_ratios": (0.6, 0.1, 0.3)},
-                   {"obs_mode": "state", "future_offset": None, "goal_window": None}):  # fmt: skip
+    for kwargs in (
+        {"obs_mode": "rgb", "cameras": ("agentview", "eye_in_hand"), "language_ratios": (0.6, 0.1, 0.3)},
+        {"obs_mode": "state", "future_offset": None, "goal_window": None},
+    ):
         ours, theirs = DemoDataset(annotated_demos, **kwargs), DemoDataset(exported, **kwargs)
         assert ours.texts == theirs.texts and set(ours.arrays) == set(theirs.arrays)
         for key in ours.arrays:
             assert bool((ours.arrays[key] == theirs.arrays[key]).all()), key
         assert theirs.render_quality == ours.render_quality and theirs.initial_states == ours.initial_states
-    checkpoint = train("mugil", exported, tmp_path, preset="smoke", cache_dir=language_cache, progress=False,
-                       overrides={"epochs": 1, "steps_per_epoch": 2, "batch_size": 4})  # fmt: skip
+    checkpoint = train(
+        "mugil",
+        exported,
+        tmp_path,
+        preset="smoke",
+        cache_dir=language_cache,
+        progress=False,
+        overrides={"epochs": 1, "steps_per_epoch": 2, "batch_size": 4},
+    )
     assert checkpoint.is_file()
 
 
@@ -157,14 +197,22 @@ def test_lerobots_own_reader_loads_the_export(exported, annotated_demos):
         import lerobot  # noqa: F401
     except ImportError:
         if not python:
-            pytest.skip("lerobot is not importable here (0.5+ needs Python >= 3.12, 0.4 torch < 2.11); set "
-                        "MUGIL_LEROBOT_PYTHON to a Python with lerobot to run its reader on the export")  # fmt: skip
+            pytest.skip(
+                "lerobot is not importable here (0.5+ needs Python >= 3.12, 0.4 torch < 2.11); set "
+                "MUGIL_LEROBOT_PYTHON to a Python with lerobot to run its reader on the export"
+            )
     else:
         python = python or "python"
     frame = 150  # in the second episode
     env = {**os.environ, "HF_HUB_OFFLINE": "1"}
-    done = subprocess.run([python, "-c", READER, str(exported), str(frame)], capture_output=True, text=True, env=env,
-                          timeout=300, check=False)  # fmt: skip
+    done = subprocess.run(
+        [python, "-c", READER, str(exported), str(frame)],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+        check=False,
+    )
     assert done.returncode == 0, done.stderr[-3000:]
     got = json.loads(done.stdout.strip().splitlines()[-1])
     table = pq.read_table(next((exported / "data").rglob("*.parquet")))
@@ -206,8 +254,9 @@ def test_bad_input_says_what_was_expected(exported, annotated_demos, expert_demo
     (path,) = find_demo_files(official / "a")
     with h5py.File(path, "r+") as f:
         del f["data"].attrs["obs_convention"]
-    meta = json.loads((write_lerobot(official / "a", tmp_path / "post", progress=False) / "meta" / "mugil.json")
-                      .read_text())  # fmt: skip
+    meta = json.loads(
+        (write_lerobot(official / "a", tmp_path / "post", progress=False) / "meta" / "mugil.json").read_text()
+    )
     assert meta["obs_convention"] == "post-action"
     shutil.copytree(annotated_demos, official / "b")
     with pytest.raises(DemoFileError, match="one observation convention"):

@@ -19,9 +19,18 @@ from agents.optim import tri_stage_factor
 from agents.train import PAPER_PARAMETERS
 from agents.vision import CLIP_MEAN, CLIP_STD, ResNet18GN, prepare_images, random_shift
 
-TINY_STATE = {"obs_mode": "state", "mgf_weight": 0.0, "latent_dim": 64, "n_heads": 4, "n_enc_layers": 1,
-              "n_dec_layers": 2, "state_hidden": 64, "attn_pdrop": 0.0, "resid_pdrop": 0.0,
-              "mlp_pdrop": 0.0}  # fmt: skip
+TINY_STATE = {
+    "obs_mode": "state",
+    "mgf_weight": 0.0,
+    "latent_dim": 64,
+    "n_heads": 4,
+    "n_enc_layers": 1,
+    "n_dec_layers": 2,
+    "state_hidden": 64,
+    "attn_pdrop": 0.0,
+    "resid_pdrop": 0.0,
+    "mlp_pdrop": 0.0,
+}
 
 
 def test_resnet18_groupnorm_has_torchvisions_size():
@@ -140,8 +149,9 @@ def test_a_tiny_dataset_is_overfitted(annotated_demos, language_cache):
     batch = dataset.__getitems__(list(range(0, len(dataset), len(dataset) // 16))[:16])
     optimizer = torch.optim.AdamW(policy.parameters(), lr=3e-3)
     steps = 500
-    schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda s: tri_stage_factor(s, steps, (0.05, 0.25, 0.7),
-                                                                                         0.1, 1e-3))  # fmt: skip
+    schedule = torch.optim.lr_scheduler.LambdaLR(
+        optimizer, lambda s: tri_stage_factor(s, steps, (0.05, 0.25, 0.7), 0.1, 1e-3)
+    )
 
     def loss_terms() -> dict[str, float]:
         policy.eval()
@@ -169,9 +179,13 @@ def test_sal_head_beats_chance_on_a_toy(annotated_demos, language_cache):
     state = torch.zeros(n, 78)  # like the env's zero-padded state: one object's pose
     state[:, :7] = torch.randn(n, 7, generator=g)
     stage = torch.bucketize(state[:, 0].contiguous(), torch.tensor([-0.67, 0.0, 0.67]))  # 4 equally likely classes
-    toy = {"proprio": torch.randn(n, 16, generator=g), "state": state, "stage": stage,
-           "action": torch.randn(n, 10, 7, generator=g).clamp(-1, 1),
-           "language": dataset.embeddings[torch.zeros(n, dtype=torch.long)]}  # fmt: skip
+    toy = {
+        "proprio": torch.randn(n, 16, generator=g),
+        "state": state,
+        "stage": stage,
+        "action": torch.randn(n, 10, 7, generator=g).clamp(-1, 1),
+        "language": dataset.embeddings[torch.zeros(n, dtype=torch.long)],
+    }
     policy.normalizer.fit({"proprio": np.zeros((2, 16)), "state": np.zeros((2, 78))})  # identity: toy is standardised
     optimizer = torch.optim.AdamW(policy.parameters(), lr=1e-3)
     policy.train()
@@ -218,10 +232,20 @@ def test_mugil_without_its_additions_trains_exactly_as_mdt(annotated_demos, lang
     curves = {}
     for agent, extra in (("mdt", {}), ("mugil", {"language_ratios": (1.0, 0.0, 0.0), "sal_weight": 0.0})):
         out = tmp_path / agent
-        train(agent, annotated_demos, out, preset="smoke", overrides={**tiny, **extra}, cache_dir=language_cache,
-              log_every=1, progress=False)  # fmt: skip
-        curves[agent] = [(row["step"], row["loss"], row["diffusion"], row["cla"]) for row in
-                         load_checkpoint(out / "checkpoint.pt")["history"]]  # fmt: skip
+        train(
+            agent,
+            annotated_demos,
+            out,
+            preset="smoke",
+            overrides={**tiny, **extra},
+            cache_dir=language_cache,
+            log_every=1,
+            progress=False,
+        )
+        curves[agent] = [
+            (row["step"], row["loss"], row["diffusion"], row["cla"])
+            for row in load_checkpoint(out / "checkpoint.pt")["history"]
+        ]
     assert len(curves["mdt"]) == 12
     np.testing.assert_allclose(np.array(curves["mugil"]), np.array(curves["mdt"]), rtol=1e-5)
 
@@ -248,8 +272,13 @@ def test_bf16_attention_is_sdpas_attention(causal):
     assert torch.equal(attention(q, k, v, causal=causal), exact)  # fp32: SDPA itself
     ours = attention(q.bfloat16(), k.bfloat16(), v.bfloat16(), causal=causal).float()
     torch.testing.assert_close(ours, exact, atol=0.03, rtol=0.03)  # bf16: matmuls and a float32 softmax
-    probs = attention(torch.ones(1, 1, 4, 8, dtype=torch.bfloat16), torch.ones(1, 1, 4, 8, dtype=torch.bfloat16),
-                      torch.eye(4, 8, dtype=torch.bfloat16)[None, None], dropout_p=0.0, causal=True)  # fmt: skip
+    probs = attention(
+        torch.ones(1, 1, 4, 8, dtype=torch.bfloat16),
+        torch.ones(1, 1, 4, 8, dtype=torch.bfloat16),
+        torch.eye(4, 8, dtype=torch.bfloat16)[None, None],
+        dropout_p=0.0,
+        causal=True,
+    )
     torch.testing.assert_close(probs[0, 0, :, :4].float().tril(), probs[0, 0, :, :4].float())  # no key after the query
 
 

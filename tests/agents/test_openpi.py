@@ -84,8 +84,12 @@ def test_the_runner_does_not_take_an_openpi_spec_for_a_plugin():
 def test_registry_builds_the_client_lazily():
     agent = make_agent("openpi:localhost:8123")
     assert isinstance(agent, OpenpiAgent) and (agent.host, agent.port, agent.execute_steps) == ("localhost", 8123, 5)
-    assert agent.env_kwargs == {"obs_mode": "rgb", "cameras": ["agentview", "eye_in_hand"],
-                                "image_flip": "horizontal", "camera_size": 256}  # fmt: skip
+    assert agent.env_kwargs == {
+        "obs_mode": "rgb",
+        "cameras": ["agentview", "eye_in_hand"],
+        "image_flip": "horizontal",
+        "camera_size": 256,
+    }
     from benchmarks.evaluate import AgentFactory
 
     plugin = AgentFactory("agents.remote:OpenpiAgent", {"host": "gpu-box", "port": 9000, "privileged": True})()
@@ -132,15 +136,22 @@ def test_the_server_maps_openpi_observations_back_to_ours():
         assert meta["agent"] == "stub" and meta["env_kwargs"] == agent.env_kwargs
         assert meta["observation_keys"] == ["observation/image", "observation/wrist_image", "prompt"]
         image, wrist = _frame(rng), _frame(rng)
-        reply = client.infer({"observation/image": image, "observation/wrist_image": wrist,
-                              "observation/state": np.zeros(8, np.float32), "prompt": "pick it up"})  # fmt: skip
+        reply = client.infer(
+            {
+                "observation/image": image,
+                "observation/wrist_image": wrist,
+                "observation/state": np.zeros(8, np.float32),
+                "prompt": "pick it up",
+            }
+        )
         np.testing.assert_array_equal(reply["actions"], np.full((4, 7), 0.5, np.float32))
         obs, language = agent.seen[-1]
         assert language == "pick it up" and set(obs) == {"agentview_rgb", "eye_in_hand_rgb"}
         np.testing.assert_array_equal(obs["agentview_rgb"], image[:, ::-1])  # openpi's frame, upright again
         np.testing.assert_array_equal(obs["eye_in_hand_rgb"], wrist[:, ::-1])
-        client.infer({"observation/image": _frame(rng, 224), "observation/wrist_image": _frame(rng, 224),
-                      "prompt": "x"})  # fmt: skip
+        client.infer(
+            {"observation/image": _frame(rng, 224), "observation/wrist_image": _frame(rng, 224), "prompt": "x"}
+        )
         assert agent.seen[-1][0]["agentview_rgb"].shape == (32, 32, 3)  # resized to the checkpoint's camera size
 
 
@@ -149,22 +160,31 @@ def test_a_state_checkpoint_needs_the_extra_keys_and_says_so():
     agent = StubAgent({"obs_mode": "state"})
     with serve(agent, port=0) as server:
         client = _client(server.port)
-        openpi_only = {"observation/image": _frame(rng, 224), "observation/wrist_image": _frame(rng, 224),
-                       "observation/state": np.zeros(8, np.float32), "prompt": "go"}  # fmt: skip
+        openpi_only = {
+            "observation/image": _frame(rng, 224),
+            "observation/wrist_image": _frame(rng, 224),
+            "observation/state": np.zeros(8, np.float32),
+            "prompt": "go",
+        }
         with pytest.raises(RuntimeError, match="observation error: .*observation/mugil_state"):
             client.infer(openpi_only)  # openpi's own client raises our message
         assert not agent.seen
         # the connection stays open; our client sends the extra keys when privileged
         ours = OpenpiAgent("127.0.0.1", server.port, privileged=True, image_flip="none")
         assert ours.env_kwargs["obs_mode"] == "rgb+state"
-        obs = {"agentview_rgb": _frame(rng), "eye_in_hand_rgb": _frame(rng), "proprio": _proprio(),
-               "state": rng.standard_normal(78).astype(np.float32)}  # fmt: skip
+        obs = {
+            "agentview_rgb": _frame(rng),
+            "eye_in_hand_rgb": _frame(rng),
+            "proprio": _proprio(),
+            "state": rng.standard_normal(78).astype(np.float32),
+        }
         assert ours.predict_action_chunk(obs, "go").shape == (4, 7)
         seen, language = agent.seen[-1]
         np.testing.assert_array_equal(seen["proprio"], obs["proprio"])
         np.testing.assert_array_equal(seen["state"], obs["state"])
-        assert language == "go" and "actions" in client.infer({**openpi_only, **{
-            "observation/mugil_state": obs["state"], "observation/mugil_proprio": obs["proprio"]}})  # fmt: skip
+        assert language == "go" and "actions" in client.infer(
+            {**openpi_only, **{"observation/mugil_state": obs["state"], "observation/mugil_proprio": obs["proprio"]}}
+        )
 
 
 @pytest.mark.parametrize(
@@ -176,10 +196,14 @@ def test_a_state_checkpoint_needs_the_extra_keys_and_says_so():
         ({"actions": np.zeros(7, np.float32)}, r"shape \(H, 7\), got \(7,\)"),
         ({"actions": np.zeros((0, 7), np.float32)}, r"got \(0, 7\)"),
         ({"actions": "left"}, "not a numeric array"),
-        ({"actions": np.array([[0.0] * 6 + [np.nan]] * 3, np.float32)},
-         r"3 NaN or inf values \(chunk rows \[0, 1, 2\]\)"),
-        ({"actions": np.array([[0.0] * 7, [np.inf] + [0.0] * 6], np.float32)},
-         r"1 NaN or inf values \(chunk rows \[1\]\)"),
+        (
+            {"actions": np.array([[0.0] * 6 + [np.nan]] * 3, np.float32)},
+            r"3 NaN or inf values \(chunk rows \[0, 1, 2\]\)",
+        ),
+        (
+            {"actions": np.array([[0.0] * 7, [np.inf] + [0.0] * 6], np.float32)},
+            r"1 NaN or inf values \(chunk rows \[1\]\)",
+        ),
     ],
 )
 def test_a_bad_reply_is_a_clear_value_error(reply, match):
@@ -199,8 +223,9 @@ def test_no_server_is_a_connection_error():
     agent = OpenpiAgent("127.0.0.1", port, connect_timeout=0)
     rng = np.random.default_rng(4)
     with pytest.raises(ConnectionError, match="no policy server"):
-        agent.predict_action_chunk({"agentview_rgb": _frame(rng), "eye_in_hand_rgb": _frame(rng),
-                                    "proprio": _proprio()}, "go")  # fmt: skip
+        agent.predict_action_chunk(
+            {"agentview_rgb": _frame(rng), "eye_in_hand_rgb": _frame(rng), "proprio": _proprio()}, "go"
+        )
 
 
 @pytest.fixture(scope="module")
@@ -209,8 +234,15 @@ def smoke_checkpoint(annotated_demos, language_cache, tmp_path_factory):
     from agents.train import train
 
     out = tmp_path_factory.mktemp("openpi_smoke")
-    return train("mdt", annotated_demos, out, preset="smoke", cache_dir=language_cache, progress=False,
-                 overrides={"epochs": 1, "steps_per_epoch": 2, "batch_size": 4})  # fmt: skip
+    return train(
+        "mdt",
+        annotated_demos,
+        out,
+        preset="smoke",
+        cache_dir=language_cache,
+        progress=False,
+        overrides={"epochs": 1, "steps_per_epoch": 2, "batch_size": 4},
+    )
 
 
 @pytest.mark.sim
@@ -227,13 +259,19 @@ def test_the_openpi_client_drives_a_served_checkpoint(smoke_checkpoint):
         client = _client(server.port)
         meta = client.get_server_metadata()
         assert (meta["agent"], meta["action_horizon"]) == ("mdt", 10) and meta["env_kwargs"] == local.env_kwargs
-        reply = client.infer({"observation/image": np.ascontiguousarray(image[:, ::-1]),
-                              "observation/wrist_image": np.ascontiguousarray(wrist[:, ::-1]),
-                              "observation/state": np.zeros(8, np.float32), "prompt": prompt})  # fmt: skip
+        reply = client.infer(
+            {
+                "observation/image": np.ascontiguousarray(image[:, ::-1]),
+                "observation/wrist_image": np.ascontiguousarray(wrist[:, ::-1]),
+                "observation/state": np.zeros(8, np.float32),
+                "prompt": prompt,
+            }
+        )
         assert reply["actions"].shape == (10, 7) and reply["actions"].dtype == np.float32
         np.testing.assert_array_equal(reply["actions"], np.clip(expected, -1.0, 1.0))  # the action space's range
-        big = client.infer({"observation/image": _frame(rng, 224), "observation/wrist_image": _frame(rng, 224),
-                            "prompt": prompt})  # fmt: skip
+        big = client.infer(
+            {"observation/image": _frame(rng, 224), "observation/wrist_image": _frame(rng, 224), "prompt": prompt}
+        )
         assert big["actions"].shape == (10, 7)
 
 
@@ -262,8 +300,15 @@ def test_the_evaluator_runs_an_openpi_agent_against_a_server(tmp_path):
     policy = RecordingPolicy()
     with serve(policy, port=0) as server:
         factory = AgentFactory("agents.registry:make_agent", {"spec": f"openpi:127.0.0.1:{server.port}"})
-        spec = EvalSpec(agent=factory, suites=("LIBERO-Object",), task_ids=(0,), rollouts=1, max_steps=10,
-                        env_kwargs={"render_quality": "fast"}, preset="test")  # fmt: skip
+        spec = EvalSpec(
+            agent=factory,
+            suites=("LIBERO-Object",),
+            task_ids=(0,),
+            rollouts=1,
+            max_steps=10,
+            env_kwargs={"render_quality": "fast"},
+            preset="test",
+        )
         result = evaluate(spec, tmp_path, workers=0)
     assert [e.steps for e in result.episodes] == [10]
     assert result.env["image_flip"] == "horizontal" and result.env["camera_size"] == 256
@@ -276,8 +321,15 @@ def test_the_evaluator_runs_an_openpi_agent_against_a_server(tmp_path):
         assert obs["prompt"] == get_task("LIBERO-Object", 0).language
     # the first query is the first observation of the episode, rendered as openpi's LIBERO client renders it
     episode = spec.episodes()[0]
-    env = gym.make("MuGIL/LIBERO-Object", task_id=0, render_quality="fast", obs_mode="rgb",
-                   cameras=("agentview", "eye_in_hand"), camera_size=256, image_flip="horizontal")  # fmt: skip
+    env = gym.make(
+        "MuGIL/LIBERO-Object",
+        task_id=0,
+        render_quality="fast",
+        obs_mode="rgb",
+        cameras=("agentview", "eye_in_hand"),
+        camera_size=256,
+        image_flip="horizontal",
+    )
     try:
         obs, _ = env.reset(seed=episode.seed, options={"task_id": 0, "init_state": episode.init_state})
     finally:
@@ -341,9 +393,15 @@ def test_a_server_dying_mid_evaluation_names_it_and_loses_no_finished_episode(tm
     with serve(dying, port=0) as server:
         dying.server = server
         port = server.port
-        spec = EvalSpec(agent=AgentFactory("agents.registry:make_agent", {"spec": f"openpi:127.0.0.1:{port}"}),
-                        suites=("LIBERO-Object",), task_ids=(0,), rollouts=2, max_steps=10,
-                        env_kwargs={"render_quality": "fast", "camera_size": 64}, preset="test")  # fmt: skip
+        spec = EvalSpec(
+            agent=AgentFactory("agents.registry:make_agent", {"spec": f"openpi:127.0.0.1:{port}"}),
+            suites=("LIBERO-Object",),
+            task_ids=(0,),
+            rollouts=2,
+            max_steps=10,
+            env_kwargs={"render_quality": "fast", "camera_size": 64},
+            preset="test",
+        )
         with pytest.raises(RuntimeError, match=rf"policy server at 127\.0\.0\.1:{port} closed the connection"):
             evaluate(spec, tmp_path, workers=0)
     (journal,) = tmp_path.glob("*.episodes.jsonl")
@@ -383,9 +441,15 @@ def state_checkpoint(annotated_demos, language_cache, tmp_path_factory):
     from agents.train import train
 
     out = tmp_path_factory.mktemp("openpi_state")
-    return train("mdt", annotated_demos, out, preset="smoke", cache_dir=language_cache, progress=False,
-                 overrides={"obs_mode": "state", "mgf_weight": 0.0, "epochs": 1, "steps_per_epoch": 2,
-                            "batch_size": 4})  # fmt: skip
+    return train(
+        "mdt",
+        annotated_demos,
+        out,
+        preset="smoke",
+        cache_dir=language_cache,
+        progress=False,
+        overrides={"obs_mode": "state", "mgf_weight": 0.0, "epochs": 1, "steps_per_epoch": 2, "batch_size": 4},
+    )
 
 
 @pytest.mark.sim
@@ -396,19 +460,31 @@ def test_a_served_checkpoint_gives_the_in_process_agents_episodes(state_checkpoi
 
     common = {"suites": ("LIBERO-Object",), "task_ids": (0,), "rollouts": 2, "max_steps": 12, "preset": "test"}
     local_log, served_log = ActionLog(), ActionLog()
-    local = evaluate(EvalSpec(agent=AgentFactory("agents.registry:make_agent",
-                                                 {"spec": "mdt", "checkpoint": str(state_checkpoint)}), **common),
-                     tmp_path / "local", workers=0, recorder=local_log)  # fmt: skip
+    local = evaluate(
+        EvalSpec(
+            agent=AgentFactory("agents.registry:make_agent", {"spec": "mdt", "checkpoint": str(state_checkpoint)}),
+            **common,
+        ),
+        tmp_path / "local",
+        workers=0,
+        recorder=local_log,
+    )
     # the server samples from torch's global generator, which the evaluator seeds per episode in this process
     with serve(load_agent(state_checkpoint), port=0) as server:
         execute = server.metadata["execute_steps"]
-        factory = AgentFactory("agents.remote:OpenpiAgent", {"host": "127.0.0.1", "port": server.port,
-                               "privileged": True, "camera_size": 32, "execute_steps": execute})  # fmt: skip
+        factory = AgentFactory(
+            "agents.remote:OpenpiAgent",
+            {"host": "127.0.0.1", "port": server.port, "privileged": True, "camera_size": 32, "execute_steps": execute},
+        )
         served = evaluate(EvalSpec(agent=factory, **common), tmp_path / "served", workers=0, recorder=served_log)
     assert served.env["obs_mode"] == "rgb+state" and local.env["obs_mode"] == "state"
     for a, b in zip(local.episodes, served.episodes, strict=True):
-        assert (a.steps, a.success, a.stages_reached, a.stage_first_step) == (b.steps, b.success, b.stages_reached,
-                                                                           b.stage_first_step)  # fmt: skip
+        assert (a.steps, a.success, a.stages_reached, a.stage_first_step) == (
+            b.steps,
+            b.success,
+            b.stages_reached,
+            b.stage_first_step,
+        )
     for a, b in zip(local_log.episodes, served_log.episodes, strict=True):
         assert len(a["actions"]) == len(b["actions"]) == 12
         np.testing.assert_array_equal(np.stack(a["actions"]), np.stack(b["actions"]))
@@ -421,8 +497,11 @@ def test_the_serving_benchmark_times_the_protocol_and_each_checkpoint_both_ways(
     from benchmarks.perf.serve_speed import measure, table
 
     rows = measure([str(smoke_checkpoint)], requests=2, warmup=1)
-    assert [r["label"].rsplit(", ", 1)[-1] for r in rows] == ["protocol only (fixed 10-step chunk)", "in process",
-                                                              "served"]  # fmt: skip
+    assert [r["label"].rsplit(", ", 1)[-1] for r in rows] == [
+        "protocol only (fixed 10-step chunk)",
+        "in process",
+        "served",
+    ]
     assert all(r["ms"] > 0 and r["per_s"] > 0 for r in rows)
     assert rows[2]["baseline_ms"] == rows[1]["ms"]
     assert "served / in process" in table(rows, 2) and " ms)" in table(rows, 2)
@@ -435,10 +514,34 @@ def test_benchmarks_run_evaluates_a_served_policy_onto_the_leaderboard(tmp_path)
     policy = RecordingPolicy()
     with serve(policy, port=0) as server:
         spec = f"openpi:127.0.0.1:{server.port}"
-        where = ["--results", str(tmp_path / "results"), "--leaderboard", str(tmp_path / "board"), "--out",
-                 str(tmp_path / "runs")]  # fmt: skip
-        assert main(["--agent", spec, "--agent-arg", "request_timeout=30", "--suite", "LIBERO-Object", "--tasks", "0",
-                     "--rollouts", "1", "--workers", "0", *where]) == 0  # fmt: skip
+        where = [
+            "--results",
+            str(tmp_path / "results"),
+            "--leaderboard",
+            str(tmp_path / "board"),
+            "--out",
+            str(tmp_path / "runs"),
+        ]
+        assert (
+            main(
+                [
+                    "--agent",
+                    spec,
+                    "--agent-arg",
+                    "request_timeout=30",
+                    "--suite",
+                    "LIBERO-Object",
+                    "--tasks",
+                    "0",
+                    "--rollouts",
+                    "1",
+                    "--workers",
+                    "0",
+                    *where,
+                ]
+            )
+            == 0
+        )
     (path,) = (tmp_path / "results").glob("*.json")
     result = json.loads(path.read_text())
     assert result["agent"]["name"] == "openpi" and result["env"]["image_flip"] == "horizontal"
@@ -469,15 +572,37 @@ def test_another_policy_behind_the_same_address_is_another_run(tmp_path):
     """The run's identity holds the server's metadata: pi0 then pi0.5 on one port are two runs, two rows."""
     from benchmarks.run import main
 
-    where = ["--results", str(tmp_path / "results"), "--leaderboard", str(tmp_path / "board"), "--out",
-             str(tmp_path / "runs")]  # fmt: skip
+    where = [
+        "--results",
+        str(tmp_path / "results"),
+        "--leaderboard",
+        str(tmp_path / "board"),
+        "--out",
+        str(tmp_path / "runs"),
+    ]
     port, queried = None, []
     for name in ("policy-a", "policy-b", "policy-a"):  # the third: the first server again, its run already done
         policy = RecordingPolicy()
         with serve(policy, port=port or 0, metadata={"policy": name}) as server:
             port = server.port
-            assert main(["--agent", f"openpi:127.0.0.1:{port}", "--suite", "LIBERO-Object", "--tasks", "0",
-                         "--rollouts", "1", "--workers", "0", *where]) == 0  # fmt: skip
+            assert (
+                main(
+                    [
+                        "--agent",
+                        f"openpi:127.0.0.1:{port}",
+                        "--suite",
+                        "LIBERO-Object",
+                        "--tasks",
+                        "0",
+                        "--rollouts",
+                        "1",
+                        "--workers",
+                        "0",
+                        *where,
+                    ]
+                )
+                == 0
+            )
         queried.append(bool(policy.seen))
     assert queried == [True, True, False]  # the second server was asked; the first one's result came back only once
     results = [json.loads(p.read_text()) for p in sorted((tmp_path / "results").glob("*.json"))]

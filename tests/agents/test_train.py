@@ -33,8 +33,18 @@ def _train(*args: str, launcher: tuple[str, ...] = (sys.executable, "-m")) -> su
 def smoke_run(annotated_demos, language_cache, tmp_path_factory) -> Path:
     """``python -m agents.train --agent mugil --preset smoke`` on the annotated fixture, as a user runs it."""
     out = tmp_path_factory.mktemp("smoke_run")
-    done = _train("--agent", "mugil", "--data", str(annotated_demos), "--preset", "smoke", "--out", str(out),
-                  "--cache-dir", str(language_cache))  # fmt: skip
+    done = _train(
+        "--agent",
+        "mugil",
+        "--data",
+        str(annotated_demos),
+        "--preset",
+        "smoke",
+        "--out",
+        str(out),
+        "--cache-dir",
+        str(language_cache),
+    )
     assert "trainable parameters" in done.stdout
     return out
 
@@ -69,24 +79,67 @@ def test_training_progress_reads_where_a_run_is_from_its_files(smoke_run, tmp_pa
 
 
 def test_resume_continues_the_run(smoke_run, annotated_demos, language_cache):
-    done = _train("--agent", "mugil", "--data", str(annotated_demos), "--out", str(smoke_run), "--resume",
-                  "--set", "epochs=3", "--cache-dir", str(language_cache))  # fmt: skip
+    done = _train(
+        "--agent",
+        "mugil",
+        "--data",
+        str(annotated_demos),
+        "--out",
+        str(smoke_run),
+        "--resume",
+        "--set",
+        "epochs=3",
+        "--cache-dir",
+        str(language_cache),
+    )
     assert "resumed" in done.stdout and "at step 80 of 120" in done.stdout
     payload = load_checkpoint(smoke_run / "checkpoint.pt")
     assert payload["step"] == 120 and payload["history"][-1]["step"] == 120
     steps = [r["step"] for r in payload["history"]]
     assert steps == sorted(set(steps))
     with pytest.raises(subprocess.CalledProcessError):
-        subprocess.run([sys.executable, "-m", "agents.train", "--agent", "mugil", "--data", str(annotated_demos),
-                        "--out", str(smoke_run), "--resume", "--set", "latent_dim=8"], cwd=ROOT, check=True,
-                       capture_output=True)  # fmt: skip
+        subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "agents.train",
+                "--agent",
+                "mugil",
+                "--data",
+                str(annotated_demos),
+                "--out",
+                str(smoke_run),
+                "--resume",
+                "--set",
+                "latent_dim=8",
+            ],
+            cwd=ROOT,
+            check=True,
+            capture_output=True,
+        )
 
 
 def test_ddp_with_two_cpu_processes(annotated_demos, language_cache, tmp_path):
     torchrun = (sys.executable, "-m", "torch.distributed.run", "--nproc-per-node", "2", "--master-port", "29517", "-m")
-    _train("--agent", "mdt", "--data", str(annotated_demos), "--preset", "smoke", "--out", str(tmp_path),
-           "--cache-dir", str(language_cache), "--set", "epochs=1", "--set", "steps_per_epoch=3",
-           "--device", "cpu", launcher=torchrun)  # fmt: skip
+    _train(
+        "--agent",
+        "mdt",
+        "--data",
+        str(annotated_demos),
+        "--preset",
+        "smoke",
+        "--out",
+        str(tmp_path),
+        "--cache-dir",
+        str(language_cache),
+        "--set",
+        "epochs=1",
+        "--set",
+        "steps_per_epoch=3",
+        "--device",
+        "cpu",
+        launcher=torchrun,
+    )
     assert load_checkpoint(tmp_path / "checkpoint.pt")["step"] == 3
 
 

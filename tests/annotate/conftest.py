@@ -45,8 +45,11 @@ class ChatServer:
                 server.requests.append({"path": self.path, "headers": dict(self.headers), "body": body})
                 content = server.reply(body) if callable(server.reply) else server.reply
                 payload = json.dumps({"choices": [{"message": {"role": "assistant", "content": content}}]})
-                status = server.status.pop(0) if isinstance(server.status, list) and len(server.status) > 1 else (
-                    server.status[0] if isinstance(server.status, list) else server.status)  # a list: one per request
+                status = (
+                    server.status.pop(0)
+                    if isinstance(server.status, list) and len(server.status) > 1
+                    else (server.status[0] if isinstance(server.status, list) else server.status)
+                )  # a list: one per request
                 self.send_response(status)
                 self.send_header("Content-Type", "application/json")
                 self.end_headers()

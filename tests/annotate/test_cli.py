@@ -79,8 +79,16 @@ def test_review_files_round_trip_through_accept(dataset, tmp_path, capsys, read_
     thumbnail = imread(review_file.parent / demo["thumbnails"][0])
     assert thumbnail.shape[:2] == (32, 32) and len(demo["thumbnails"]) == len(demo["keyframes"])
     recording = read_rrd(review_file.parent / demo["recording"])
-    assert {"/camera/agentview", "/camera/eye_in_hand", "/world/ee_path", "/stage/true", "/stage/segment",
-            "/instruction/fine", "/instruction/true", "/keyframes"} <= set(recording)  # fmt: skip
+    assert {
+        "/camera/agentview",
+        "/camera/eye_in_hand",
+        "/world/ee_path",
+        "/stage/true",
+        "/stage/segment",
+        "/instruction/fine",
+        "/instruction/true",
+        "/keyframes",
+    } <= set(recording)
     assert recording["/keyframes"]["step"] == demo["keyframes"]
     # the reviewer merges the first two segments and rewords the merged instruction
     demo["keyframes"] = demo["keyframes"][1:]
@@ -123,8 +131,21 @@ def test_an_official_file_gets_the_label_group_and_the_openai_generator_runs(dat
 
     chat_server.reply = reply
     out = tmp_path / "out"
-    main(["--in", str(official), "--out", str(out), "--generator", "openai", "--url", chat_server.url,
-          "--model", "local-test", "--no-progress"])  # fmt: skip
+    main(
+        [
+            "--in",
+            str(official),
+            "--out",
+            str(out),
+            "--generator",
+            "openai",
+            "--url",
+            chat_server.url,
+            "--model",
+            "local-test",
+            "--no-progress",
+        ]
+    )
     assert sha(target) == before and chat_server.requests  # one request per demo
     assert len(chat_server.requests) == 2 and chat_server.requests[0]["body"]["model"] == "local-test"
     with load(demo_path(out, task)) as f:

@@ -11,8 +11,18 @@ def make_review() -> Review:
     demo = DemoReview(
         "demo_0", 40, [9, 19, 39], ["reach", "grasp", "carry"], ["t/demo_0/kf_00_0009.png"], "t/demo_0.rrd"
     )
-    return Review("LIBERO-Object", 0, "task", "coarse", "/src.hdf5", "/out.hdf5", "libero_object/task_demo.hdf5", 4,
-                  ["reach", "grasp", "carry"], [demo])  # fmt: skip
+    return Review(
+        "LIBERO-Object",
+        0,
+        "task",
+        "coarse",
+        "/src.hdf5",
+        "/out.hdf5",
+        "libero_object/task_demo.hdf5",
+        4,
+        ["reach", "grasp", "carry"],
+        [demo],
+    )
 
 
 def test_round_trip_and_an_edit(tmp_path):

@@ -19,8 +19,16 @@ def test_a_recording_holds_frames_path_stages_instructions_keyframes_and_success
                 rec.log_keyframe("keyframe 0")
             rec.log_success(t == 5)
     data = read_rrd(path)
-    assert {"/camera/agentview", "/world/ee", "/world/ee_path", "/stage/index", "/stage/flags/1", "/keyframes",
-            "/instruction/fine", "/success"} <= set(data)  # fmt: skip
+    assert {
+        "/camera/agentview",
+        "/world/ee",
+        "/world/ee_path",
+        "/stage/index",
+        "/stage/flags/1",
+        "/keyframes",
+        "/instruction/fine",
+        "/success",
+    } <= set(data)
     assert data["/camera/agentview"]["step"] == list(range(6))
     assert data["/instruction/fine"]["TextLog:text"] == [["reach"], ["grasp"]]  # logged on change only
     assert data["/instruction/fine"]["step"] == [0, 3]

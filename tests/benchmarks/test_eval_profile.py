@@ -5,13 +5,30 @@ from benchmarks.perf.eval_profile import report
 
 def _profile(obs_mode: str) -> dict:
     parts = {"construction": 2.0, "reset": 0.5, "physics": 10.0, "tracker": 0.1, "frames": 4.0, "inference": 3.0}
-    return {**parts, "rest": 0.4, "total": 20.0, "steps": 2000, "episodes": 10, "obs_mode": obs_mode,
-            "frames_rendered": 400, "builds": 10}  # fmt: skip
+    return {
+        **parts,
+        "rest": 0.4,
+        "total": 20.0,
+        "steps": 2000,
+        "episodes": 10,
+        "obs_mode": obs_mode,
+        "frames_rendered": 400,
+        "builds": 10,
+    }
 
 
 def _layout(label: str, wall: float, outcomes: dict, batched: bool) -> dict:
-    return {"label": label, "workers": 2, "batched": batched, "wall": wall, "cpu": 2 * wall, "steps": 4000,
-            "successes": sum(outcomes.values()), "outcomes": outcomes, "parent_inference": 1.0}  # fmt: skip
+    return {
+        "label": label,
+        "workers": 2,
+        "batched": batched,
+        "wall": wall,
+        "cpu": 2 * wall,
+        "steps": 4000,
+        "successes": sum(outcomes.values()),
+        "outcomes": outcomes,
+        "parent_inference": 1.0,
+    }
 
 
 def test_the_floor_is_physics_for_state_and_physics_plus_frames_for_images():

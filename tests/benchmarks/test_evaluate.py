@@ -212,8 +212,9 @@ def test_chunked_agents_step_chunks_and_meet_the_same_episodes(tmp_path):
     chunked = evaluate(_spec(agent=agent, env_kwargs=env, max_steps=13), tmp_path / "a", workers=0)
     logs = tmp_path / "logs"
     logs.mkdir()
-    stepped = evaluate(_spec(agent=agent, env_kwargs=env, max_steps=13), tmp_path / "b", workers=0,
-                       recorder=LanguageLog(logs))  # fmt: skip
+    stepped = evaluate(
+        _spec(agent=agent, env_kwargs=env, max_steps=13), tmp_path / "b", workers=0, recorder=LanguageLog(logs)
+    )
     assert len(list(logs.glob("*.json"))) == 2  # the recorder saw every step: the per-step path ran
 
     def key(e):
@@ -252,8 +253,12 @@ def test_oracle_and_predicted_languages(tmp_path):
     # K = 8 stages over S = 4 classes: class 1 covers stages 2 and 3 and is fed as stage 2, not stage 1
     long_plan = plan_for(get_task("LIBERO-10", 1))
     assert long_plan.num_stages == 8
-    evaluate(_spec(agent=guess, language="predicted", rollouts=1, max_steps=3, suites=("LIBERO-10",), task_ids=(1,)),
-             tmp_path / "c", workers=0, recorder=LanguageLog(logs))  # fmt: skip
+    evaluate(
+        _spec(agent=guess, language="predicted", rollouts=1, max_steps=3, suites=("LIBERO-10",), task_ids=(1,)),
+        tmp_path / "c",
+        workers=0,
+        recorder=LanguageLog(logs),
+    )
     steps = json.loads((logs / "LIBERO-10-1-0.json").read_text())["steps"]
     assert {s["language"] for s in steps} == {long_plan.instruction(2)["fine"]} != {long_plan.instruction(1)["fine"]}
 
@@ -327,8 +332,15 @@ def test_batched_inference_meets_the_same_episodes_as_one_policy_per_episode(ann
     from agents.train import train
     from benchmarks.evaluate.batched import can_batch
 
-    checkpoint = train("mdt", annotated_demos, tmp_path / "run", preset="smoke",
-                       overrides={"epochs": 1, "steps_per_epoch": 4}, progress=False, cache_dir=tmp_path / "cache")
+    checkpoint = train(
+        "mdt",
+        annotated_demos,
+        tmp_path / "run",
+        preset="smoke",
+        overrides={"epochs": 1, "steps_per_epoch": 4},
+        progress=False,
+        cache_dir=tmp_path / "cache",
+    )
     agent = AgentFactory("agents.registry:make_agent", {"spec": "mdt", "checkpoint": str(checkpoint)}, label="mdt")
     spec = _spec(agent=agent, task_ids=(0, 1), rollouts=3, max_steps=30, env_kwargs={"render_quality": "fast"})
     alone = evaluate(spec, tmp_path / "alone", workers=0)
@@ -404,13 +416,20 @@ def test_migrate_rebuilds_the_old_identity_and_keeps_every_episode(tmp_path):
     checkpoint.write_bytes(b"weights")
     factory = AgentFactory("agents:make_agent", {"spec": "mdt", "checkpoint": str(checkpoint)}, label="mdt-x")
     spec = _spec(factory, config={"checkpoint_sha256": "ab" * 32}, env_kwargs={"render_quality": "fast"})
-    old_identity = __import__("hashlib").sha256(json.dumps(asdict(spec), sort_keys=True, default=list)
-                                                .encode()).hexdigest()  # fmt: skip
+    old_identity = (
+        __import__("hashlib").sha256(json.dumps(asdict(spec), sort_keys=True, default=list).encode()).hexdigest()
+    )
     data = json.loads(FIXTURE.read_text())
-    data.update(run_id=f"mdt-x-test-{old_identity[:10]}", identity=old_identity, preset="test", config=spec.config,
-                protocol=spec.protocol(), agent={"label": "mdt-x", "name": "mdt", "target": factory.target,
-                                                 "kwargs": factory.kwargs},
-                env={**data["env"], "render_quality": "fast"}, seeds={**data["seeds"], "seed": 0})  # fmt: skip
+    data.update(
+        run_id=f"mdt-x-test-{old_identity[:10]}",
+        identity=old_identity,
+        preset="test",
+        config=spec.config,
+        protocol=spec.protocol(),
+        agent={"label": "mdt-x", "name": "mdt", "target": factory.target, "kwargs": factory.kwargs},
+        env={**data["env"], "render_quality": "fast"},
+        seeds={**data["seeds"], "seed": 0},
+    )
     data["episodes"] = [e for e in data["episodes"] if e["task_id"] == 0][:2]
     path = tmp_path / "results" / f"{data['run_id']}.json"
     path.parent.mkdir()

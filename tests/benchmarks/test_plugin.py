@@ -120,8 +120,10 @@ def test_a_preset_checks_what_it_needs_before_any_work(tmp_path, capsys):
     args = parser().parse_args(["--agent", "mugil", "--preset", "paper", "--set", "language_encoder=minilm", *where])
     check_requirements(args)
     assert args.overrides == {"language_encoder": "minilm"}
-    for argv, message in ((["--agent", "mdt", "--set", "no_such_field=1"], "unknown MDTConfig fields"),
-                          (["--agent", "scripted", "--set", "latent_dim=64"], "--set changes a training config")):
+    for argv, message in (
+        (["--agent", "mdt", "--set", "no_such_field=1"], "unknown MDTConfig fields"),
+        (["--agent", "scripted", "--set", "latent_dim=64"], "--set changes a training config"),
+    ):
         with pytest.raises(SystemExit):
             main([*argv, *where])
         assert message in capsys.readouterr().err

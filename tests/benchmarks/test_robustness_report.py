@@ -21,12 +21,25 @@ def _episodes(suite: str, per_task: int, stage_fail: int | None = None) -> list[
         for ep in range(20):
             ok = ep < per_task
             done = n if ok else min(n - 1, stage_fail if stage_fail is not None else 1)
-            out.append(EpisodeRecord(
-                suite=suite, task_id=task_id, task_name=task.name, episode=ep, init_state=ep % task.num_init_states,
-                seed=ep, success=ok, steps=100, num_stages=n, stages_reached=[i < done for i in range(n)],
-                furthest_stage=done, stage_first_step=[10 * (i + 1) if i < done else None for i in range(n)],
-                premise_ok=True, host="test", wall_s=1.0,
-            ))  # fmt: skip
+            out.append(
+                EpisodeRecord(
+                    suite=suite,
+                    task_id=task_id,
+                    task_name=task.name,
+                    episode=ep,
+                    init_state=ep % task.num_init_states,
+                    seed=ep,
+                    success=ok,
+                    steps=100,
+                    num_stages=n,
+                    stages_reached=[i < done for i in range(n)],
+                    furthest_stage=done,
+                    stage_first_step=[10 * (i + 1) if i < done else None for i in range(n)],
+                    premise_ok=True,
+                    host="test",
+                    wall_s=1.0,
+                )
+            )
     return out
 
 

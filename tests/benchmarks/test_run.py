@@ -43,6 +43,11 @@ def test_smoke_preset_end_to_end_then_reuses_every_stage(tmp_path, capsys, monke
 def test_quick_is_the_study_protocol_on_one_suite():
     from benchmarks.run import PRESETS
     from benchmarks.study import DEMOS_PER_TASK, ROLLOUTS, TRAIN_PRESET
+
     quick = PRESETS["quick"]
     assert (quick.demos_per_task, quick.rollouts, quick.train_preset, quick.cameras) == (
-        DEMOS_PER_TASK, ROLLOUTS, TRAIN_PRESET, ())  # fmt: skip
+        DEMOS_PER_TASK,
+        ROLLOUTS,
+        TRAIN_PRESET,
+        (),
+    )

@@ -39,12 +39,25 @@ def _episodes(suite: str, successes_per_task: list[int], rollouts: int = 20) -> 
         n = plan_for(task).num_stages
         for ep in range(rollouts):
             ok = ep < k
-            out.append(EpisodeRecord(
-                suite=suite, task_id=task_id, task_name=task.name, episode=ep, init_state=ep, seed=ep, success=ok,
-                steps=100, num_stages=n, stages_reached=[ok or i == 0 for i in range(n)], furthest_stage=n if ok else 1,
-                stage_first_step=[10 * (i + 1) if ok or i == 0 else None for i in range(n)], premise_ok=True,
-                host="test", wall_s=1.0,
-            ))  # fmt: skip
+            out.append(
+                EpisodeRecord(
+                    suite=suite,
+                    task_id=task_id,
+                    task_name=task.name,
+                    episode=ep,
+                    init_state=ep,
+                    seed=ep,
+                    success=ok,
+                    steps=100,
+                    num_stages=n,
+                    stages_reached=[ok or i == 0 for i in range(n)],
+                    furthest_stage=n if ok else 1,
+                    stage_first_step=[10 * (i + 1) if ok or i == 0 else None for i in range(n)],
+                    premise_ok=True,
+                    host="test",
+                    wall_s=1.0,
+                )
+            )
     return out
 
 
@@ -67,9 +80,14 @@ def test_bootstrap_difference_is_zero_for_equal_methods_and_excludes_zero_for_a_
 
 def _run(label: str, seed: int, per_suite: dict[str, int], language: str = "coarse", demos: str = "d") -> RunResult:
     eps = [e for suite, k in per_suite.items() for e in _episodes(suite, [k] * 10)]
-    config = {"arm": label, "seed": seed, "checkpoint_sha256": f"{label}{seed}", "data_digest": demos,
-              "language_ratios": [1.0, 0.0, 0.0] if label == "mdt" else [0.6, 0.1, 0.3],
-              "sal_weight": 0.0 if label == "mdt" else 0.2}  # fmt: skip
+    config = {
+        "arm": label,
+        "seed": seed,
+        "checkpoint_sha256": f"{label}{seed}",
+        "data_digest": demos,
+        "language_ratios": [1.0, 0.0, 0.0] if label == "mdt" else [0.6, 0.1, 0.3],
+        "sal_weight": 0.0 if label == "mdt" else 0.2,
+    }
     return study_run(f"{label}-study-{seed}{language}", label, eps, config, language)
 
 
@@ -218,8 +236,11 @@ def test_arms_trained_on_another_draw_of_a_suites_demos_are_marked_and_listed():
 
 
 def test_sal_on_minus_off_and_the_16000_step_plots_appear_where_both_arms_were_measured():
-    results = [_run("mdt-16k", 0, {"LIBERO-Object": 19}), _run("mugil-16k", 0, {"LIBERO-Object": 15}),
-               _run("mugil-nosal-16k", 0, {"LIBERO-Object": 18})]  # fmt: skip
+    results = [
+        _run("mdt-16k", 0, {"LIBERO-Object": 19}),
+        _run("mugil-16k", 0, {"LIBERO-Object": 15}),
+        _run("mugil-nosal-16k", 0, {"LIBERO-Object": 18}),
+    ]
     files = lb.build(results)
     section = files["README.md"].split("### 16000 training steps")[1].split("##")[0]
     assert "## MDT vs MuGIL (study protocol)" in files["README.md"]  # a study of 16000-step arms alone has its section
@@ -296,8 +317,11 @@ def test_every_arm_the_report_names_is_an_arm_of_the_study():
 def test_the_seed_level_interval_widens_with_the_spread_between_seeds():
     """Equal pooled rates: seeds that disagree give a wider difference interval than seeds that agree."""
     steady = {s: _episodes("LIBERO-Object", [10] * 10) for s in (0, 1, 2)}
-    spread = {0: _episodes("LIBERO-Object", [4] * 10), 1: _episodes("LIBERO-Object", [10] * 10),
-              2: _episodes("LIBERO-Object", [16] * 10)}  # fmt: skip
+    spread = {
+        0: _episodes("LIBERO-Object", [4] * 10),
+        1: _episodes("LIBERO-Object", [10] * 10),
+        2: _episodes("LIBERO-Object", [16] * 10),
+    }
     base = {0: _episodes("LIBERO-Object", [10] * 10)}
     d_steady, lo_s, hi_s = seed_difference(steady, base, resamples=2000)
     d_spread, lo_w, hi_w = seed_difference(spread, base, resamples=2000)

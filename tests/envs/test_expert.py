@@ -97,8 +97,11 @@ def test_only_a_long_handle_sticking_out_is_held_as_a_handle_bar():
     from mugil_envs.expert import ScriptedExpert
     from mugil_envs.expert.geometry import object_geometry
 
-    cases = [("LIBERO-10-task", 2, "chefmate_8_frypan_1"), ("LIBERO-10", 4, "white_yellow_mug_1"),
-             ("LIBERO-Goal", 3, "akita_black_bowl_1")]  # fmt: skip
+    cases = [
+        ("LIBERO-10-task", 2, "chefmate_8_frypan_1"),
+        ("LIBERO-10", 4, "white_yellow_mug_1"),
+        ("LIBERO-Goal", 3, "akita_black_bowl_1"),
+    ]
     found = {}
     for suite, task_id, obj in cases:
         env = gym.make(f"MuGIL/{suite}", task_id=task_id, obs_mode="state")

@@ -99,20 +99,25 @@ def test_a_mesh_in_the_whole_table_is_drawn_whole_and_the_others_decimated():
         env.reset(seed=0, options={"init_state": 0})
         scene = env.unwrapped.scene
         model, xml = scene.model, scene.base.model.get_xml()
-        faces = {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_MESH, i): int(model.mesh_facenum[i])
-                 for i in range(model.nmesh)}  # fmt: skip
+        faces = {
+            mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_MESH, i): int(model.mesh_facenum[i])
+            for i in range(model.nmesh)
+        }
         files = {m.get("name"): m.get("file") for m in ET.fromstring(xml).iter("mesh")}
         biggest = max((m for m in visual_only_meshes(model) if files.get(m)), key=faces.get)
         decimated = FastRenderModel(xml, model, whole=())
         kept = FastRenderModel(xml, model, whole={file_digest(files[biggest])})
 
         def twin_faces(twin):
-            return {mujoco.mj_id2name(twin.model, mujoco.mjtObj.mjOBJ_MESH, i): int(twin.model.mesh_facenum[i])
-                    for i in range(twin.model.nmesh)}  # fmt: skip
+            return {
+                mujoco.mj_id2name(twin.model, mujoco.mjtObj.mjOBJ_MESH, i): int(twin.model.mesh_facenum[i])
+                for i in range(twin.model.nmesh)
+            }
 
         assert twin_faces(decimated)[biggest] < faces[biggest] == twin_faces(kept)[biggest]
-        others = [m for m in visual_only_meshes(model)
-                  if files.get(m) not in (None, files[biggest]) and faces[m] > 1000]  # fmt: skip
+        others = [
+            m for m in visual_only_meshes(model) if files.get(m) not in (None, files[biggest]) and faces[m] > 1000
+        ]
         assert others and all(twin_faces(kept)[m] == twin_faces(decimated)[m] < faces[m] for m in others)
     finally:
         env.close()

@@ -21,8 +21,11 @@ def test_a_libero_env_renders_the_same_frame_before_and_after_ours():
     from mugil_envs.tasks.suites import get_task
 
     task = get_task("LIBERO-Object", 0)
-    libero = OffScreenRenderEnv(bddl_file_name=os.path.join(get_libero_path("bddl_files"), task.bddl_file),
-                                camera_heights=128, camera_widths=128)  # fmt: skip
+    libero = OffScreenRenderEnv(
+        bddl_file_name=os.path.join(get_libero_path("bddl_files"), task.bddl_file),
+        camera_heights=128,
+        camera_widths=128,
+    )
     ours = gym.make("MuGIL/LIBERO-Object", task_id=0, camera_size=64, render_quality="fast")
     try:
         libero.reset()

@@ -43,16 +43,47 @@ def test_the_kernels_compute_robosuites_torques_along_a_random_trajectory():
             expected = np.clip(c.run_controller(), low, high)  # robosuite: orientation_error, opspace_matrices, ...
             mujoco.mj_jacSite(model, data, jacp, jacr, site)
             mujoco.mj_fullM(model, full_m, data.qM)
-            ours = osc_torques(jacp, jacr, full_m, data.qpos, data.qvel, data.qfrc_bias, data.site_xpos,
-                               data.site_xmat, site, qpos_index, qvel_index, np.asarray(c.goal_pos, float),
-                               np.ascontiguousarray(c.goal_ori, float), np.asarray(c.kp, float),
-                               np.asarray(c.kd, float), np.asarray(c.initial_joint, float), low, high)  # fmt: skip
+            ours = osc_torques(
+                jacp,
+                jacr,
+                full_m,
+                data.qpos,
+                data.qvel,
+                data.qfrc_bias,
+                data.site_xpos,
+                data.site_xmat,
+                site,
+                qpos_index,
+                qvel_index,
+                np.asarray(c.goal_pos, float),
+                np.ascontiguousarray(c.goal_ori, float),
+                np.asarray(c.kp, float),
+                np.asarray(c.kd, float),
+                np.asarray(c.initial_joint, float),
+                low,
+                high,
+            )
             np.testing.assert_allclose(ours, expected, rtol=1e-9, atol=1e-9)
             unclipped, clipped = robosuite_osc_torques(
-                jacp, jacr, full_m, data.qpos, data.qvel, data.qfrc_bias, data.site_xpos, data.site_xmat, site,
-                qpos_index, qvel_index, np.array(c.goal_pos, float), np.array(c.goal_ori, float),
-                np.asarray(c.kp, float), np.asarray(c.kd, float), np.asarray(c.initial_joint, float), low,
-                high)  # fmt: skip
+                jacp,
+                jacr,
+                full_m,
+                data.qpos,
+                data.qvel,
+                data.qfrc_bias,
+                data.site_xpos,
+                data.site_xmat,
+                site,
+                qpos_index,
+                qvel_index,
+                np.array(c.goal_pos, float),
+                np.array(c.goal_ori, float),
+                np.asarray(c.kp, float),
+                np.asarray(c.kd, float),
+                np.asarray(c.initial_joint, float),
+                low,
+                high,
+            )
             assert np.array_equal(unclipped, c.torques) and np.array_equal(clipped, expected)  # exact's: bit for bit
             checked += not np.array_equal(ours, np.zeros(7))
         assert checked == 60

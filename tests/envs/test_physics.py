@@ -48,9 +48,13 @@ def _first_divergence(
 
     task = get_task(suite, task_id)
     ours = LiberoScene(task, physics=physics, render_quality=quality)
-    upstream = ControlEnv(bddl_file_name=os.path.join(get_libero_path("bddl_files"), task.bddl_file),
-                          has_offscreen_renderer=False, use_camera_obs=False, ignore_done=True,
-                          hard_reset=False)  # fmt: skip
+    upstream = ControlEnv(
+        bddl_file_name=os.path.join(get_libero_path("bddl_files"), task.bddl_file),
+        has_offscreen_renderer=False,
+        use_camera_obs=False,
+        ignore_done=True,
+        hard_reset=False,
+    )
     try:
         offset = 0
         for episode, (init_state, n) in enumerate(((0, steps), (1, steps // 3))):  # a second episode: nothing stale
@@ -65,8 +69,11 @@ def _first_divergence(
                 ours.step(action)
                 obs, _, done, _ = upstream.step(action)
                 state = np.asarray(upstream.env.sim.get_state().flatten(), np.float64)
-                if not np.array_equal(ours.flat_state(), state) or ours.is_success() != bool(done) \
-                        or not _same_observations(ours, obs):  # fmt: skip
+                if (
+                    not np.array_equal(ours.flat_state(), state)
+                    or ours.is_success() != bool(done)
+                    or not _same_observations(ours, obs)
+                ):
                     return suite, task_id, offset + t
             offset += n
         return suite, task_id, None

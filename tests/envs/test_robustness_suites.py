@@ -53,7 +53,12 @@ def test_each_variant_has_its_base_suites_ids_step_limit_and_registration():
         assert spec.entry_point == "mugil_envs.env:LiberoEnv" and spec.kwargs == {"suite": suite}
         assert all(t.num_init_states >= 10 and t.libero_suite in t.bddl_file for t in tasks)
     assert [suite_number(s) for s in ("LIBERO-Goal", "LIBERO-Object", "LIBERO-Spatial", "LIBERO-10", "LIBERO-90")] == [
-        0, 1, 2, 3, 4]  # fmt: skip  (the seeds of LIBERO's suites do not move)
+        0,
+        1,
+        2,
+        3,
+        4,
+    ]  # fmt: skip  (the seeds of LIBERO's suites do not move)
     assert len({suite_number(s) for s in ROBUSTNESS_SUITES}) == 34
 
 

@@ -43,8 +43,11 @@ def test_instructions_use_plain_names_and_the_three_modes():
         "move the black bowl above the plate",
         "open the gripper to place the black bowl on the plate",
     ]
-    assert all("akita" not in f and "_" not in f for t in suite_tasks("LIBERO-10") for f in
-               (s.fine for s in plan_for(t).stages))  # fmt: skip
+    assert all(
+        "akita" not in f and "_" not in f
+        for t in suite_tasks("LIBERO-10")
+        for f in (s.fine for s in plan_for(t).stages)
+    )
     second = plan.instruction(1)
     assert second["coarse"] == get_task("LIBERO-Spatial", 0).language
     assert second["both"] == f"{second['coarse']}. {second['fine']}"

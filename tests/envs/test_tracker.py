@@ -174,8 +174,10 @@ def test_grasp_check_is_robosuites_on_every_step_of_expert_episodes():
                 base = scene.base
                 pads = base.robots[0].gripper.important_geoms
                 for name, obj in base.objects_dict.items():
-                    expected = all(base.check_contact(pads[side], obj.contact_geoms)
-                                   for side in ("left_fingerpad", "right_fingerpad"))  # fmt: skip
+                    expected = all(
+                        base.check_contact(pads[side], obj.contact_geoms)
+                        for side in ("left_fingerpad", "right_fingerpad")
+                    )
                     assert scene.is_grasped(name) == expected, (suite, name)
                     checked, held = checked + 1, held + expected
         finally:

@@ -27,16 +27,39 @@ EVAL_SPEC = EvalSpec(
 
 def train_command(data: Path, out: Path, cache: Path) -> list[str]:
     """``python -m agents.train`` for the reference run: MDT's smoke model, a loss row per step."""
-    return [sys.executable, "-m", "agents.train", "--agent", "mdt", "--data", str(data), "--preset", "smoke",
-            "--set", "epochs=1", "--set", f"steps_per_epoch={TRAIN_STEPS}", "--out", str(out),
-            "--cache-dir", str(cache), "--save-every", str(TRAIN_SAVE_EVERY), "--log-every", "1",
-            "--threads", "1", "--no-progress"]  # fmt: skip
+    return [
+        sys.executable,
+        "-m",
+        "agents.train",
+        "--agent",
+        "mdt",
+        "--data",
+        str(data),
+        "--preset",
+        "smoke",
+        "--set",
+        "epochs=1",
+        "--set",
+        f"steps_per_epoch={TRAIN_STEPS}",
+        "--out",
+        str(out),
+        "--cache-dir",
+        str(cache),
+        "--save-every",
+        str(TRAIN_SAVE_EVERY),
+        "--log-every",
+        "1",
+        "--threads",
+        "1",
+        "--no-progress",
+    ]
 
 
 def run_quietly(cmd: list[str], timeout: float = 300) -> subprocess.CompletedProcess:
     """Run ``cmd`` from the repository root with one OpenMP thread; fail the test with its output."""
-    done = subprocess.run(cmd, cwd=ROOT, env={**os.environ, "OMP_NUM_THREADS": "1"}, capture_output=True,
-                          text=True, timeout=timeout)  # fmt: skip
+    done = subprocess.run(
+        cmd, cwd=ROOT, env={**os.environ, "OMP_NUM_THREADS": "1"}, capture_output=True, text=True, timeout=timeout
+    )
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     return done
 

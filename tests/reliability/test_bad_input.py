@@ -43,8 +43,11 @@ def test_unknown_suite_and_language_mode_name_the_choices():
         LiberoEnv("LIBERO-11")
     with pytest.raises(gym.error.NameNotFound, match="LIBERO-11"):
         gym.make("MuGIL/LIBERO-11")
-    with pytest.raises(ValueError, match=r"language_mode must be one of \['coarse', 'fine', 'both', "
-                                         r"'non_semantic'\], got 'medium'"):  # fmt: skip
+    with pytest.raises(
+        ValueError,
+        match=r"language_mode must be one of \['coarse', 'fine', 'both', "
+        r"'non_semantic'\], got 'medium'",
+    ):
         gym.make("MuGIL/LIBERO-Goal", language_mode="medium")
     with pytest.raises(ValueError, match=r"reward_mode must be one of \['sparse', 'stages'\], got 'dense'"):
         gym.make("MuGIL/LIBERO-Goal", reward_mode="dense")
@@ -135,7 +138,7 @@ def test_truncated_checkpoint_is_a_clear_error(reference_training, tmp_path, kee
             MuGILConfig,
             {"language_ratios": (0.5, 0.5, 0.5)},
             r"language ratios must be \(p_coarse, p_fine, p_both\) >= 0 summing to 1, got \(0.5, 0.5, 0.5\)",
-        ),  # fmt: skip
+        ),
         (MuGILConfig, {"language_ratios": (1.2, -0.2, 0.0)}, r"language ratios must be .* got \(1.2, -0.2, 0.0\)"),
         (MuGILConfig, {"sal_weight": -1}, "sal_weight must be >= 0, got -1"),
         (MDTConfig, {"execute_steps": 11}, r"execute_steps must lie in \[1, chunk=10\], got 11"),

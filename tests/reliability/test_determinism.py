@@ -21,9 +21,15 @@ from mugil_envs.constants import OBS_AGENTVIEW
 
 @pytest.mark.sim
 def test_vector_env_workers_draw_from_their_own_seeds():
-    envs = gym.make_vec("MuGIL/LIBERO-Goal", num_envs=2, vectorization_mode="async",
-                        vector_kwargs={"context": "spawn"}, task_id=0, camera_size=32,
-                        render_quality="fast")  # fmt: skip
+    envs = gym.make_vec(
+        "MuGIL/LIBERO-Goal",
+        num_envs=2,
+        vectorization_mode="async",
+        vector_kwargs={"context": "spawn"},
+        task_id=0,
+        camera_size=32,
+        render_quality="fast",
+    )
     try:
         options = {"init_state": 0}
         obs, _ = envs.reset(seed=0, options=options)  # gymnasium gives the workers seeds 0 and 1
@@ -47,8 +53,17 @@ def test_training_with_a_fixed_seed_gives_the_same_losses_in_another_process(
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # as the subprocess (--threads 1)
     try:
-        train("mdt", expert_demos[0], tmp_path, preset="smoke", overrides={"epochs": 1, "steps_per_epoch": TRAIN_STEPS},
-              cache_dir=cache, log_every=1, save_every=TRAIN_SAVE_EVERY, progress=False)  # fmt: skip
+        train(
+            "mdt",
+            expert_demos[0],
+            tmp_path,
+            preset="smoke",
+            overrides={"epochs": 1, "steps_per_epoch": TRAIN_STEPS},
+            cache_dir=cache,
+            log_every=1,
+            save_every=TRAIN_SAVE_EVERY,
+            progress=False,
+        )
     finally:
         torch.set_num_threads(threads)
     ours = [row["loss"] for row in load_checkpoint(tmp_path / "checkpoint.pt")["history"]]

@@ -39,8 +39,14 @@ pytestmark = pytest.mark.sim
 
 def _kill_when(cmd: list[str], ready: Callable[[], bool], timeout: float = 240) -> None:
     """Start ``cmd``, SIGKILL its whole process group as soon as ``ready()``; fail if it ends first."""
-    proc = subprocess.Popen(cmd, cwd=ROOT, env={**os.environ, "OMP_NUM_THREADS": "1"}, start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)  # fmt: skip
+    proc = subprocess.Popen(
+        cmd,
+        cwd=ROOT,
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
     deadline = time.monotonic() + timeout
     try:
         while not ready():
@@ -71,8 +77,22 @@ def _hdf5_content(path: Path) -> dict[str, object]:
 
 def test_demo_generation_killed_mid_episode_resumes_to_the_uninterrupted_file(expert_demos, tmp_path):
     reference, task = expert_demos  # generate_task(task, out, num_demos=2, size=32), uninterrupted
-    cmd = [sys.executable, "-m", "mugil_envs.demos", "generate", "--suite", task.suite, "--tasks", str(task.index),
-           "--demos-per-task", "2", "--size", "32", "--out", str(tmp_path)]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "mugil_envs.demos",
+        "generate",
+        "--suite",
+        task.suite,
+        "--tasks",
+        str(task.index),
+        "--demos-per-task",
+        "2",
+        "--size",
+        "32",
+        "--out",
+        str(tmp_path),
+    ]
     parts = tmp_path / ".parts" / task.name
     _kill_when(cmd, lambda: (parts / "attempt_0.hdf5").exists())  # the second episode has just begun
     assert not demo_path(tmp_path, task).exists() and not (parts / "attempt_1.hdf5").exists()
@@ -120,8 +140,9 @@ def test_resumed_training_equals_the_uninterrupted_run(resumed_training, referen
 
 def test_training_rerun_of_the_same_command_with_resume_is_accepted(reference_training, expert_demos):
     out, cache = reference_training
-    done = subprocess.run([*train_command(expert_demos[0], out, cache), "--resume"], cwd=ROOT, capture_output=True,
-                          text=True, timeout=300)  # fmt: skip
+    done = subprocess.run(
+        [*train_command(expert_demos[0], out, cache), "--resume"], cwd=ROOT, capture_output=True, text=True, timeout=300
+    )
     assert done.returncode == 0, done.stderr[-1500:]
     assert "at step 8 of 8" in done.stdout
 
@@ -147,8 +168,10 @@ def test_evaluation_killed_mid_run_resumes_to_the_uninterrupted_result(tmp_path)
     script.write_text(_EVAL_SCRIPT)
     killed = tmp_path / "killed"
     journal = killed / f"{EVAL_SPEC.run_id()}.episodes.jsonl"
-    _kill_when([sys.executable, str(script), str(killed)],
-               lambda: journal.exists() and len(journal.read_text().splitlines()) >= 3)  # fmt: skip
+    _kill_when(
+        [sys.executable, str(script), str(killed)],
+        lambda: journal.exists() and len(journal.read_text().splitlines()) >= 3,
+    )
     assert not (killed / f"{EVAL_SPEC.run_id()}.json").exists()
     resumed = evaluate(EVAL_SPEC, killed, workers=0)
     uninterrupted = evaluate(EVAL_SPEC, tmp_path / "uninterrupted", workers=2)

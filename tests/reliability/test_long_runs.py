@@ -31,8 +31,14 @@ def _rss_mb() -> float:
 
 def _render_once() -> None:
     """Build a rendering env of the task (a new MuJoCo model and GL context), reset it, close it."""
-    env = LiberoEnv("LIBERO-Object", task_id=0, cameras=("agentview", "eye_in_hand"), camera_size=32,
-                    render_quality="fast", settle_steps=0)  # fmt: skip
+    env = LiberoEnv(
+        "LIBERO-Object",
+        task_id=0,
+        cameras=("agentview", "eye_in_hand"),
+        camera_size=32,
+        render_quality="fast",
+        settle_steps=0,
+    )
     try:
         env.reset(seed=0, options={"init_state": 0})
     finally:
@@ -54,8 +60,10 @@ def test_500_resets_and_rendering_envs_grow_memory_by_at_most_50_mb():
         after_rendering = _rss_mb()
     finally:
         env.close()
-    print(f"RSS {start:.0f} MB; +{after_resets - start:.1f} MB after 500 resets, "
-          f"+{after_rendering - start:.1f} MB after 3 rendering envs")  # fmt: skip
+    print(
+        f"RSS {start:.0f} MB; +{after_resets - start:.1f} MB after 500 resets, "
+        f"+{after_rendering - start:.1f} MB after 3 rendering envs"
+    )
     assert after_resets - start <= 50 and after_rendering - start <= 50
 
 
@@ -71,8 +79,9 @@ print(json.dumps({"episodes": len(result.episodes), "init_states": len({e.init_s
 
 
 def test_two_worker_evaluation_of_100_rendered_episodes_has_no_egl_errors(tmp_path):
-    done = subprocess.run([sys.executable, "-c", _EVAL_100, str(tmp_path)], cwd=ROOT, capture_output=True, text=True,
-                          timeout=600)  # fmt: skip
+    done = subprocess.run(
+        [sys.executable, "-c", _EVAL_100, str(tmp_path)], cwd=ROOT, capture_output=True, text=True, timeout=600
+    )
     assert done.returncode == 0, done.stderr[-3000:]
     assert json.loads(done.stdout.splitlines()[-1]) == {"episodes": 100, "init_states": 50}
     errors = [line for line in done.stderr.splitlines() if "EGL" in line or "Traceback" in line or "Error" in line]

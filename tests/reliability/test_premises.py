@@ -52,8 +52,14 @@ def test_cli_table_and_the_evaluator_flag_the_same_broken_init_state(capsys):
     table = capsys.readouterr().out
     assert "**1 of 3 (task, init state) pairs fail.**" in table and "| LIBERO-Spatial | 0 | 1/3 |" in table
     assert "| LIBERO-Spatial | 0 | 2 | `on akita_black_bowl_1 main_table_between_plate_ramekin_region` |" in table
-    spec = EvalSpec(agent=AgentFactory("agents.reference:RandomAgent", {"seed": 0}), suites=("LIBERO-Spatial",),
-                    task_ids=(0,), rollouts=3, max_steps=1, env_kwargs={"obs_mode": "state"})  # fmt: skip
+    spec = EvalSpec(
+        agent=AgentFactory("agents.reference:RandomAgent", {"seed": 0}),
+        suites=("LIBERO-Spatial",),
+        task_ids=(0,),
+        rollouts=3,
+        max_steps=1,
+        env_kwargs={"obs_mode": "state"},
+    )
     with tempfile.TemporaryDirectory() as results:
         result = evaluate(spec, results, workers=0)
     assert [e.premise_ok for e in result.episodes] == [True, True, False]
