@@ -31,6 +31,7 @@ BDDL ``:language``.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import operator
 import os
@@ -48,6 +49,7 @@ __all__ = [
     "ROBUSTNESS_SUITES",
     "SUITES",
     "SUITE_MAX_STEPS",
+    "SUITE_NUMBERS",
     "LIBERO_SUITE_NAMES",
     "LIBERO_PRO_VERSION",
     "TaskSpec",
@@ -151,7 +153,7 @@ def _base_of(name: str) -> str:
 ROBUSTNESS_SUITES: tuple[str, ...] = tuple(s for s in _table() if s not in SUITES)
 """The perturbed variants of the evaluation suites, in table order (base suite, then kind)."""
 ALL_SUITES: tuple[str, ...] = SUITES + ROBUSTNESS_SUITES
-"""Every registered suite; a suite's position here numbers it in seeds (:func:`suite_number`)."""
+"""Every registered suite (:func:`suite_number` numbers them in seeds by name, not by position here)."""
 for _variant in ROBUSTNESS_SUITES:
     SUITE_MAX_STEPS[_variant] = SUITE_MAX_STEPS[_base_of(_variant)]
 
@@ -180,9 +182,22 @@ _SCENE_PREFIX = re.compile(r"^[A-Z_]*SCENE\d+_")
 """LIBERO's scene prefix of a task name (``KITCHEN_SCENE3_``, ``FLOOR_SCENE10_``)."""
 
 
+SUITE_NUMBERS: dict[str, int] = json.loads((Path(__file__).with_name("data") / "suite_numbers.json").read_text())
+"""The frozen numbers of the suites registered when numbering moved from position to name: LIBERO's 0-4, the 34
+LIBERO-PRO variants 5-38. Never edited: every seed of every committed result and demo depends on them."""
+
+
 def suite_number(suite: str) -> int:
-    """The suite's number in seeds: LIBERO's suites 0-4 (as always), the variants after them."""
-    return ALL_SUITES.index(check_suite(suite))
+    """The suite's number in episode and demo seeds; it depends on the suite's name alone.
+
+    A suite of :data:`SUITE_NUMBERS` keeps its frozen number; any other (a suite added later) gets
+    ``2**32`` plus the first 4 bytes of the sha256 of its name, so adding a suite moves no other
+    suite's seeds and never collides with a frozen number.
+    """
+    check_suite(suite)
+    if suite in SUITE_NUMBERS:
+        return SUITE_NUMBERS[suite]
+    return 2**32 + int.from_bytes(hashlib.sha256(suite.encode()).digest()[:4], "big")
 
 
 def check_suite(suite: str) -> str:

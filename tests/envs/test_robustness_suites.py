@@ -162,3 +162,30 @@ def test_a_variants_init_states_are_a_new_draw_of_the_base_scenes(kind):
     moved = np.nonzero(np.abs(variant - base).max(axis=0) > 1e-9)[0]
     assert set(range(1, 8)) <= set(moved)  # the arm's seven joints are redrawn, and some object positions
     assert np.abs(variant - base).max() < 0.1  # within the same placement regions: centimetres, a few degrees
+
+
+def test_suite_numbers_come_from_names_so_a_new_suite_moves_no_seed(monkeypatch):
+    """Registered suites keep their frozen numbers; a suite added later is numbered by its name, colliding with none.
+
+    The committed results' episode seeds are the ones these numbers give.
+    """
+    import json
+    from pathlib import Path
+
+    import mugil_envs.tasks.suites as suites
+    from benchmarks.evaluate.spec import episode_seed
+
+    assert set(suites.SUITE_NUMBERS) == set(suites.ALL_SUITES) and len(set(suites.SUITE_NUMBERS.values())) == 39
+    before = {s: suite_number(s) for s in suites.ALL_SUITES}
+    newcomer = "LIBERO-Newcomer"
+    monkeypatch.setattr(suites, "ALL_SUITES", (newcomer, *suites.ALL_SUITES))  # registered first, in any position
+    assert {s: suite_number(s) for s in before} == before
+    assert suite_number(newcomer) >= 2**32 and suite_number(newcomer) == suite_number(newcomer)
+    results = Path(__file__).resolve().parents[2] / "leaderboard" / "results"
+    checked = 0
+    for path in sorted(results.glob("*.json")):
+        data = json.loads(path.read_text())
+        for e in data["episodes"][:: max(1, len(data["episodes"]) // 5)]:
+            assert e["seed"] == episode_seed(data["seeds"]["seed"], e["suite"], e["task_id"], e["episode"]), path.name
+            checked += 1
+    assert checked > 100
