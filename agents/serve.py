@@ -47,6 +47,7 @@ from agents.remote import (
     from_openpi_frame,
 )
 from mugil_envs import constants as C
+from mugil_envs.errors import add_debug_option, run_main
 
 __all__ = ["AgentPolicy", "ObservationError", "PolicyServer", "main", "serve"]
 
@@ -241,6 +242,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--port", type=int, default=8000)
     p.add_argument("--seed", type=int, default=None, help="seed of the sampling noise (default: torch's global)")
     p.add_argument("--device", default=None, help="cpu | cuda (default cpu)")
+    add_debug_option(p)
     args = p.parse_args(argv)
     from agents.checkpoint import load_agent
 
@@ -256,4 +258,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_main(main, "python -m agents.serve"))

@@ -41,6 +41,7 @@ from agents.language import build_vocabulary
 from agents.mdt.config import PRESETS, MDTConfig
 from agents.names import LEARNED
 from agents.optim import EMA, make_optimizer, tri_stage_factor
+from mugil_envs.errors import add_debug_option, run_main
 from mugil_envs.files import write_bytes_atomic, write_text_atomic
 from mugil_envs.progress import progress_bar
 
@@ -447,6 +448,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--threads", type=int, default=None, help="torch intra-op threads (default on a CPU: 1)")
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
+    add_debug_option(parser)
     args = parser.parse_args(argv)
     train(
         args.agent,
@@ -467,4 +469,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_main(main, "python -m agents.train"))

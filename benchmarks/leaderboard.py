@@ -31,6 +31,7 @@ from benchmarks.results import RunResult, load_results
 from benchmarks.robustness_report import robustness_files, robustness_section
 from benchmarks.rows import Rate, Row, ablation_value, ratios, rows_from, stagewise, wilson_interval
 from benchmarks.tables import markdown_table, stage_plot
+from mugil_envs.errors import add_debug_option, run_main
 from mugil_envs.files import write_bytes_atomic, write_text_atomic
 from mugil_envs.tasks.suites import ALL_SUITES, EVAL_SUITES, SUITES
 
@@ -337,6 +338,7 @@ def main(argv: list[str] | None = None) -> int:
         help="a README whose study results block to regenerate (default: README.md when --results "
         "is the project's leaderboard/results, else none)",
     )
+    add_debug_option(parser)
     args = parser.parse_args(argv)
     results = load_results(args.results)
     link = os.path.relpath(Path(args.results).resolve(), Path(args.out).resolve())
@@ -351,4 +353,4 @@ def main(argv: list[str] | None = None) -> int:
 if __name__ == "__main__":  # run the imported module's main, so that sections see one Section class
     from benchmarks.leaderboard import main as _main
 
-    raise SystemExit(_main())
+    raise SystemExit(run_main(_main, "python -m benchmarks.leaderboard"))

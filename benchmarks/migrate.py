@@ -30,6 +30,7 @@ from typing import Any
 
 from benchmarks.evaluate.spec import ENV_KWARGS, identity_of
 from benchmarks.results import load_result
+from mugil_envs.errors import add_debug_option, run_main
 from mugil_envs.files import portable_path, write_json_atomic
 
 __all__ = ["migrate_file", "old_spec"]
@@ -101,6 +102,7 @@ def main(argv: list[str] | None = None) -> None:
         default=[],
         help="text files in which to replace each old run id by its new one (with --write)",
     )
+    add_debug_option(p)
     args = p.parse_args(argv)
     renames: dict[str, str] = {}
     for path in args.files:
@@ -126,4 +128,4 @@ def main(argv: list[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run_main(main, "python -m benchmarks.migrate"))

@@ -15,6 +15,7 @@ from importlib.metadata import version
 
 from mugil_envs.constants import PHYSICS_MODES
 from mugil_envs.env import LiberoEnv
+from mugil_envs.errors import add_debug_option, run_main
 from mugil_envs.tasks.bddl import load_problem
 from mugil_envs.tasks.premises import ZONE_MARGIN, failing_premises
 from mugil_envs.tasks.suites import EVAL_SUITES, ROBUSTNESS_SUITES, SUITES, get_task, resolve_suites, suite_tasks
@@ -40,6 +41,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--strict", action="store_true", help="LIBERO's literal check of placement zones")
     parser.add_argument("--physics", default="exact", choices=PHYSICS_MODES, help="the env's physics mode")
     parser.add_argument("--write", action="store_true", help="also write benchmarks/perf/results/premises.md")
+    add_debug_option(parser)
     args = parser.parse_args(argv)
     suites = {"eval": EVAL_SUITES, "all": SUITES}.get(args.suite) or resolve_suites(args.suite)  # ValueError if unknown
     robustness = all(s in ROBUSTNESS_SUITES for s in suites)
@@ -100,4 +102,4 @@ def main(argv: list[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run_main(main, "python -m benchmarks.premises"))

@@ -22,7 +22,7 @@ import argparse
 import hashlib
 import sys
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +30,7 @@ from agents.names import LEARNED
 from benchmarks.pipeline import annotate_demos, checkpoint_config, expert_demos, say, train_or_reuse
 from benchmarks.results import add_output_options, resolve_outputs
 from mugil_envs.constants import PHYSICS_MODES
+from mugil_envs.errors import add_debug_option, run_main
 from mugil_envs.tasks.suites import resolve_suites, select_tasks
 
 __all__ = ["PRESETS", "RunPreset", "check_requirements", "main", "parser", "run"]
@@ -173,7 +174,10 @@ def run(args: argparse.Namespace) -> Path:
         preset = replace(preset, rollouts=args.rollouts)
     suites = resolve_suites(args.suite or preset.suite)
     if args.tasks is not None:
-        select_tasks(suites, args.tasks)  # a clear error for an id out of range, before any work
+        try:  # a clear error for an id out of range, before any work
+            select_tasks(suites, args.tasks)
+        except ValueError as error:
+            raise ValueError(f"--tasks {' '.join(map(str, args.tasks))}: {error}") from error
         preset = replace(preset, task_ids=tuple(args.tasks))
     suite_key = "all" if len(suites) > 1 else suites[0]
     out = Path(args.out)
@@ -334,10 +338,16 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--suite",
         default=None,
-        help="LIBERO-Goal | LIBERO-Object | LIBERO-Spatial | LIBERO-10 | all | "
-        "a robustness variant (LIBERO-Goal-swap) | pro (every variant) | pro:<suite> (its variants)",
+        help="LIBERO-Goal | LIBERO-Object | LIBERO-Spatial | LIBERO-10 | LIBERO-90 | all (the four evaluation "
+        "suites) | a robustness variant (LIBERO-Goal-swap) | pro (every variant) | pro:<suite> (its variants); "
+        "default: the preset's",
     )
-    p.add_argument("--preset", default="quick", choices=sorted(PRESETS))
+    p.add_argument(
+        "--preset",
+        default=None,
+        choices=sorted(PRESETS),
+        help="what to train and evaluate (default quick; docs/evaluation.md lists them)",
+    )
     p.add_argument("--data", default=None, help="demo folder (official LIBERO or generated) instead of generating")
     p.add_argument("--checkpoint", default=None, help="evaluate this checkpoint instead of training")
     p.add_argument(
@@ -349,7 +359,12 @@ def parser() -> argparse.ArgumentParser:
         help="evaluate only these task ids of every suite (default: the preset's)",
     )
     p.add_argument("--rollouts", type=int, default=None, help="episodes per task (default: the preset's)")
-    p.add_argument("--workers", type=int, default=2, help="worker processes for demos and evaluation")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=2,
+        help="worker processes for demos and evaluation (default 2; 0: in this process)",
+    )
     p.add_argument("--ray", default=None, metavar="ADDRESS", help="'local' or a Ray cluster address")
     p.add_argument(
         "--agent-label",
@@ -390,6 +405,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="runs", help="cache of demos, annotations and training runs")
     add_output_options(p)
+    add_debug_option(p)
     return p
 
 
@@ -397,20 +413,37 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point."""
     p = parser()
     args = p.parse_args(argv)
+    args.preset_given, args.preset = args.preset is not None, args.preset or "quick"
     resolve_outputs(args)
     try:
         check_requirements(args)
     except ValueError as error:
         p.error(str(error))
     if args.rollouts is not None and args.rollouts <= 0:
-        raise SystemExit(f"--rollouts must be positive, got {args.rollouts}")
+        p.error(f"--rollouts must be positive, got {args.rollouts}")
     if args.workers < 0:
-        raise SystemExit(f"--workers must be >= 0, got {args.workers}")
+        p.error(f"--workers must be >= 0 (0: in this process), got {args.workers}")
     start = time.perf_counter()
-    run(args)
-    say(f"done in {time.perf_counter() - start:.0f} s; preset {args.preset}: {asdict(PRESETS[args.preset])}")
+    path = run(args)
+    say(f"done in {time.perf_counter() - start:.0f} s: {used_options(args)} -> {path}")
     return 0
 
 
+def used_options(args: argparse.Namespace) -> str:
+    """The settings the run used, the preset's filled in where no option overrode them."""
+    preset = PRESETS[args.preset]
+    parts = [f"--agent {args.agent}", f"--preset {args.preset}" + ("" if args.preset_given else " (default)"),
+             f"--suite {args.suite or preset.suite}", f"--rollouts {args.rollouts or preset.rollouts}",
+             f"--workers {args.workers}", f"--physics {args.physics}", f"--eval-language {args.eval_language}",
+             f"--seed {args.seed}"]  # fmt: skip
+    tasks = args.tasks or preset.task_ids
+    if tasks:
+        parts.insert(3, "--tasks " + " ".join(map(str, tasks)))
+    if args.render_quality:
+        parts.append(f"--render-quality {args.render_quality}")
+    parts += [f"--set {item}" for item in args.set]
+    return " ".join(parts)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_main(main, "python -m benchmarks.run"))

@@ -58,6 +58,7 @@ from benchmarks.study.arms import (
     Job,
     jobs,
 )
+from mugil_envs.errors import add_debug_option
 from mugil_envs.tasks.suites import check_suite, resolve_suites
 
 __all__ = ["data_digest", "main", "robustness_variants", "run_job", "suite_data"]
@@ -273,6 +274,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--list", action="store_true", help="list the jobs and whether each is done, then exit")
     p.add_argument("--job", default=None, help=argparse.SUPPRESS)  # internal: run one job in this process
     p.add_argument("--data", default=None, help=argparse.SUPPRESS)  # internal: the job's annotated demos
+    add_debug_option(p)
     args = p.parse_args(argv)
     if args.jobs < 1 or args.workers < 1:
         p.error("--jobs and --workers must be >= 1")

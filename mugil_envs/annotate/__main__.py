@@ -1,5 +1,6 @@
 """``python -m mugil_envs.annotate ...`` (see :mod:`mugil_envs.annotate.cli`)."""
 
 from mugil_envs.annotate.cli import main
+from mugil_envs.errors import run_main
 
-main()
+raise SystemExit(run_main(main, "python -m mugil_envs.annotate"))

@@ -14,6 +14,7 @@ import argparse
 
 from mugil_envs.annotate.factory import GENERATORS, make_generator
 from mugil_envs.annotate.keyframes import DEFAULT_PARAMS, GRIPPER_SOURCES, KeyframeParams
+from mugil_envs.errors import add_debug_option
 
 __all__ = ["main"]
 
@@ -72,6 +73,7 @@ def main(argv: list[str] | None = None) -> None:
     if argv[:1] == ["score"]:
         return _score(argv[1:])
     parser = _annotate_parser()
+    add_debug_option(parser)
     args = parser.parse_args(argv)
     if args.accept:
         from mugil_envs.annotate.pipeline import accept_review

@@ -10,6 +10,7 @@ import argparse
 
 from mugil_envs.demos.generate import DEFAULT_CAMERAS, generate_tasks, parse_cameras
 from mugil_envs.demos.io import DemoFileError
+from mugil_envs.errors import add_debug_option
 from mugil_envs.tasks.suites import resolve_suites, select_tasks
 
 __all__ = ["main"]
@@ -37,6 +38,7 @@ def main(argv: list[str] | None = None) -> None:
     exp.add_argument("--in", dest="src", required=True, help="a folder of *_demo.hdf5 files (annotated or not)")
     exp.add_argument("--out", required=True, help="the dataset folder to create")
     exp.add_argument("--repo-id", default="mugil/libero", help="the dataset's name in meta/mugil.json")
+    add_debug_option(parser)
     args = parser.parse_args(argv)
     if args.command == "export":
         from mugil_envs.demos.lerobot_export import write_lerobot
