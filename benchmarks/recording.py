@@ -1,8 +1,11 @@
 """``--rerun DIR``: one rerun recording per evaluation episode (:class:`mugil_envs.viz.Recording`).
 
-Each ``DIR/<suite>/task<k>_ep<i>.rrd`` holds the agentview frames (from the observation, or
-rendered from the scene for blind and privileged agents), the end-effector path, the stage
-index and latched stage flags, the instruction the agent was given, and success.
+Each ``DIR/<suite>/task<k>_ep<i>.rrd`` holds the camera frames (the observation's, wrist camera
+included when present, or the agentview rendered from the scene for blind and privileged agents),
+the end-effector path, the stage index and latched stage flags, the instruction the agent was given
+and the tracked stage's, each step's ``action`` (7) and ``proprio`` (16) as scalar series, success,
+and a static ``episode`` document with what reproduces it: suite, task, episode, init state, reset
+seed, step limit, language and env settings.
 """
 
 from __future__ import annotations
@@ -36,7 +39,25 @@ class RerunRecorder:
     def __call__(self, episode, env) -> EpisodeRerun:
         """A recorder for ``episode`` (an :class:`benchmarks.evaluate.EpisodeSpec`) in ``env``."""
         path = Path(self.folder) / episode.suite / f"task{episode.task_id}_ep{episode.episode}.rrd"
-        return EpisodeRerun(path, env, self.frame_size, f"{episode.suite} task {episode.task_id} ep {episode.episode}")
+        name = f"{episode.suite} task {episode.task_id} ep {episode.episode}"
+        rerun = EpisodeRerun(path, env, self.frame_size, name)
+        u = env.unwrapped
+        rerun.recording.log_document(
+            "episode",
+            {
+                "suite": episode.suite,
+                "task_id": episode.task_id,
+                "episode": episode.episode,
+                "init_state": episode.init_state,
+                "seed": episode.seed,
+                "env": {
+                    k: getattr(u, k, None)
+                    for k in ("obs_mode", "camera_size", "render_quality", "image_flip", "physics", "language_mode")
+                },
+                "reproduce": "env.reset(seed=seed, options={'task_id': task_id, 'init_state': init_state})",
+            },
+        )
+        return rerun
 
 
 class EpisodeRerun:
@@ -67,6 +88,8 @@ class EpisodeRerun:
     def step(self, t: int, obs: dict[str, np.ndarray], info: dict[str, Any], language: str, action: np.ndarray) -> None:
         """Policy step ``t``: frame, end effector, stage, the language in force."""
         self._log(t, obs, info)
+        self.recording.log_vector("action", action)
+        self.recording.log_vector("proprio", obs[C.OBS_PROPRIO])
         self.recording.log_instruction(language, kind="given")
         self.recording.log_instruction(info["instruction"]["fine"], kind="stage")
 

@@ -432,10 +432,16 @@ def main(argv: list[str] | None = None) -> int:
 def used_options(args: argparse.Namespace) -> str:
     """The settings the run used, the preset's filled in where no option overrode them."""
     preset = PRESETS[args.preset]
-    parts = [f"--agent {args.agent}", f"--preset {args.preset}" + ("" if args.preset_given else " (default)"),
-             f"--suite {args.suite or preset.suite}", f"--rollouts {args.rollouts or preset.rollouts}",
-             f"--workers {args.workers}", f"--physics {args.physics}", f"--eval-language {args.eval_language}",
-             f"--seed {args.seed}"]  # fmt: skip
+    parts = [
+        f"--agent {args.agent}",
+        f"--preset {args.preset}" + ("" if args.preset_given else " (default)"),
+        f"--suite {args.suite or preset.suite}",
+        f"--rollouts {args.rollouts or preset.rollouts}",
+        f"--workers {args.workers}",
+        f"--physics {args.physics}",
+        f"--eval-language {args.eval_language}",
+        f"--seed {args.seed}",
+    ]
     tasks = args.tasks or preset.task_ids
     if tasks:
         parts.insert(3, "--tasks " + " ".join(map(str, tasks)))

@@ -16,10 +16,12 @@ Open one with ``rerun FILE.rrd`` and scrub the ``step`` timeline. Entities:
 
 from __future__ import annotations
 
+import json
 import os
 import uuid
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -84,6 +86,16 @@ class Recording:
     def log_scalar(self, name: str, value: float) -> None:
         """One scalar time series, e.g. ``log_scalar("gripper/closed", 1)``."""
         self.stream.log(name, self._rr.Scalars(float(value)))
+
+    def log_vector(self, name: str, values: Sequence[float]) -> None:
+        """A vector as one entity of scalar series (one per component), e.g. the 7-D ``action``."""
+        self.stream.log(name, self._rr.Scalars(np.asarray(values, np.float64).reshape(-1)))
+
+    def log_document(self, name: str, data: Mapping[str, Any]) -> None:
+        """Static JSON text (``rr.TextDocument``), e.g. what reproduces an episode."""
+        self.stream.log(
+            name, self._rr.TextDocument(json.dumps(dict(data), indent=1), media_type="text/plain"), static=True
+        )
 
     def log_stage(self, index: int, flags: Sequence[bool] | None = None, name: str = "index") -> None:
         """The current stage index as ``stage/<name>`` and latched stage flags as ``stage/flags/<k>``."""

@@ -4,6 +4,8 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from collections import defaultdict  # noqa: E402
+
 import pytest  # noqa: E402
 
 
@@ -44,3 +46,22 @@ def pytest_collection_modifyitems(items):
     for item in items:
         if SIM_FIXTURES & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.sim)
+
+
+@pytest.fixture
+def read_rrd():
+    """Read an .rrd file back with the rerun SDK: entity path -> column name -> values in row order."""
+    import rerun.chunk
+
+    def read(path) -> dict[str, dict[str, list]]:
+        out: dict[str, dict[str, list]] = defaultdict(lambda: defaultdict(list))
+        for chunk in rerun.chunk.RrdReader(path).store().stream():
+            if chunk.entity_path.startswith("/__"):  # recording properties
+                continue
+            batch = chunk.to_record_batch()
+            for name in batch.schema.names:
+                if name != "log_time" and not name.startswith("rerun.controls"):  # wall clock, row ids
+                    out[chunk.entity_path][name] += batch.column(name).to_pylist()
+        return out
+
+    return read
