@@ -1,6 +1,4 @@
-"""``--rerun DIR``: an evaluation episode's recording, read back with rerun's own reader, holds what reproduces and
-explains it.
-"""
+"""``--rerun DIR``: an episode's recording, read back with rerun's own reader, holds what explains and reproduces it."""
 
 import json
 
