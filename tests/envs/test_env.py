@@ -162,3 +162,21 @@ def test_image_flip_matches_official_orientation():
     finally:
         upright.close()
         flipped.close()
+
+
+def test_a_vector_env_with_its_own_task_and_init_state_per_sub_env():
+    """docs/environments.md: one env function per sub-env sets its task; ``reset_mask`` resets one with its init state."""
+    from functools import partial
+
+    envs = gym.vector.SyncVectorEnv(
+        [partial(gym.make, "MuGIL/LIBERO-Object", task_id=k, obs_mode="state") for k in (0, 1)]
+    )
+    try:
+        _, infos = envs.reset(seed=[0, 1], options={"init_state": 2})  # options go to every sub-env
+        assert list(infos["task_id"]) == [0, 1] and list(infos["init_state"]) == [2, 2]
+        _, infos = envs.reset(options={"init_state": 7, "reset_mask": np.array([False, True])})
+        assert infos["init_state"][1] == 7
+        with pytest.raises(ValueError, match="task_id"):
+            envs.reset(options={"task_id": [0, 1]})  # a list is not split over the sub-envs
+    finally:
+        envs.close()
