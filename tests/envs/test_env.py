@@ -165,7 +165,7 @@ def test_image_flip_matches_official_orientation():
 
 
 def test_a_vector_env_with_its_own_task_and_init_state_per_sub_env():
-    """docs/environments.md: one env function per sub-env sets its task; ``reset_mask`` resets one with its init state."""
+    """One env function per sub-env sets its task; ``reset_mask`` resets one sub-env with its own init state."""
     from functools import partial
 
     envs = gym.vector.SyncVectorEnv(
