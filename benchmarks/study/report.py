@@ -126,25 +126,22 @@ def _comparison_table(main: dict[str, Row], methods: Sequence[str], average: boo
 
 
 def study_section(rows: Sequence[Row]) -> list[str]:
-    """Markdown lines of the study section (empty without study rows)."""
+    """Markdown lines of the study section (empty without study rows): the headline per regime first."""
     main = _study_rows(rows)
     if not any(m in main for m in METHODS + LONG_METHODS + IMAGE_METHODS + PIXEL_METHODS):
         return []
-    table, suites = _comparison_table(main, METHODS, average=True) if any(m in main for m in METHODS) else ("", [])
     lines = [
         "## MDT vs MuGIL (study protocol)",
         "",
         "`python -m benchmarks.study`: 20 demos per task from freshly sampled scenes (LIBERO's fixed init states "
-        "are held out), privileged-state observations, the `quick` training preset for every arm, 20 rollouts per "
-        "task (n = 200 per suite and seed), suite step limits, coarse language. Each method cell: mean ± s.d. of "
-        "the per-seed success rates (%) · the pooled rate over all seeds with its 95% Wilson interval and n. "
-        "The Wilson interval covers evaluation noise only; the s.d. beside it is the training seeds'. "
+        "are held out), the same network for every arm (the `quick` training preset), 20 rollouts per task (n = 200 "
+        "per suite and seed), suite step limits, coarse language. One headline table per regime: from pixels (the "
+        "paper's claim) and from the privileged state; the other budgets and the checks follow. Each method cell: "
+        "mean ± s.d. of the per-seed success rates (%) · the pooled rate over all seeds with its 95% Wilson interval "
+        "and n. The Wilson interval covers evaluation noise only; the s.d. beside it is the training seeds'. "
         f"Differences: points, with a 95% hierarchical bootstrap interval ({BOOTSTRAP_RESAMPLES:,} resamples of each "
         "method's training seeds, then of tasks, then of episodes within each task, paired across methods).",
         "",
-        *([table, ""] if table else []),
-        *(f"![study stage-wise, {s}]({PLOT.format(suite=s)})" for s in suites),
-        *([""] if suites else []),
     ]
     lines += _variant_lines(
         main,
@@ -159,18 +156,32 @@ def study_section(rows: Sequence[Row]) -> list[str]:
     )
     lines += _variant_lines(
         main,
+        LONG_METHODS,
+        "16000 training steps",
+        "From the privileged state (proprio and object poses), trained for 16000 steps at batch 128: "
+        "the privileged-state headline, measured so far on {suites}.",
+        plots=LONG_PLOT,
+        average=True,
+    )
+    if any(m in main for m in METHODS):
+        table, suites = _comparison_table(main, METHODS, average=True)
+        lines += [
+            "### 4000 training steps",
+            "",
+            "From the privileged state, trained for 4000 steps: the study's first budget, which left the policies "
+            "undertrained (the training-budget table below).",
+            "",
+            table,
+            "",
+            *(f"![study stage-wise, {s}]({PLOT.format(suite=s)})" for s in suites),
+            *([""] if suites else []),
+        ]
+    lines += _variant_lines(
+        main,
         ("mdt-rgb", *PIXEL_CHECKS),
         "From pixels: the checks",
         "`mdt-rgb` on LIBERO-Object (seed 0) against itself in float32, at 128 px, and trained "
         "for the `paper` preset's 50 epochs of 1000 steps (3.2 M samples).",
-    )
-    lines += _variant_lines(
-        main,
-        LONG_METHODS,
-        "16000 training steps",
-        "The same protocol with four times the training (16000 steps at batch 128), measured so far on {suites}.",
-        plots=LONG_PLOT,
-        average=True,
     )
     lines += _variant_lines(
         main,

@@ -69,20 +69,22 @@ def test_rows_pool_runs_with_the_same_settings(results):
 def test_main_table_has_table_ii_layout_with_ci_and_n(files):
     readme = files["README.md"]
     header = _row("Method", readme)
-    assert header == ["Method", "Mixed Language", "SAL", *EVAL_SUITES, "Avg.", "Source"]
+    assert header == ["Method", "MuGIL settings", "Observation", "Training", "Seeds", *EVAL_SUITES, "Avg.", "Source"]
     mdt = _row("mdt (quick)", readme)
-    assert mdt[3:7] == [
+    assert mdt[5:9] == [
         "60.0 [31.3, 83.2] n=10",
         "90.0 [59.6, 98.2] n=10",
         "70.0 [39.7, 89.2] n=10",
         "40.0 [16.8, 68.7] n=10",
     ]
-    assert mdt[7] == "65.00 [49.5, 77.9] n=40"
-    assert mdt[1:3] == ["", ""]  # coarse only, no SAL (from the config echo)
-    assert "quick" in mdt[8] and "rgb agentview 128px" in mdt[8]  # measured rows say preset and obs/size
+    assert mdt[9] == "65.0 [49.5, 77.9] n=40"
+    assert mdt[1] == "" and mdt[2].startswith("rgb agentview 128px")  # coarse only, no SAL; what it observed
+    assert "quick" in mdt[10]  # measured rows say their preset
+    mugil = _row("mugil (quick, fine_kind=semantic)", readme)
+    assert mugil[1] == "mixed language 0.6:0.1:0.3, SAL λ = 0.2"  # the settings, SAL with its weight
     scripted = _row("scripted (smoke)", readme)
-    assert scripted[1:3] == ["–", "–"] and scripted[4] == "100.0 [34.2, 100.0] n=2" and scripted[7] == "—"
-    assert "state" in scripted[8]
+    assert scripted[1] == "" and scripted[6] == "100.0 [34.2, 100.0] n=2" and scripted[9] == "—"
+    assert scripted[2].startswith("state")
 
 
 def test_reported_rows_are_the_papers_and_kept_apart(files, results):
@@ -92,8 +94,9 @@ def test_reported_rows_are_the_papers_and_kept_apart(files, results):
         "MuGIL (mixed language)": ["70.0", "96.0", "77.5", "46.5", "72.50"],
         "MuGIL (mixed language + SAL)": ["77.5", "94.5", "73.5", "63.5", "77.25"],
     }
+    reported = readme[readme.index("## The paper's reported numbers") :]
     for method, cells in expected.items():
-        row = _row(method, readme)
+        row = _row(method, reported)
         assert row[3:8] == cells
         assert row[8] == "*reported* (paper Table II)"
     # measured rows carry no reported number, reported rows no interval, and every measured row is "measured"

@@ -333,3 +333,17 @@ def test_the_seed_level_interval_widens_with_the_spread_between_seeds():
     assert hi_p - lo_p > 5  # the pooled bootstrap resamples each method's episodes on its own
     with pytest.raises(ValueError, match="same episodes on every task"):
         seed_difference({0: base[0], 1: _episodes("LIBERO-Object", [10] * 10, rollouts=10)}, base)
+
+
+def test_every_measured_row_says_its_seeds_and_why_an_average_has_no_interval():
+    """A cell that pools training seeds says how many; an average over suites of unequal n says why no interval."""
+    four = dict.fromkeys(("LIBERO-Goal", "LIBERO-Object", "LIBERO-Spatial", "LIBERO-10"), 10)
+    runs = [_run("mdt", 0, four), _run("mdt", 1, {"LIBERO-Object": 12})]
+    readme = lb.build(runs, extra=())["README.md"]
+    table = readme[readme.index("## Every measured row") :]
+    row = next(line for line in table.splitlines() if line.startswith("| mdt (study)"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert "MuGIL settings" not in table  # MDT alone: no column for MuGIL's additions
+    assert cells[3] == "2"  # training seeds
+    assert cells[5].endswith("(2 seeds)") and not cells[4].endswith("seeds)")  # Object pools both seeds, Goal one
+    assert "no pooled interval" in cells[8] and "200/400/200/200" in cells[8]
