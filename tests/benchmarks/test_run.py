@@ -41,13 +41,31 @@ def test_smoke_preset_end_to_end_then_reuses_every_stage(tmp_path, capsys, monke
 
 
 def test_quick_is_the_study_protocol_on_one_suite():
+    """``--preset quick --agent mugil`` trains the study's ``mugil`` arm at seed 0 and meets its episodes."""
+    from agents.checkpoint import policy_class
+    from benchmarks.evaluate import AgentFactory, EvalSpec
     from benchmarks.run import PRESETS
-    from benchmarks.study import DEMOS_PER_TASK, ROLLOUTS, TRAIN_PRESET
+    from benchmarks.study import ARMS, DEMOS_PER_TASK, EVAL_SEED, ROLLOUTS, TRAIN_PRESET, Job
 
     quick = PRESETS["quick"]
-    assert (quick.demos_per_task, quick.rollouts, quick.train_preset, quick.cameras) == (
-        DEMOS_PER_TASK,
-        ROLLOUTS,
-        TRAIN_PRESET,
-        (),
+    arm = next(a for a in ARMS if a.name == "mugil")
+    config = policy_class("mugil").config_class
+    # the same training config, field by field (the runner trains the preset with no overrides, at seed 0)
+    assert (
+        config.preset(quick.train_preset).to_dict()
+        == config.preset(TRAIN_PRESET, **Job("LIBERO-Object", arm, 0).overrides()).to_dict()
     )
+    assert (quick.demos_per_task, quick.cameras, arm.frames) == (DEMOS_PER_TASK, (), 0)  # state demos, same count
+    # the same episodes: suites, tasks, init states and reset seeds
+    factory = AgentFactory("agents.reference:RandomAgent")
+    ours = EvalSpec(
+        factory,
+        suites=(quick.suite,),
+        task_ids=quick.task_ids,
+        rollouts=quick.rollouts,
+        seed=0,
+        max_steps=quick.max_steps,
+        settle_steps=quick.settle_steps,
+    )
+    study = EvalSpec(factory, suites=("LIBERO-Object",), rollouts=ROLLOUTS, seed=EVAL_SEED)
+    assert ours.episodes() == study.episodes() and ours.protocol() == study.protocol()

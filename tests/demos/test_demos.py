@@ -8,7 +8,7 @@ import pytest
 
 import mugil_envs  # noqa: F401
 from mugil_envs.constants import STATE_DIM
-from mugil_envs.demos import DemoFileError, load, write_demo_file
+from mugil_envs.demos import DemoFileError, load
 from mugil_envs.demos.generate import demo_path, generate_task
 from mugil_envs.demos.replay import replay_demo
 from mugil_envs.tasks.suites import get_task
@@ -90,16 +90,58 @@ def test_rerun_resumes_without_duplicates(demo_dir, tmp_path):
         np.testing.assert_array_equal(a.demo(1)["actions"][()], b.demo(1)["actions"][()])
 
 
+def _official_file(path, task, demo) -> None:
+    """A file as LIBERO's ``scripts/create_dataset.py`` writes one, with h5py alone (not our writer)."""
+    import json
+    from pathlib import Path
+
+    bddl = f"libero/bddl_files/{Path(task.bddl_file).parent.name}/{Path(task.bddl_file).name}"  # LIBERO: absolute
+    with h5py.File(path, "w") as f:
+        data = f.create_group("data")
+        data.attrs["env_name"] = "Libero_Tabletop_Manipulation"
+        data.attrs["problem_info"] = json.dumps(
+            {
+                "problem_name": "libero_tabletop_manipulation",
+                "domain_name": "robosuite",
+                "language_instruction": task.language,
+            }
+        )
+        data.attrs["macros_image_convention"] = "opengl"
+        data.attrs["bddl_file_name"] = bddl
+        data.attrs["bddl_file_content"] = "(define (problem LIBERO_Tabletop_Manipulation))"
+        data.attrs["env_args"] = json.dumps({"type": 1, "bddl_file": bddl, "env_kwargs": {"control_freq": 20}})
+        group = data.create_group("demo_0")
+        obs = group.create_group("obs")
+        ee = demo["obs"]["ee_states"]
+        for name in ("gripper_states", "joint_states", "ee_states", "agentview_rgb", "eye_in_hand_rgb"):
+            obs.create_dataset(name, data=demo["obs"][name])
+        obs.create_dataset("ee_pos", data=ee[:, :3])
+        obs.create_dataset("ee_ori", data=ee[:, 3:])
+        for name in ("actions", "states", "robot_states"):
+            group.create_dataset(name, data=demo[name])
+        t = len(demo["actions"])
+        flags = np.zeros(t, np.uint8)
+        flags[-1] = 1
+        group.create_dataset("rewards", data=flags)
+        group.create_dataset("dones", data=flags)
+        group.attrs["num_samples"] = t
+        group.attrs["model_file"] = "<mujoco/>"
+        group.attrs["init_state"] = demo["states"][0]
+        data.attrs["num_demos"] = 1
+        data.attrs["total"] = t
+
+
 def test_reader_accepts_an_official_file_without_labels(demo_dir, tmp_path):
     with load(demo_path(demo_dir, TASK)) as f:
         g = f.demo(0)
-        demo = {k: g[k][()] for k in ("actions", "states", "robot_states", "rewards", "dones")}
+        demo = {k: g[k][()] for k in ("actions", "states", "robot_states")}
         demo["obs"] = {k: g["obs"][k][()] for k in g["obs"]}
-        demo.update(model_file=g.attrs["model_file"], init_state=g.attrs["init_state"])
     official = tmp_path / "official_demo.hdf5"
-    write_demo_file(official, TASK, [demo], {"env_args": "{}", "macros_image_convention": "opengl"})
+    _official_file(official, TASK, demo)
     with load(official, expect_task=TASK) as f:
-        assert f.num_demos == 1 and not f.has_labels()
+        assert f.num_demos == 1 and not f.has_labels() and f.task == TASK
+        np.testing.assert_array_equal(f.demo(0)["actions"][()], demo["actions"])
+        assert f.attrs.get("obs_convention") is None  # an official file: the observation after each action
         with pytest.raises(DemoFileError, match="no 'mugil' label group"):
             f.labels(0)
 
