@@ -72,3 +72,16 @@ def test_bad_cli_arguments_are_clear_errors():
         premises.main(["--suite", "LIBERO-11"])
     with pytest.raises(SystemExit):
         premises.main(["--suite", "LIBERO-Spatial", "--init-states", "0"])
+
+
+def test_the_premise_table_is_the_same_on_two_workers(capsys):
+    """``benchmarks.premises --workers 2`` checks the tasks in two processes and prints the table one process does."""
+    from benchmarks.premises import main
+
+    argv = ["--suite", "LIBERO-Object", "--tasks", "0", "1", "--init-states", "2"]
+    main(argv)
+    one = capsys.readouterr().out
+    main([*argv, "--workers", "2"])
+    two = capsys.readouterr().out
+    strip = lambda text: [ln for ln in text.splitlines() if not ln.startswith("Premises of")]  # noqa: E731 (wall times)
+    assert strip(one) == strip(two) and "| LIBERO-Object | 1 |" in one
