@@ -424,12 +424,10 @@ def _paper_difference(suites: Sequence[str]) -> str:
 def _readme_table(main: dict[str, Row], methods: Sequence[str]) -> str:
     """Suites and their average: MDT, MuGIL with SAL off, MuGIL, MuGIL − MDT, SAL on − off, the paper's difference."""
     mdt, nosal, mugil = methods
-    header = [
+    header = [  # the leaderboard's names, and its row labels, so that a reader finds each row in both
         "suite",
-        "MDT",
-        "MuGIL, SAL off",
-        "MuGIL as the paper (SAL λ = 0.2)",
-        "MuGIL − MDT",
+        *(f"{TITLES[m]} (`{m}`)" for m in methods),
+        f"{TITLES[mugil]} − {TITLES[mdt]}",
         "SAL on − off",
         "the paper's MuGIL − MDT",
     ]
