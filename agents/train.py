@@ -149,9 +149,9 @@ def train(
 ) -> Path:
     """Train (or resume) one run; returns the checkpoint path. See the module docstring.
 
-    ``threads`` sets torch's intra-op threads of this process; on a CPU it defaults to 1, which
-    measured 600+ samples/s against 19 with 2 threads for ``quick`` on a shared 2-core machine
-    (``benchmarks/perf/train_speed.py``): with more threads than free cores torch's workers spin.
+    ``threads`` sets torch's intra-op threads of this process; on a CPU it defaults to 1: with more
+    threads than free cores torch's workers spin, and a shared 2-core machine trained far slower
+    with 2 (``benchmarks/perf/train_speed.py`` measures it).
     The checkpoint is saved every ``save_every`` steps (default: an epoch), and also once ``save_seconds``
     of wall time have passed since the last save (None: never on time), so that a killed run loses little.
     """

@@ -13,13 +13,12 @@ presets:
   is not built), so the table describes MDT's two-camera network while the text uses one.
 * ``quick``: the study's network (``benchmarks.study``): privileged ``state`` observations
   (proprio + object poses) through the MLP state encoder, a 128-wide transformer with 2 encoder
-  / 3 decoder layers (1.9 M parameters), batch 128, 4000 steps (10-13 min on one core at about
-  800 samples/s), every action attending to the whole context, re-planning every 5 steps. MGF
-  needs images, so it is off with state observations; CLA aligns against the goal *state*. On
-  LIBERO-Object (20 demos per task from sampled scenes, n = 200) MDT reached 78.5% and MuGIL
-  67.5%. The image variant (``--set obs_mode=rgb --set mgf_weight=0.1``: one 64 px camera,
-  ResNet-18 of width 16, MGF at 64 px) trains at ~100 samples/s, 6-8x slower.
-* ``smoke``: a tiny image model for CI (both 32 px cameras, all losses), 80 steps in ~20 s.
+  / 3 decoder layers (1.9 M parameters), batch 128, 4000 steps, every action attending to the
+  whole context, re-planning every 5 steps. MGF needs images, so it is off with state
+  observations; CLA aligns against the goal *state*. The image variant (``--set obs_mode=rgb
+  --set mgf_weight=0.1``: one 64 px camera, ResNet-18 of width 16, MGF at 64 px) is several times
+  slower to train (``benchmarks/perf/results/train_speed.md``).
+* ``smoke``: a tiny image model for CI (both 32 px cameras, all losses), 80 steps.
 """
 
 from __future__ import annotations

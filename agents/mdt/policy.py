@@ -121,7 +121,7 @@ class MDTPolicy(nn.Module):
         """The networks' precision context: the config's (``bf16``: autocast) in training mode, float32 in eval mode.
 
         Acting runs in float32: the weights are float32 either way, and at one observation per call bf16 is
-        slower on a CPU (34 against 30 ms per chunk for the 64 px ``quick`` image network).
+        slower on a CPU (``benchmarks/perf/results/train_speed.md``, the chunk latency).
         """
         return precision_context(self.config.precision if self.training else "fp32", self.sampling_sigmas.device)
 

@@ -59,12 +59,11 @@ _ALL = EVAL_SUITES
 _GOAL_10 = ("LIBERO-Goal", "LIBERO-10")
 _OBJECT_10 = ("LIBERO-Object", "LIBERO-10")
 IMAGE = {"obs_mode": "rgb", "mgf_weight": 0.1, "batch_size": 64, "epochs": 6}
-"""The image variant: the ``quick`` preset's 64 px agentview ResNet (width 16) with MGF, 3000 steps at batch 64
-(about 100 samples/s on one core: 32 min)."""
+"""The image variant: the ``quick`` preset's 64 px agentview ResNet (width 16) with MGF, 3000 steps at batch 64."""
 
 
 LONG_OVERRIDES = {"epochs": 32}
-"""The training-budget probe: the ``quick`` network for 16000 steps instead of 4000 (about 45 min on one core)."""
+"""The training-budget probe: the ``quick`` network for 16000 steps instead of 4000."""
 PIXELS = {
     "obs_mode": "rgb",
     "mgf_weight": 0.1,
