@@ -72,7 +72,7 @@ def robustness_section(rows: Sequence[Row]) -> list[str]:
                 [
                     f"[{variant}]({variant}.md)",
                     row.name,
-                    Rate.of(base).cell(),
+                    Rate.of(base).cell() + row.subset_note(base_suite(variant), row.seeds_on(variant)),
                     Rate.of(perturbed).cell(),
                     _drop(base, perturbed),
                 ]

@@ -113,6 +113,17 @@ class Row:
         """The training seeds with episodes of ``suite``, in :attr:`seeds` order."""
         return [k for k, eps in self.seeds.items() if any(e.suite == suite for e in eps)]
 
+    def subset_note(self, suite: str, seeds: Iterable[Any]) -> str:
+        """`` (seed 0)`` / `` (seeds 0, 1)`` when ``seeds`` are not all of this row's seeds on ``suite``, else ``""``.
+
+        A cell computed on a subset of a row's training seeds says so, so that it is never mistaken
+        for the row's rate over all of them, which other tables give.
+        """
+        chosen = [s for s in seeds if s is not None]
+        if not chosen or set(chosen) == {s for s in self.seeds_on(suite) if s is not None}:
+            return ""
+        return f" (seed{'s' if len(chosen) > 1 else ''} {', '.join(map(str, sorted(chosen)))})"
+
     def seed_episodes(self, suite: str, seeds: Iterable[Any]) -> list[EpisodeRecord]:
         """This row's episodes of ``suite`` from the training ``seeds`` (in their order)."""
         return [e for k in seeds for e in self.seeds.get(k, ()) if e.suite == suite]

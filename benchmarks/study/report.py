@@ -222,7 +222,7 @@ def _language_lines(rows: Sequence[Row], main: dict[str, Row]) -> list[str]:
                         f"{m} · {s}",
                         f"`{language}`",
                         other[m].rate(s).cell(),
-                        Rate.of(coarse).cell(),
+                        Rate.of(coarse).cell() + main[m].subset_note(s, other[m].seeds_on(s)),
                         _difference(guided, coarse),
                     ]
                 )

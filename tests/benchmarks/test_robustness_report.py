@@ -79,7 +79,9 @@ def test_the_drop_compares_the_checkpoints_that_were_perturbed_not_every_seed_on
     readme = lb.build(results)["README.md"]
     line = next(ln for ln in readme.splitlines() if ln.startswith("| [LIBERO-Object-swap](LIBERO-Object-swap.md)"))
     cells = [c.strip() for c in line.strip("|").split("|")]
-    assert cells[2].startswith("80.0 [") and cells[2].endswith("n=200")  # seed 0's base episodes alone
+    assert cells[2].startswith("80.0 [") and cells[2].endswith(
+        "n=200 (seed 0)"
+    )  # seed 0's base episodes alone, and it says so
     assert cells[4].startswith("+60.0 [")  # not 55 - 20 = +35 from the pooled base suite
 
 

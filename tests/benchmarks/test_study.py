@@ -116,11 +116,13 @@ def test_the_study_section_pools_seeds_and_gives_the_difference_with_its_interva
     assert "| mugil · LIBERO-10 | `predicted` | 10.0 [" in readme  # predicted 20 of 200; coarse of the same seed: 0
     oracle = next(ln for ln in readme.splitlines() if ln.startswith("| mugil · LIBERO-Object | `oracle-fine` |"))
     cells = [c.strip() for c in oracle.strip("|").split("|")]
-    assert cells[2].startswith("100.0 [") and cells[3].startswith("90.0 [") and cells[3].endswith("n=200")  # seed 1
+    assert (
+        cells[2].startswith("100.0 [") and cells[3].startswith("90.0 [") and cells[3].endswith("n=200 (seed 1)")
+    )  # seed 1, and it says so
     assert cells[4].startswith("+10.0 [")
     # each suite's coarse rate pairs the seeds that suite's diagnostic ran, not the row's seeds on any suite
     oracle = next(ln for ln in readme.splitlines() if ln.startswith("| mugil · LIBERO-Goal | `oracle-fine` |"))
-    assert "| 0.0 [0.0, 1.9] n=200 | +100.0 [" in oracle
+    assert "| 0.0 [0.0, 1.9] n=200 (seed 0) | +100.0 [" in oracle
     assert set(files) >= {f"study-stagewise-{s}.png" for s in EVAL_SUITES}
     mdt_rows = [r for r in lb.rows_from(results) if r.label == "mdt"]
     assert len(mdt_rows) == 1 and sorted(mdt_rows[0].seeds) == [0, 1]  # one row, pooled over seeds
