@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import textwrap
 from collections.abc import Iterable, Sequence
 
 from benchmarks.rows import Row, stagewise
@@ -53,7 +54,7 @@ def episodes_stage_plot(curves: Sequence[tuple[str, Sequence]], title: str) -> b
         xlabel="stage k (stages 1..k completed in order)",
         ylabel="% of episodes (tasks with a stage k)",
         ylim=(0, 105),
-        title=title,
+        title=textwrap.fill(title, 64),  # a long title wraps instead of running off the figure
     )
     ax.grid(alpha=0.3)
     ax.legend(fontsize="small")
