@@ -23,6 +23,7 @@ from collections import defaultdict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from fnmatch import fnmatch
+from functools import cache
 from pathlib import Path
 from typing import Any
 
@@ -67,8 +68,9 @@ class Section:
     readme_markers: tuple[str, str] | None = None
 
 
+@cache
 def sections() -> tuple[Section, ...]:
-    """The installed sections (entry points of :data:`SECTION_GROUP`), by name."""
+    """The installed sections (entry points of :data:`SECTION_GROUP`), by name; read once per process."""
     from importlib.metadata import entry_points
 
     found = []

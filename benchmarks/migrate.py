@@ -21,23 +21,18 @@ checkpoint path is still made portable.
 from __future__ import annotations
 
 import argparse
-import hashlib
 import itertools
 import json
 import re
 from pathlib import Path
 from typing import Any
 
-from benchmarks.evaluate.spec import ENV_KWARGS, identity_of
+from benchmarks.evaluate.spec import ENV_KWARGS, identity_of, settings_digest
 from benchmarks.results import load_result
 from mugil_envs.errors import add_debug_option, run_main
 from mugil_envs.files import portable_path, write_json_atomic
 
 __all__ = ["migrate_file", "old_spec"]
-
-
-def _old_identity(spec: dict[str, Any]) -> str:
-    return hashlib.sha256(json.dumps(spec, sort_keys=True, default=list).encode()).hexdigest()
 
 
 def old_spec(data: dict[str, Any]) -> dict[str, Any] | None:
@@ -67,7 +62,7 @@ def old_spec(data: dict[str, Any]) -> dict[str, Any] | None:
                 "preset": data["preset"],
                 "config": data["config"],
             }
-            if _old_identity(spec) == data["identity"]:
+            if settings_digest(spec) == data["identity"]:  # the old rule: the path itself in the hash
                 return spec
     return None
 

@@ -9,6 +9,7 @@ failing ``(task, init state)`` pairs with their atoms, and counts, as Markdown (
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import time
 from importlib.metadata import version
@@ -72,21 +73,20 @@ def main(argv: list[str] | None = None) -> None:
         parser.error(f"--workers must be >= 1, got {args.workers}")
     start = time.perf_counter()
     failures, per_task, settle = [], [], None
-    jobs = [(task, args.init_states, args.physics, args.strict) for task in tasks]
-    if args.workers == 1:
-        outcomes = (check_task(*job) for job in jobs)
-    else:  # spawn: a GL context never crosses a fork
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor
+    columns = ([args.init_states] * len(tasks), [args.physics] * len(tasks), [args.strict] * len(tasks))
+    with contextlib.ExitStack() as stack:
+        if args.workers == 1:
+            outcomes = map(check_task, tasks, *columns)
+        else:  # spawn: a GL context never crosses a fork; the pool shuts down however the loop ends
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor
 
-        pool = ProcessPoolExecutor(args.workers, mp_context=mp.get_context("spawn"))
-        outcomes = pool.map(check_task, *zip(*jobs, strict=True))
-    for task, (found, n, settled) in zip(tasks, outcomes, strict=True):  # in task order, whatever finishes first
-        failures, settle = failures + found, settled
-        per_task.append((task, len(found), n))
-        print(f"{task.suite} task {task.index}: {len(found)} failing", file=sys.stderr, flush=True)
-    if args.workers > 1:
-        pool.shutdown()
+            pool = stack.enter_context(ProcessPoolExecutor(args.workers, mp_context=mp.get_context("spawn")))
+            outcomes = pool.map(check_task, tasks, *columns)
+        for task, (found, n, settled) in zip(tasks, outcomes, strict=True):  # in task order
+            failures, settle = failures + found, settled
+            per_task.append((task, len(found), n))
+            print(f"{task.suite} task {task.index}: {len(found)} failing", file=sys.stderr, flush=True)
     wall = time.perf_counter() - start
 
     total = sum(n for *_, n in per_task)

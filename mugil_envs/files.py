@@ -1,4 +1,6 @@
-"""Atomic file writes: a reader sees the old file or the new one, never a partial one.
+"""Files: atomic writes, content digests, portable names and the cache root.
+
+Atomic writes: a reader sees the old file or the new one, never a partial one.
 
 Every file the project writes that a later run reads (demo files and their parts, annotated copies,
 checkpoints, result files, mesh and embedding caches, the task table) goes through :func:`atomic_write`:
@@ -6,6 +8,9 @@ a temporary file in the target's folder, flushed to disk, given the usual permis
 the umask: ``mkstemp`` makes ``0600``), then moved over the target with ``os.replace``. A write that
 fails or is killed leaves at most a hidden ``.<name>.*.tmp`` file beside the target, which no
 reader looks at.
+
+:func:`file_sha256` names a file by its content, :func:`portable_path` and :func:`portable_text`
+name files as a record may on any machine, and :func:`cache_root` is where derived files are kept.
 """
 
 from __future__ import annotations

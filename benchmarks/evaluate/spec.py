@@ -32,6 +32,7 @@ __all__ = [
     "check_env_kwargs",
     "episode_seed",
     "identity_of",
+    "settings_digest",
 ]
 
 LANGUAGES = ("coarse", "oracle-fine", "oracle-both", "predicted")
@@ -239,6 +240,11 @@ def identity_of(spec: dict[str, Any]) -> str:
 
             digest = file_sha256(kwargs["checkpoint"])
         spec = {**spec, "agent": {**spec["agent"], "kwargs": {**kwargs, "checkpoint": f"sha256:{digest}"}}}
+    return settings_digest(spec)
+
+
+def settings_digest(spec: dict[str, Any]) -> str:
+    """sha256 of ``spec``'s canonical JSON (sorted keys, tuples as lists): the hash every run identity is."""
     return hashlib.sha256(json.dumps(spec, sort_keys=True, default=list).encode()).hexdigest()
 
 
