@@ -94,13 +94,24 @@ class Row:
     """(training seed, evaluated suite) -> the digest of the demos that seed was trained on, where recorded."""
 
     @property
+    def trained(self) -> bool:
+        """Whether the runner trained this row's policy under its preset (an expert or a plug-in is not trained)."""
+        return "train_preset" in self.config
+
+    @property
     def name(self) -> str:
-        """Label, preset and variant, e.g. ``"mugil (quick)"``, ``"mugil (quick, fine_kind=non_semantic)"``."""
-        return f"{self.label} ({self.preset}{', ' + self.variant if self.variant else ''})"
+        """Label, a trained row's preset, the variant: ``"mugil (quick, fine_kind=non_semantic)"``, ``"scripted"``.
+
+        An untrained row's preset chose only its evaluation protocol, which :meth:`describe` gives: it is not named.
+        """
+        parts = [self.preset] if self.trained else []
+        parts += [self.variant] if self.variant else []
+        return f"{self.label} ({', '.join(parts)})" if parts else self.label
 
     def describe(self) -> str:
-        """What was measured: preset, observation mode and image size, language, protocol (and a leaky split)."""
-        text = f"measured · {self.preset} · {self.env} · {self.language} language · {self.protocol}"
+        """What was measured: preset (of a trained row), observation mode and image size, language, protocol."""
+        text = " · ".join(["measured", *([self.preset] if self.trained else []), self.env, f"{self.language} language"])
+        text += f" · {self.protocol}"
         if "train_preset" in self.config and self.config.get("train_initial_states") != ["sampled"]:
             text += " · **trained on demos from the evaluation's fixed init states (before the held-out split)**"
         return text
@@ -212,10 +223,10 @@ def rows_from(results: Iterable[RunResult]) -> list[Row]:
 
 
 def _name_variants(rows: Sequence[Row]) -> None:
-    """Set :attr:`Row.variant` where rows share a label and preset: the settings that differ."""
+    """Set :attr:`Row.variant` where rows share a name (label, and a trained row's preset): the settings that differ."""
     groups: dict[tuple[str, str], list[Row]] = defaultdict(list)
     for row in rows:
-        groups[row.label, row.preset].append(row)
+        groups[row.label, row.preset if row.trained else ""].append(row)
     for group in groups.values():
         if len(group) < 2:
             continue

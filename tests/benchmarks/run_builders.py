@@ -18,7 +18,7 @@ def study_run(
         run_id=run_id,
         identity="x",
         preset="study",
-        config=config,
+        config={"train_preset": "quick", **config},  # as a study arm's training config names its preset
         agent={
             "label": label,
             "name": label,

@@ -55,7 +55,7 @@ def test_rows_pool_runs_with_the_same_settings(results):
         "mdt (quick)",
         "mugil (quick, fine_kind=semantic)",
         "mugil (quick, fine_kind=non_semantic)",
-        "scripted (smoke)",
+        "scripted",  # nothing trained: its preset chose only the protocol, which the Source column gives
     }
     mugil = rows["mugil (quick, fine_kind=semantic)"]
     assert mugil.run_ids == ["mugil-quick-0000000002", "mugil-quick-0000000003"]  # two seeds, one row
@@ -63,7 +63,7 @@ def test_rows_pool_runs_with_the_same_settings(results):
     assert all(mugil.rate(s).n == 10 for s in EVAL_SUITES)
     mean, pooled = mugil.average()
     assert mean == pytest.approx(62.5) and (pooled.successes, pooled.n) == (25, 40)
-    assert rows["scripted (smoke)"].average() == (None, None)  # not all four suites
+    assert rows["scripted"].average() == (None, None)  # not all four suites
 
 
 def test_main_table_has_table_ii_layout_with_ci_and_n(files):
@@ -82,7 +82,7 @@ def test_main_table_has_table_ii_layout_with_ci_and_n(files):
     assert "quick" in mdt[10]  # measured rows say their preset
     mugil = _row("mugil (quick, fine_kind=semantic)", readme)
     assert mugil[1] == "mixed language 0.6:0.1:0.3, SAL λ = 0.2"  # the settings, SAL with its weight
-    scripted = _row("scripted (smoke)", readme)
+    scripted = _row("scripted", readme)
     assert scripted[1] == "" and scripted[6] == "100.0 [34.2, 100.0] n=2" and scripted[9] == "—"
     assert scripted[2].startswith("state")
 
