@@ -34,12 +34,18 @@ from benchmarks.rows import Rate, Row, ablation_value, ratios, rows_from, stagew
 from benchmarks.tables import markdown_table, stage_plot
 from mugil_envs.errors import add_debug_option, run_main
 from mugil_envs.files import write_bytes_atomic, write_text_atomic
-from mugil_envs.tasks.suites import ALL_SUITES, EVAL_SUITES, SUITES
+from mugil_envs.tasks.suites import ALL_SUITES, EVAL_SUITES, SUITES, USER_SUITES
 
 __all__ = ["Rate", "Row", "build", "main", "rows_from", "stagewise", "wilson_interval", "write"]
-_GENERATED_PATTERNS = ("LIBERO-*.md", "stagewise-*.png", "robustness-stagewise-*.png")
-"""The leaderboard's own files besides README.md; a section declares its own (:attr:`Section.patterns`). Every
-written file must match one (:func:`write` checks), so stale ones are always found."""
+_GENERATED_PATTERNS = (
+    "LIBERO-*.md",
+    *(f"{s}.md" for s in USER_SUITES),
+    "stagewise-*.png",
+    "robustness-stagewise-*.png",
+)
+"""The leaderboard's own files besides README.md (a page per suite, user suites' included); a section declares its
+own (:attr:`Section.patterns`). Every written file must match one (:func:`write` checks), so stale ones are always
+found."""
 SECTION_GROUP = "mugil_bench.leaderboard"
 """The entry-point group through which packages contribute leaderboard sections (``pyproject.toml``)."""
 

@@ -1,8 +1,9 @@
 """MuGIL Bench environments: LIBERO suites with multi-granularity instructions.
 
 ``import mugil_envs`` registers ``MuGIL/LIBERO-Goal``, ``-Object``, ``-Spatial``, ``-10`` and
-``-90`` with gymnasium, and the 34 robustness variants (``MuGIL/LIBERO-Goal-swap``, ...; see
-:mod:`mugil_envs.tasks.suites`), with string entry points; nothing heavy is imported here.
+``-90`` with gymnasium, the 34 robustness variants (``MuGIL/LIBERO-Goal-swap``, ...; see
+:mod:`mugil_envs.tasks.suites`) and the user suites of ``$MUGIL_TASKS`` (:mod:`mugil_envs.tasks.user`),
+with string entry points; nothing heavy is imported here.
 """
 
 from gymnasium.envs.registration import register, registry

@@ -108,7 +108,8 @@ class LiberoScene:
         self.render_quality = render_quality
         self.physics = physics
         bddl = task_file(task, "bddl")
-        self.init_states = load_initial_states(task_file(task, "init"))
+        # a user task before its init states are made (python -m mugil_envs.tasks.add) runs on sampled scenes only
+        self.init_states = load_initial_states(task_file(task, "init")) if task.num_init_states else np.zeros((0, 0))
         with self._compiling():
             self._env = ControlEnv(
                 bddl_file_name=bddl,

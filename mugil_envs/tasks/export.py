@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 
+from mugil_envs.errors import add_debug_option
 from mugil_envs.tasks.stages import plan_for
 from mugil_envs.tasks.suites import EVAL_SUITES, ROBUSTNESS_SUITES, SUITES, check_suite, suite_tasks
 
@@ -67,9 +68,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--suite",
         default="eval",
-        help=f"one of {list(SUITES)}, a robustness variant, 'eval' (the four), 'all' or 'robustness'",
+        help=f"one of {list(SUITES)}, a robustness variant, a user suite ($MUGIL_TASKS), 'eval' (the four), "
+        "'all' or 'robustness' (default eval)",
     )
-    parser.add_argument("--format", default="md", choices=("md", "json"))
+    parser.add_argument("--format", default="md", choices=("md", "json"), help="Markdown or JSON (default md)")
+    add_debug_option(parser)
     args = parser.parse_args(argv)
     suites = {"eval": EVAL_SUITES, "all": SUITES, "robustness": ROBUSTNESS_SUITES}.get(args.suite, (args.suite,))
     rows = export(tuple(check_suite(s) for s in suites))
