@@ -198,8 +198,9 @@ class LiberoEnv(gym.Env):
         init_state = options.get("init_state")
         if init_state is None and not task.num_init_states:
             raise ValueError(
-                f"{self.suite} task {task.index} has no fixed init states yet: pass options={{'init_state': 'sampled'}}, "
-                "or make them with python -m mugil_envs.tasks.add (docs/adding-a-task.md)"
+                f"{self.suite} task {task.index} has no fixed init states yet: pass "
+                "options={'init_state': 'sampled'}, or make them with python -m mugil_envs.tasks.add "
+                "(docs/adding-a-task.md)"
             )
         if init_state is None:
             init_state = int(self.np_random.integers(task.num_init_states))

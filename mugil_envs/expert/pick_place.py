@@ -86,7 +86,7 @@ class PickPlace:
             else:  # a retry centres the fingers closely and holds the point against them while closing
                 yield from hand.move(grasp, yaw, OPEN, "approach", j, tol=0.003, steps=60)
                 yield from hand.move(grasp, yaw, CLOSE, "grasp", j + 1, tol=0.0, steps=12)
-            if self.env.tracker.is_grasped(obj):
+            if self.env.tracker.is_grasped(obj) or self.scene.is_pinched(obj):  # pads, or fingers below them
                 return
             yield from hand.hold(OPEN, 8, "grasp", j + 1)
             yield from hand.move(hand.eef() + [0, 0, 0.04], None, OPEN, "lift", j + 1, tol=0.01)

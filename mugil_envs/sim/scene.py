@@ -171,22 +171,36 @@ class LiberoScene:
         robosuite's ``_check_grasp``: each finger pad touches one of the object's contact geoms. The same
         set test on geom ids over the contact arrays, in place of its loop of name lookups per contact.
         """
+        return self._fingers_touch(obj, ("left_fingerpad", "right_fingerpad"))
+
+    def is_pinched(self, obj: str) -> bool:
+        """Whether each finger touches ``obj`` anywhere, pad or finger body (a grasp below the pads counts).
+
+        robosuite's grasp check (:meth:`is_grasped`) counts pad contacts only; a flared wall that meets the
+        closing fingers below their pads (LIBERO-PRO's 1.5x bowl) is held all the same. The scripted expert
+        accepts either; the stage tracker keeps robosuite's check.
+        """
+        return self._fingers_touch(obj, ("left_finger", "right_finger"))
+
+    def _fingers_touch(self, obj: str, sides: tuple[str, str]) -> bool:
+        """Whether each of the gripper's ``sides`` (robosuite's ``important_geoms`` keys) touches ``obj``."""
         model, data = self.model, self.data
         if self._grasp_model is not model:  # a hard reset builds a new model
             self._grasp_model, self._grasp_geoms = model, {}
-        if obj not in self._grasp_geoms:  # one boolean mask over the geom ids per finger pad, and the object's
-            pads = self.base.robots[0].gripper.important_geoms
-            self._grasp_geoms[obj] = (
-                [self._geom_mask(pads[side]) for side in ("left_fingerpad", "right_fingerpad")],
+        key = (obj, sides)
+        if key not in self._grasp_geoms:  # one boolean mask over the geom ids per finger, and the object's
+            parts = self.base.robots[0].gripper.important_geoms
+            self._grasp_geoms[key] = (
+                [self._geom_mask(parts[side]) for side in sides],
                 self._geom_mask(self.base.objects_dict[obj].contact_geoms),
             )
-        pads, held = self._grasp_geoms[obj]
+        fingers, held = self._grasp_geoms[key]
         ncon = data.ncon
         if not ncon:
             return False
         g1, g2 = data.contact.geom1[:ncon], data.contact.geom2[:ncon]
         on1, on2 = held[g1], held[g2]
-        return all(bool(np.any((pad[g1] & on2) | (pad[g2] & on1))) for pad in pads)
+        return all(bool(np.any((finger[g1] & on2) | (finger[g2] & on1))) for finger in fingers)
 
     def _geom_mask(self, names) -> np.ndarray:
         """A boolean mask over :attr:`model`'s geoms, true for the named ones (robosuite matches by name)."""
