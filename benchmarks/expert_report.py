@@ -46,18 +46,30 @@ BASE_TASK = 45
 """Each base task's target: successes of 50."""
 
 
-def expert_episodes(results_dir: str) -> list[EpisodeRecord]:
-    """The episodes of the ``scripted`` rows with exact physics (the leaderboard's expert rows)."""
+def expert_episodes(results_dir: str) -> tuple[list[EpisodeRecord], dict[str, list[str]]]:
+    """The episodes of the ``scripted`` rows with exact physics (the leaderboard's expert rows).
+
+    Also, per suite, the run ids they come from.
+    """
     rows = [r for r in rows_from(load_results(results_dir)) if r.label == "scripted" and "lean" not in r.env]
-    return [e for row in rows for e in row.episodes]
+    runs = {run_id for row in rows for run_id in row.run_ids}
+    sources: dict[str, list[str]] = defaultdict(list)
+    for run in load_results(results_dir):
+        if run.run_id in runs:
+            for suite in sorted({e.suite for e in run.episodes}):
+                sources[suite].append(run.run_id)
+    return [e for row in rows for e in row.episodes], dict(sources)
 
 
 def _kind(suite: str) -> str:
     return next((k for k in TARGETED if suite.endswith(f"-{k}")), "")
 
 
-def report(episodes: Sequence[EpisodeRecord]) -> str:
-    """The Markdown tables: per suite, then the base tasks below target."""
+def report(episodes: Sequence[EpisodeRecord], sources: dict[str, list[str]] | None = None) -> str:
+    """The Markdown tables: per suite, then the base tasks below target and the tasks out of reach.
+
+    ``sources``: per suite, the runs its episodes come from (a column of links), if given.
+    """
     by_suite: dict[str, list[EpisodeRecord]] = defaultdict(list)
     for e in episodes:
         by_suite[e.suite].append(e)
@@ -81,12 +93,12 @@ def report(episodes: Sequence[EpisodeRecord]) -> str:
             target, met = "≥ 90% of the solvable", "yes" if rate.pct >= 90 else "no"
         else:
             target, met = "—", "—"
-        lines.append([suite, len(eps), len(premise), len(reach), rate.cell(), target, met])
-    out = [
-        markdown_table(
-            ["suite", "episodes", "premise failed", "out of reach", "success on the rest", "target", "met"], lines
+        runs = ", ".join(f"[{r}](../../../leaderboard/results/{r}.json)" for r in (sources or {}).get(suite, []))
+        lines.append(
+            [suite, len(eps), len(premise), len(reach), rate.cell(), target, met, *([runs] if sources else [])]
         )
-    ]
+    header = ["suite", "episodes", "premise failed", "out of reach", "success on the rest", "target", "met"]
+    out = [markdown_table(header + (["run"] if sources else []), lines)]
     if len(base_rates) == len(EVAL_SUITES):
         pooled = Rate(sum(r.successes for r in base_rates), sum(r.n for r in base_rates))
         met = "met" if pooled.pct >= BASE_AVERAGE else "not met"
@@ -106,13 +118,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--write", action="store_true", help="also write benchmarks/perf/results/expert.md")
     add_debug_option(parser)
     args = parser.parse_args(argv)
-    episodes = expert_episodes(args.results)
+    episodes, sources = expert_episodes(args.results)
     if not episodes:
         raise ValueError(f"{args.results} holds no scripted result with exact physics")
     note = (
         f"From the episodes of the scripted rows in {args.results} (each result file names its own machine and date)."
     )
-    emit("expert", "The scripted expert against its targets", "\n" + report(episodes), args.write, note=note)
+    emit("expert", "The scripted expert against its targets", "\n" + report(episodes, sources), args.write, note=note)
 
 
 if __name__ == "__main__":
