@@ -14,6 +14,8 @@ from pathlib import Path
 
 import pytest
 
+from mugil_envs.tasks.suites import ROBUSTNESS_SUITES, SUITES
+
 REPO = Path(__file__).resolve().parents[2]
 EXAMPLE = (
     REPO / "docs" / "examples" / "pick_up_the_alphabet_soup_and_the_cream_cheese_and_place_them_in_the_basket.bddl"
@@ -60,7 +62,7 @@ def test_without_mugil_tasks_nothing_is_added(tmp_path):
         "from mugil_envs.tasks.suites import USER_SUITES, ALL_SUITES; print(USER_SUITES, len(ALL_SUITES))", ""
     )
     assert out.returncode == 0, out.stderr
-    assert out.stdout.split() == ["()", "39"]
+    assert out.stdout.split() == ["()", str(len(SUITES + ROBUSTNESS_SUITES))]
 
 
 def test_a_missing_task_file_names_the_command_that_writes_it(tmp_path):
@@ -110,7 +112,7 @@ def test_adding_a_suite_moves_no_other_suites_seeds(tmp_path):
     after = _python(code, tmp_path)
     assert before.returncode == 0 and after.returncode == 0, before.stderr + after.stderr
     old, new = before.stdout.splitlines(), after.stdout.splitlines()
-    assert new[: len(old)] == old  # the 39 suites: the same numbers and seeds
+    assert new[: len(old)] == old  # LIBERO's and LIBERO-PRO's suites: the same numbers and seeds
     added = {line.split()[0]: int(line.split()[1]) for line in new[len(old) :]}
     assert set(added) == {"Aaa-First", "Zzz-Last"}
     assert all(n >= 2**32 for n in added.values())  # never a frozen number
