@@ -13,9 +13,10 @@ way-point plus a finger-yaw correction, inside [-1, 1]. Primitives:
   neighbours, and after a place the hand never travels lower than where it left. Under an
   overhang (an open drawer over a bowl) the hand comes down beside it and moves in below it;
   a hand that tilts on the way (after a drawer pull, or on a long reach) is turned back down;
-* ``grasp``: close; if no finger-pad grasp results, open, rise 4 cm and approach again from
-  there (2 retries; a rim's retries centre the fingers on its wall, for a bowl that cannot slide
-  into the grip);
+* ``grasp``: close; the grasp holds when both finger pads touch the object (robosuite's check) or
+  both fingers do, pads or bodies (a pinch: a flared wall met below the pads); otherwise open, rise
+  4 cm and approach again from there (2 retries; a rim's retries centre the fingers on its wall,
+  for a bowl that cannot slide into the grip);
 * ``lift`` / ``transport``: out from under an overhang, then up over the target's walls and the
   movable objects on the way (an object that stays behind is reached and grasped again), above
   the target: an object's body origin (what LIBERO's predicates compare), or a free spot of a
