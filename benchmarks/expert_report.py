@@ -4,7 +4,8 @@
 ``scripted`` rows with exact physics and prints, per suite: the episodes; those set apart, because the
 task's premise failed after settling (the episode's ``premise_ok``) or the task is out of reach as shipped
 (:data:`OUT_OF_REACH`, each with its measured reason); the success rate on the rest, with its 95% Wilson
-interval; the target and whether it is met. ``--write`` saves ``benchmarks/perf/results/expert.md``.
+interval; the target and whether it is met; then each task's counted failures and the stage where they
+stop. ``--write`` saves ``benchmarks/perf/results/expert.md``.
 
 The targets: on the four base suites every task at least 45 of 50 and the average at least 96.6%
 (the expert's rate before LIBERO-PRO's variants were measured); on the ``swap``, ``object``, ``lan``
@@ -25,7 +26,7 @@ from benchmarks.tables import markdown_table
 from mugil_envs.errors import add_debug_option, run_main
 from mugil_envs.tasks.suites import ALL_SUITES, EVAL_SUITES
 
-__all__ = ["BASE_AVERAGE", "OUT_OF_REACH", "TARGETED", "expert_episodes", "main", "report"]
+__all__ = ["BASE_AVERAGE", "OUT_OF_REACH", "TARGETED", "expert_episodes", "failures", "main", "report"]
 
 OUT_OF_REACH: dict[tuple[str, int], str] = {
     ("LIBERO-10-object", 0): "LIBERO-PRO's 1.5x alphabet soup can is 9.4 cm across; the Panda's fingers open 8 cm",
@@ -111,6 +112,35 @@ def report(episodes: Sequence[EpisodeRecord], sources: dict[str, list[str]] | No
     return "\n".join(out) + "\n"
 
 
+def failures(episodes: Sequence[EpisodeRecord]) -> str:
+    """Markdown, one row per task with counted failures: how many, and where the tracker's stages stop.
+
+    Counted: neither set apart for a failed premise nor out of reach. An episode stops at the first
+    stage it did not complete in order (``furthest_stage``), named ``kind object`` from the task's plan;
+    ``done`` when every stage was reached once but the goal did not hold at the end.
+    """
+    from mugil_envs.tasks.stages import plan_for
+    from mugil_envs.tasks.suites import get_task
+
+    stops: dict[tuple[str, int], dict[str, int]] = defaultdict(lambda: defaultdict(int))
+    for e in episodes:
+        if e.success or e.premise_ok is False or (e.suite, e.task_id) in OUT_OF_REACH:
+            continue
+        stages = plan_for(get_task(e.suite, e.task_id)).stages
+        where = (
+            "done"
+            if e.furthest_stage >= len(stages)
+            else f"{stages[e.furthest_stage].kind} {stages[e.furthest_stage].obj}"
+        )
+        stops[e.suite, e.task_id][where] += 1
+    order = {s: i for i, s in enumerate(ALL_SUITES)}
+    rows = [
+        [suite, task, sum(by.values()), "; ".join(f"{w}: {n}" for w, n in sorted(by.items(), key=lambda x: -x[1]))]
+        for (suite, task), by in sorted(stops.items(), key=lambda kv: (order[kv[0][0]], kv[0][1]))
+    ]
+    return markdown_table(["suite", "task", "failed", "where the stages stop (episodes)"], rows)
+
+
 def main(argv: list[str] | None = None) -> None:
     """CLI: print (and with ``--write`` save) the expert's report."""
     parser = argparse.ArgumentParser(prog="python -m benchmarks.expert_report", description=__doc__.splitlines()[0])
@@ -124,7 +154,13 @@ def main(argv: list[str] | None = None) -> None:
     note = (
         f"From the episodes of the scripted rows in {args.results} (each result file names its own machine and date)."
     )
-    emit("expert", "The scripted expert against its targets", "\n" + report(episodes, sources), args.write, note=note)
+    emit(
+        "expert",
+        "The scripted expert against its targets",
+        "\n" + report(episodes, sources) + "\n## Counted failures\n\n" + failures(episodes),
+        args.write,
+        note=note,
+    )
 
 
 if __name__ == "__main__":

@@ -60,3 +60,17 @@ def test_base_tasks_below_45_of_50_are_named_and_the_average_counts_every_episod
     assert _line(text, "LIBERO-Object")[6] == "yes"
     assert "Base tasks below 45/50: LIBERO-Goal task 1: 44/50." in text
     assert "Base suites, every episode: 98.5 [" in text  # 394 of 400 and "n=400 (target ≥ 96.6%: met)" in text
+
+
+def test_counted_failures_name_the_stage_where_they_stop():
+    from benchmarks.expert_report import failures
+    from mugil_envs.tasks.stages import plan_for
+    from mugil_envs.tasks.suites import get_task
+
+    stages = plan_for(get_task("LIBERO-Goal", 8)).stages
+    eps = [_episode("LIBERO-Goal", 8, k, False) for k in range(3)]  # furthest_stage 0: the first stage
+    eps += [_episode("LIBERO-Goal", 8, 3, True), _episode("LIBERO-Goal", 8, 4, False, premise_ok=False)]
+    eps += [_episode("LIBERO-10-object", 0, 0, False)]  # out of reach: not counted
+    table = failures(eps)
+    assert _line(table, "LIBERO-Goal")[1:] == ["8", "3", f"{stages[0].kind} {stages[0].obj}: 3"]
+    assert "LIBERO-10-object" not in table
