@@ -52,14 +52,22 @@ def expert_episodes(results_dir: str) -> tuple[list[EpisodeRecord], dict[str, li
 
     Also, per suite, the run ids they come from.
     """
-    rows = [r for r in rows_from(load_results(results_dir)) if r.label == "scripted" and "lean" not in r.env]
+    results = load_results(results_dir)
+    rows = [r for r in rows_from(results) if r.label == "scripted" and "lean" not in r.env]
     runs = {run_id for row in rows for run_id in row.run_ids}
     sources: dict[str, list[str]] = defaultdict(list)
-    for run in load_results(results_dir):
+    for run in results:
         if run.run_id in runs:
             for suite in sorted({e.suite for e in run.episodes}):
                 sources[suite].append(run.run_id)
     return [e for row in rows for e in row.episodes], dict(sources)
+
+
+def _set_apart(e: EpisodeRecord) -> str:
+    """Why ``e`` does not count against the expert: ``"premise"``, ``"reach"`` (:data:`OUT_OF_REACH`), or ``""``."""
+    if e.premise_ok is False:
+        return "premise"
+    return "reach" if (e.suite, e.task_id) in OUT_OF_REACH else ""
 
 
 def _kind(suite: str) -> str:
@@ -77,10 +85,9 @@ def report(episodes: Sequence[EpisodeRecord], sources: dict[str, list[str]] | No
     lines, base_rates, low_tasks = [], [], []
     for suite in (s for s in ALL_SUITES if s in by_suite):
         eps = by_suite[suite]
-        premise = [e for e in eps if e.premise_ok is False]
-        reach = [e for e in eps if e.premise_ok is not False and (suite, e.task_id) in OUT_OF_REACH]
-        rest = [e for e in eps if e not in premise and e not in reach]
-        rate = Rate.of(rest)
+        why = [_set_apart(e) for e in eps]
+        premise, reach = why.count("premise"), why.count("reach")
+        rate = Rate.of([e for e, w in zip(eps, why, strict=True) if not w])
         if suite in EVAL_SUITES:
             per_task = defaultdict(list)
             for e in eps:
@@ -95,9 +102,7 @@ def report(episodes: Sequence[EpisodeRecord], sources: dict[str, list[str]] | No
         else:
             target, met = "—", "—"
         runs = ", ".join(f"[{r}](../../../leaderboard/results/{r}.json)" for r in (sources or {}).get(suite, []))
-        lines.append(
-            [suite, len(eps), len(premise), len(reach), rate.cell(), target, met, *([runs] if sources else [])]
-        )
+        lines.append([suite, len(eps), premise, reach, rate.cell(), target, met, *([runs] if sources else [])])
     header = ["suite", "episodes", "premise failed", "out of reach", "success on the rest", "target", "met"]
     out = [markdown_table(header + (["run"] if sources else []), lines)]
     if len(base_rates) == len(EVAL_SUITES):
@@ -124,7 +129,7 @@ def failures(episodes: Sequence[EpisodeRecord]) -> str:
 
     stops: dict[tuple[str, int], dict[str, int]] = defaultdict(lambda: defaultdict(int))
     for e in episodes:
-        if e.success or e.premise_ok is False or (e.suite, e.task_id) in OUT_OF_REACH:
+        if e.success or _set_apart(e):
             continue
         stages = plan_for(get_task(e.suite, e.task_id)).stages
         where = (

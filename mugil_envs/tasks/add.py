@@ -107,8 +107,7 @@ def add_task(root: Path, suite: str, bddl: Path, max_episode_steps: int | None =
             ``max_episode_steps`` contradicts an existing suite's.
         FileNotFoundError: ``bddl`` does not exist.
     """
-    from bddl.parsing import scan_tokens
-
+    from mugil_envs.tasks.bddl import parse_problem
     from mugil_envs.tasks.suites import ROBUSTNESS_SUITES, SUITES
 
     user.check_suite_name(suite, SUITES + ROBUSTNESS_SUITES)
@@ -116,11 +115,7 @@ def add_task(root: Path, suite: str, bddl: Path, max_episode_steps: int | None =
         raise FileNotFoundError(f"--bddl {bddl}: no such file")
     if bddl.suffix != ".bddl":
         raise ValueError(f"--bddl takes a .bddl file (its stem names the task), got {bddl}")
-    sections = {s[0]: s for s in scan_tokens(str(bddl)) if isinstance(s, list) and s}
-    missing = [key for key in (":language", ":goal", ":init") if key not in sections]
-    if missing:
-        raise ValueError(f"{bddl} has no {', '.join(missing)} section; a LIBERO BDDL problem needs all three")
-    language = " ".join(map(str, sections[":language"][1:]))
+    language = parse_problem(bddl).language
     folder = root / suite
     meta = _read_json(folder / user.SUITE_FILE)
     steps = meta.get("max_episode_steps", max_episode_steps or DEFAULT_MAX_STEPS)
@@ -188,7 +183,8 @@ def make_init_states(folder: Path, index: int, n: int, workers: int = 1) -> dict
                 candidate = batch[-1] + 1
                 with _pool(workers) as pool:
                     chunks = _chunks(batch, workers)
-                    results = sorted(r for rs in pool.map(_sample, *_columns(suite, index, chunks)) for r in rs)
+                    results = [r for rs in pool.map(_sample, *_columns(suite, index, chunks)) for r in rs]
+                results.sort(key=lambda r: r[0])  # candidate order, whichever worker drew it
                 for _, state in results:
                     sampled += 1
                     if state is not None and pending:

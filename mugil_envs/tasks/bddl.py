@@ -9,7 +9,7 @@ from bddl.parsing import scan_tokens
 
 from mugil_envs.tasks.suites import TaskSpec, task_file
 
-__all__ = ["Problem", "load_problem"]
+__all__ = ["Problem", "load_problem", "parse_problem"]
 
 Predicate = tuple[str, ...]
 """A lower-cased BDDL atom, e.g. ``("in", "akita_black_bowl_1", "basket_1_contain_region")``."""
@@ -60,8 +60,20 @@ def _atoms(section: list) -> tuple[Predicate, ...]:
 
 @cache
 def load_problem(task: TaskSpec) -> Problem:
-    """Parse ``task``'s BDDL file from the installed LIBERO package."""
-    sections = {s[0]: s for s in scan_tokens(task_file(task, "bddl")) if isinstance(s, list) and s}
+    """Parse ``task``'s BDDL file (:func:`parse_problem`)."""
+    return parse_problem(task_file(task, "bddl"))
+
+
+def parse_problem(path: str) -> Problem:
+    """Parse the BDDL file at ``path``.
+
+    Raises:
+        ValueError: it lacks a ``:language``, ``:goal`` or ``:init`` section, naming which.
+    """
+    sections = {s[0]: s for s in scan_tokens(str(path)) if isinstance(s, list) and s}
+    missing = [key for key in (":language", ":goal", ":init") if key not in sections]
+    if missing:
+        raise ValueError(f"{path} has no {', '.join(missing)} section; a LIBERO BDDL problem needs all three")
     return Problem(
         language=" ".join(sections[":language"][1:]),
         objects=_typed(sections.get(":objects", [":objects"])),

@@ -172,6 +172,7 @@ ALL_SUITES: tuple[str, ...] = SUITES + ROBUSTNESS_SUITES + USER_SUITES
 """Every registered suite (:func:`suite_number` numbers them in seeds by name, not by position here)."""
 
 
+@cache
 def _table() -> dict[str, tuple[TaskSpec, ...]]:
     return {**_committed_table(), **_USER_TABLE}
 
