@@ -45,7 +45,16 @@ from mugil_envs.errors import add_debug_option, run_main
 from mugil_envs.files import write_bytes_atomic, write_text_atomic
 from mugil_envs.progress import progress_bar
 
-__all__ = ["CHECKPOINT", "PAPER_PARAMETERS", "env_kwargs", "main", "parse_overrides", "train", "training_progress"]
+__all__ = [
+    "CHECKPOINT",
+    "PAPER_PARAMETERS",
+    "env_kwargs",
+    "main",
+    "parse_overrides",
+    "train",
+    "training_progress",
+    "training_seconds",
+]
 
 PAPER_PARAMETERS = 78.3e6
 """Trainable parameters the paper's Table I reports."""
@@ -94,6 +103,20 @@ def training_progress(out: Path) -> tuple[int, int] | None:
     lines = (out / "losses.csv").read_text().splitlines() if (out / "losses.csv").exists() else []
     step = int(lines[-1].split(",", 1)[0]) if len(lines) > 1 else 0
     return step, int(config["epochs"]) * int(config["steps_per_epoch"])
+
+
+def training_seconds(history: list[dict[str, float]], batch_size: int) -> float:
+    """The training loop's own wall time over a run's logged ``history`` (a checkpoint's), in seconds.
+
+    Each logged row covers the steps since the row before at its measured ``samples_per_s``; what this leaves
+    out is the data loading before the first step, checkpoint saves, and steps redone after a stop.
+    """
+    seconds, previous = 0.0, 0
+    for row in history:
+        if row.get("samples_per_s", 0) > 0:
+            seconds += (row["step"] - previous) * batch_size / row["samples_per_s"]
+        previous = row["step"]
+    return seconds
 
 
 def _write_curves(out: Path, history: list[dict[str, float]]) -> None:

@@ -13,6 +13,10 @@ is recorded by :func:`mugil_envs.files.portable_path`. For each file this tool
 3. with ``--write``, writes it under its new name, removes the old one, and rewrites the old run id
    in the given ``--references`` files (tables and docs that cite it).
 
+With ``--checkpoints DIR``, a learned agent's file that lacks the training cost gets it (``train_samples``,
+``train_seconds``: :func:`benchmarks.pipeline.checkpoint_config`) from the checkpoint under ``DIR`` whose
+digest the file records. Those keys are not part of the identity, so the run id stays.
+
 A file whose old identity cannot be rebuilt (written by a version of the runner whose settings
 differ from today's) keeps its identity and run id: a rerun could not resume it anyway. Its
 checkpoint path is still made portable.
@@ -32,7 +36,7 @@ from benchmarks.results import load_result
 from mugil_envs.errors import add_debug_option, run_main
 from mugil_envs.files import portable_path, write_json_atomic
 
-__all__ = ["migrate_file", "old_spec"]
+__all__ = ["add_training_cost", "migrate_file", "old_spec"]
 
 
 def old_spec(data: dict[str, Any]) -> dict[str, Any] | None:
@@ -85,6 +89,31 @@ def migrate_file(path: str | Path) -> tuple[dict[str, Any], str]:
     return out, "identity"
 
 
+def add_training_cost(data: dict[str, Any], checkpoints: dict[str, Path]) -> bool:
+    """Add the derived training keys to ``data``'s config from its checkpoint in ``checkpoints`` (digest -> path).
+
+    Returns whether ``data`` changed: False when it already has them or its checkpoint is not among ``checkpoints``.
+    """
+    from agents.checkpoint import load_checkpoint
+    from benchmarks.evaluate.spec import DERIVED_CONFIG_KEYS
+    from benchmarks.pipeline import checkpoint_config
+
+    config = data["config"]
+    path = checkpoints.get(config.get("checkpoint_sha256", ""))
+    if path is None or DERIVED_CONFIG_KEYS <= config.keys():
+        return False
+    derived = {k: v for k, v in checkpoint_config(path, load_checkpoint(path)).items() if k in DERIVED_CONFIG_KEYS}
+    data["config"] = {**config, **derived}
+    return bool(derived)
+
+
+def _checkpoints(folder: Path) -> dict[str, Path]:
+    """Every ``checkpoint.pt`` under ``folder`` by its sha256."""
+    from mugil_envs.files import file_sha256
+
+    return {file_sha256(p): p for p in sorted(folder.rglob("checkpoint.pt"))}
+
+
 def main(argv: list[str] | None = None) -> None:
     """CLI entry point."""
     p = argparse.ArgumentParser(prog="python -m benchmarks.migrate", description=__doc__.split("\n\n")[0])
@@ -97,14 +126,25 @@ def main(argv: list[str] | None = None) -> None:
         default=[],
         help="text files in which to replace each old run id by its new one (with --write)",
     )
+    p.add_argument(
+        "--checkpoints",
+        type=Path,
+        default=None,
+        help="a folder of training runs: add each file's training cost from its checkpoint (found by digest)",
+    )
     add_debug_option(p)
     args = p.parse_args(argv)
+    if args.checkpoints is not None and not args.checkpoints.is_dir():
+        p.error(f"--checkpoints expects a folder of training runs, got {args.checkpoints}")
+    checkpoints = _checkpoints(args.checkpoints) if args.checkpoints is not None else {}
     renames: dict[str, str] = {}
     for path in args.files:
         if path.name.endswith(".episodes.jsonl") or not path.name.endswith(".json"):
             p.error(f"expected result files <run_id>.json, got {path}")
         data, how = migrate_file(path)
-        print(f"{path.name}: {how}" + (f" -> {data['run_id']}.json" if how == "identity" else ""))
+        if add_training_cost(data, checkpoints):
+            how = "training cost" if how == "none" else f"{how}, training cost"
+        print(f"{path.name}: {how}" + (f" -> {data['run_id']}.json" if how.startswith("identity") else ""))
         if args.write and how != "none":
             target = path.with_name(f"{data['run_id']}.json")
             write_json_atomic(target, data)

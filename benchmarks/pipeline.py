@@ -74,12 +74,23 @@ def train_or_reuse(
 
 
 def checkpoint_config(checkpoint: Path, payload: dict[str, Any]) -> dict[str, Any]:
-    """The config echo of a learned agent's result: its training config, preset, digest and training data's starts."""
+    """The config echo of a learned agent's result: its training config, preset, digest and training data's starts.
+
+    Where the checkpoint holds its training history, also the samples it trained on (``train_samples``) and
+    the training loop's wall time (``train_seconds``, :func:`agents.train.training_seconds`); both follow from
+    the checkpoint, so they are not part of a run's identity (:data:`benchmarks.evaluate.spec.DERIVED_CONFIG_KEYS`).
+    """
+    from agents.train import training_seconds
     from mugil_envs.files import file_sha256
 
-    return {
+    config = {
         **payload["config"],
         "train_preset": payload["preset"],
         "checkpoint_sha256": file_sha256(checkpoint),
         "train_initial_states": payload.get("data", {}).get("initial_states", ["unrecorded"]),
     }
+    if payload.get("history"):
+        batch = int(payload["config"]["batch_size"])
+        config["train_samples"] = int(payload["step"]) * batch
+        config["train_seconds"] = round(training_seconds(payload["history"], batch), 1)
+    return config

@@ -21,9 +21,9 @@ from mugil_envs.tasks.suites import EVAL_SUITES, SUITE_MAX_STEPS
 
 __all__ = ["PER_RUN_KEYS", "Rate", "Row", "ablation_value", "ratios", "rows_from", "stagewise", "wilson_interval"]
 
-PER_RUN_KEYS = frozenset({"seed", "checkpoint_sha256", "data_digest"})
+PER_RUN_KEYS = frozenset({"seed", "checkpoint_sha256", "data_digest", "train_samples", "train_seconds"})
 """Config keys that differ between the runs one method pools (its training seeds, their checkpoints,
-each suite's training data): not part of a row's identity."""
+each suite's training data, what each training cost): not part of a row's identity."""
 Z95 = 1.959963984540054
 """Two-sided 95% normal quantile."""
 
@@ -92,6 +92,9 @@ class Row:
     """What sets the row apart from others with the same label and preset (empty if none)."""
     demos: dict[tuple[Any, str], str] = field(default_factory=dict)
     """(training seed, evaluated suite) -> the digest of the demos that seed was trained on, where recorded."""
+    training: dict[tuple[Any, str], tuple[int, float, str]] = field(default_factory=dict)
+    """(training seed, evaluated suite) -> (samples, training-loop seconds, the evaluating machine's CPU), where
+    the result records them (``train_samples``, ``train_seconds``)."""
 
     @property
     def trained(self) -> bool:
@@ -217,6 +220,9 @@ def rows_from(results: Iterable[RunResult]) -> list[Row]:
         row.seeds.setdefault(run.config.get("seed"), []).extend(run.episodes)
         if digest := run.config.get("data_digest"):
             row.demos.update({(run.config.get("seed"), suite): digest for suite in run.protocol["tasks"]})
+        if "train_seconds" in run.config:
+            cost = (run.config["train_samples"], run.config["train_seconds"], run.hardware.get("cpu", "?"))
+            row.training.update({(run.config.get("seed"), suite): cost for suite in run.protocol["tasks"]})
     ordered = sorted(rows.values(), key=lambda r: (r.label, r.preset, r.env, r.language, r.protocol, r.run_ids))
     _name_variants(ordered)
     return ordered

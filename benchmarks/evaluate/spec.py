@@ -24,6 +24,7 @@ from mugil_envs.tasks.suites import (
 )
 
 __all__ = [
+    "DERIVED_CONFIG_KEYS",
     "ENV_KWARGS",
     "LANGUAGES",
     "AgentFactory",
@@ -230,8 +231,18 @@ class EvalSpec:
         }
 
 
+DERIVED_CONFIG_KEYS = frozenset({"train_samples", "train_seconds"})
+"""Config keys read off a checkpoint that the identity already holds by its digest: left out of the identity, so
+that a result recorded before they were written keeps its name when they are added."""
+
+
 def identity_of(spec: dict[str, Any]) -> str:
-    """:meth:`EvalSpec.identity` of ``asdict(spec)``: its JSON's sha256, a checkpoint path replaced by its digest."""
+    """:meth:`EvalSpec.identity` of ``asdict(spec)``: its JSON's sha256, a checkpoint path replaced by its digest.
+
+    :data:`DERIVED_CONFIG_KEYS` are left out.
+    """
+    if DERIVED_CONFIG_KEYS & spec["config"].keys():
+        spec = {**spec, "config": {k: v for k, v in spec["config"].items() if k not in DERIVED_CONFIG_KEYS}}
     kwargs = spec["agent"]["kwargs"]
     if isinstance(kwargs.get("checkpoint"), str):
         digest = spec["config"].get("checkpoint_sha256")

@@ -28,13 +28,12 @@ from benchmarks.study.arms import (
     SAL_PAIRS,
     TITLES,
 )
+from benchmarks.study.provenance import OTHER_DEMOS, training_lines
 from benchmarks.tables import markdown_table, stage_plot
 from mugil_envs.tasks.suites import EVAL_SUITES, ROBUSTNESS_SUITES, base_suite
 
 __all__ = ["OTHER_DEMOS", "README_BEGIN", "README_END", "SECTION", "readme_results", "study_files", "study_section"]
 
-OTHER_DEMOS = "(other demos)"
-"""Marks a difference between arms trained on different demo sets of the suite (:attr:`Row.demos`)."""
 PLOT = "study-stagewise-{suite}.png"
 """File name pattern of the 4000-step arms' stage-wise plots."""
 LONG_PLOT = "study16k-stagewise-{suite}.png"
@@ -194,7 +193,7 @@ def study_section(rows: Sequence[Row]) -> list[str]:
     lines += _budget_lines(main)
     lines += _perturbation_lines(main)
     lines += _language_lines(rows, main)
-    return lines + _demo_lines(main)
+    return lines + training_lines(main)
 
 
 EVAL_LANGUAGES = {
@@ -305,30 +304,6 @@ def _budget_lines(main: dict[str, Row]) -> list[str]:
         "difference also holds the change of demos.",
         "",
         markdown_table(["Method · suite", "seeds", "demos", "4000 steps", "16000 steps", "16000 − 4000"], body),
-        "",
-    ]
-
-
-def _demo_lines(main: dict[str, Row]) -> list[str]:
-    """Which arms and seeds were trained on which demo set of each suite (by the sets' digests)."""
-    body, several = [], False
-    for s in EVAL_SUITES:
-        trained: dict[str, list[str]] = {}
-        for label, row in sorted(main.items()):
-            for seed in sorted((k for k in row.seeds if (k, s) in row.demos), key=lambda k: (k is None, k)):
-                trained.setdefault(row.demos[seed, s], []).append(f"{label} s{seed}")
-        body += [[s, f"`{digest[:10]}`", ", ".join(jobs)] for digest, jobs in trained.items()]
-        several = several or len(trained) > 1
-    if not several:
-        return []
-    return [
-        "### Training data",
-        "",
-        "A suite's demos are generated deterministically, but a change to the simulation code or another CPU can "
-        "change the expert's trajectories, and a later unit then trains on another draw. Differences between arms "
-        f"trained on different draws are marked {OTHER_DEMOS}.",
-        "",
-        markdown_table(["Suite", "demos (digest)", "arms and training seeds trained on them"], body),
         "",
     ]
 

@@ -16,7 +16,7 @@ from agents.base import Agent
 from agents.checkpoint import load_checkpoint
 from agents.data import DemoDataset
 from agents.registry import make_agent
-from agents.train import training_progress
+from agents.train import training_progress, training_seconds
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -76,6 +76,32 @@ def test_training_progress_reads_where_a_run_is_from_its_files(smoke_run, tmp_pa
     assert len(lines) > 3
     (tmp_path / "losses.csv").write_text("\n".join(lines[:3]) + "\n")  # the header and two logged rows
     assert training_progress(tmp_path) == (int(lines[2].split(",")[0]), 80)
+
+
+def test_the_training_cost_is_read_off_the_checkpoint_and_left_out_of_the_identity(smoke_run):
+    from benchmarks.evaluate import AgentFactory, EvalSpec
+    from benchmarks.migrate import add_training_cost
+    from benchmarks.pipeline import checkpoint_config
+
+    assert training_seconds([{"step": 10, "samples_per_s": 64.0}, {"step": 30, "samples_per_s": 128.0}], 64) == 20.0
+    path = smoke_run / "checkpoint.pt"
+    payload = load_checkpoint(path)
+    config = checkpoint_config(path, payload)
+    assert config["train_samples"] == payload["step"] * payload["config"]["batch_size"]
+    assert config["train_seconds"] == round(training_seconds(payload["history"], payload["config"]["batch_size"]), 1)
+    assert config["train_seconds"] > 0
+    factory = AgentFactory("agents.registry:make_agent", {"spec": "mugil", "checkpoint": str(path)}, label="m")
+
+    def spec(cfg):
+        return EvalSpec(agent=factory, suites=("LIBERO-Object",), rollouts=1, config=cfg)
+
+    bare = {k: v for k, v in config.items() if k not in ("train_samples", "train_seconds")}
+    assert spec(config).identity() == spec(bare).identity()  # the checkpoint's digest already holds them
+    assert spec({**bare, "seed": 1}).identity() != spec(bare).identity()  # unlike the config itself
+    record = {"config": dict(bare)}
+    assert add_training_cost(record, {}) is False  # its checkpoint is not among those given
+    assert add_training_cost(record, {config["checkpoint_sha256"]: path}) is True and record["config"] == config
+    assert add_training_cost(record, {config["checkpoint_sha256"]: path}) is False  # already there
 
 
 def test_resume_continues_the_run(smoke_run, annotated_demos, language_cache):

@@ -11,7 +11,7 @@ from benchmarks import leaderboard as lb
 from benchmarks.comparison import bootstrap_difference, seed_difference, seed_spread
 from benchmarks.results import EpisodeRecord, RunResult
 from benchmarks.study import ARMS, jobs
-from benchmarks.study.report import OTHER_DEMOS
+from benchmarks.study.provenance import OTHER_DEMOS
 from mugil_envs.tasks.stages import plan_for
 from mugil_envs.tasks.suites import EVAL_SUITES, get_task
 
@@ -78,7 +78,14 @@ def test_bootstrap_difference_is_zero_for_equal_methods_and_excludes_zero_for_a_
     assert seed_spread([0.5]) == (0.5, None)
 
 
-def _run(label: str, seed: int, per_suite: dict[str, int], language: str = "coarse", demos: str = "d") -> RunResult:
+def _run(
+    label: str,
+    seed: int,
+    per_suite: dict[str, int],
+    language: str = "coarse",
+    demos: str = "d",
+    cost: tuple[int, float] | None = None,
+) -> RunResult:
     eps = [e for suite, k in per_suite.items() for e in _episodes(suite, [k] * 10)]
     config = {
         "arm": label,
@@ -87,6 +94,7 @@ def _run(label: str, seed: int, per_suite: dict[str, int], language: str = "coar
         "data_digest": demos,
         "language_ratios": [1.0, 0.0, 0.0] if label == "mdt" else [0.6, 0.1, 0.3],
         "sal_weight": 0.0 if label == "mdt" else 0.2,
+        **({"train_samples": cost[0], "train_seconds": cost[1]} if cost else {}),
     }
     return study_run(f"{label}-study-{seed}{language}", label, eps, config, language)
 
@@ -235,6 +243,21 @@ def test_arms_trained_on_another_draw_of_a_suites_demos_are_marked_and_listed():
     line = next(ln for ln in lb.build(mixed)["README.md"].splitlines() if ln.startswith("| LIBERO-Goal |"))
     assert line.rstrip(" |").endswith(OTHER_DEMOS)  # MuGIL − MDT across two draws says so
     assert "### Training data" not in lb.build(results[:2])["README.md"]  # one draw per suite: nothing to list
+
+
+def test_the_training_cost_table_lists_each_seeds_samples_and_hours_where_recorded():
+    results = [
+        _run("mdt", 0, {"LIBERO-Object": 10}, cost=(1_238_400, 7200.0)),
+        _run("mdt", 1, {"LIBERO-Object": 12}, cost=(1_238_400, 10_800.0)),
+        _run("mugil", 0, {"LIBERO-Object": 14}),  # recorded before results held the cost
+    ]
+    readme = lb.build(results)["README.md"]
+    (mdt,) = [r for r in lb.rows_from(results) if r.label == "mdt"]
+    assert len(mdt.seeds) == 2  # the cost differs per seed and does not split the row
+    table = readme.split("### Training cost")[1].split("##")[0]
+    assert "| MDT · LIBERO-Object | 0, 1 | 1.24 M | 2.0, 3.0 |" in table
+    assert "MuGIL" not in table
+    assert "### Training cost" not in lb.build(results[2:])["README.md"]
 
 
 def test_sal_on_minus_off_and_the_16000_step_plots_appear_where_both_arms_were_measured():
