@@ -157,7 +157,8 @@ class Articulated:
         out, bar = self.drawer_handle(body, joint)
         fingers = np.array([0.0, 0.0, -1.0])
         rot = np.column_stack([fingers, np.cross(-out, fingers), -out])  # site axes: x fingers, z pointing
-        yield from hand.move(bar + out * 0.12, None, OPEN, "approach", j, tol=0.01, steps=120, rot=rot)
+        # in front of the handle, still turning: the straight way in finishes the turn
+        yield from hand.move(bar + out * 0.12, None, OPEN, "approach", j, tol=0.02, steps=120, rot=rot, turn_tol=0.2)
         yield from hand.move(bar - out * 0.002, None, OPEN, "approach", j, tol=0.004, steps=60, rot=rot)
         yield from hand.hold(CLOSE, 15, "grasp", j)
         for _ in range(12):

@@ -29,6 +29,7 @@ __all__ = [
     "overlap",
     "ray",
     "robot_body",
+    "supported",
     "rotation_error",
     "side_opening",
     "top_centimetre",
@@ -192,6 +193,19 @@ def robot_body(scene) -> int:
     return scene.model.body(scene.base.robots[0].robot_model.root_body).id
 
 
+def supported(scene, obj: str) -> bool:
+    """Whether ``obj`` touches anything but the robot (the surface it is lowered onto, a wall)."""
+    model, data = scene.model, scene.data
+    ncon = data.ncon
+    if not ncon:
+        return False
+    held, robot = scene.base.obj_body_id[obj], robot_body(scene)
+    mine = np.array([descends(model, b, held) for b in range(model.nbody)])
+    theirs = np.array([descends(model, b, robot) for b in range(model.nbody)])
+    b1, b2 = model.geom_bodyid[data.contact.geom1[:ncon]], model.geom_bodyid[data.contact.geom2[:ncon]]
+    return bool(np.any((mine[b1] & ~theirs[b2] & ~mine[b2]) | (mine[b2] & ~theirs[b1] & ~mine[b1])))
+
+
 def neighbours(scene, obj: str, point: np.ndarray, radius: float = 0.2) -> list[Geometry]:
     """Geometry of the other objects whose centres lie within ``radius`` (m) of ``point`` horizontally."""
     others = (object_geometry(scene, o) for o in scene.base.obj_body_id if o != obj)
@@ -212,15 +226,16 @@ def top_on_path(scene, start: np.ndarray, end: np.ndarray, half: np.ndarray, ski
 
 
 def overhang_escape(
-    scene, obj: str, parts: list[tuple[np.ndarray, np.ndarray]], bottom: float, top: float, rise: float
+    scene, obj: str, parts: list[tuple[np.ndarray, np.ndarray]], bottom: float, top: float, rise: float, climb=0.0
 ) -> np.ndarray:
     """(2,) the shortest horizontal shift that takes ``parts`` from under an overhang.
 
     ``parts``: world AABBs (centre (2,), half (2,)) spanning z ``bottom``..``top``; the overhang:
     what lies above them within ``rise`` (m). Zero when nothing overhangs them, or when no shift
     of up to 15 cm clears it; the shift's path must not run into what stands beside them at
-    their height (a drawer's walls). ``obj`` and the robot do not count. From per-geom world
-    AABBs, 5 mm margins.
+    their height (a drawer's walls): what stands lower than 1.5 cm over their bottom does not
+    count, nor, when they first rise by ``climb`` (m), what stays 5 mm under their raised bottom.
+    ``obj`` and the robot do not count. From per-geom world AABBs, 5 mm margins.
     """
     model, data = scene.model, scene.data
     parts = [(c, h + 0.005) for c, h in parts]
@@ -233,7 +248,7 @@ def overhang_escape(
             continue
         p = geom_points(model, data, k)
         lo, hi = p.min(0), p.max(0)
-        if hi[2] < bottom + 0.015 or lo[2] > top + rise:  # what it stands on, or out of reach above
+        if hi[2] < bottom + max(0.015, climb - 0.005) or lo[2] > top + rise:  # under them, or out of reach above
             continue
         (above if lo[2] > top else beside).append(((lo[:2] + hi[:2]) / 2, (hi[:2] - lo[:2]) / 2))
 

@@ -67,9 +67,12 @@ class Hand:
         d = left - right
         return float(np.arctan2(d[1], d[0]))
 
-    def move(self, target, yaw, gripper, primitive, j, tol=0.01, steps=80, rot=None, until=None, max_tilt=None):
+    def move(
+        self, target, yaw, gripper, primitive, j, tol=0.01, steps=80, rot=None, until=None, max_tilt=None, turn_tol=0.05
+    ):
         """Way-point move; ``yaw``: finger yaw to hold, or ``rot``: a full (3, 3) target site frame.
 
+        ``turn_tol`` (rad): the rotation error at which the move is done, with the position within ``tol``.
         ``max_tilt`` (rad, with ``yaw``): once the hand tilts more (after a drawer pull, or drifting
         on a long reach), it is turned back to pointing down for the rest of the move.
 
@@ -94,7 +97,7 @@ class Hand:
             stalled = len(trail) > STALL_STEPS and np.abs(trail[-1] - trail[-1 - STALL_STEPS]).max() < 0.002
             if stalled and np.linalg.norm(error) > 0.005:  # blocked; not a fine convergence, nor a hold
                 return
-            if np.linalg.norm(error) < tol and np.linalg.norm(turn) < 0.05:
+            if np.linalg.norm(error) < tol and np.linalg.norm(turn) < turn_tol:
                 return
             action = np.zeros(7, np.float32)
             action[:3] = np.clip(error * GAIN, -MAX_SPEED, MAX_SPEED)

@@ -17,6 +17,7 @@ from mugil_envs.expert.geometry import (
     overhang_escape,
     ray,
     robot_body,
+    supported,
     top_centimetre,
     top_on_path,
     yaw_across,
@@ -27,6 +28,7 @@ from mugil_envs.tasks.stages import Stage
 __all__ = ["SAFE_Z", "PickPlace"]
 
 SAFE_Z = 0.12  # transport clearance above the table's objects (m)
+ESCAPE_CLIMB = 0.03  # m: a held object rises this much before it shifts out from under an overhang
 
 
 class PickPlace:
@@ -53,14 +55,15 @@ class PickPlace:
 
     # --- pick --------------------------------------------------------------------------------
 
-    def pick(self, obj: str, j: int, by_handle: bool = False):
+    def pick(self, obj: str, j: int, by_handle: bool = False, again: bool = False):
         """Approach and grasp ``obj`` (stages ``j``, ``j + 1``), retrying a failed grasp.
 
         ``by_handle``: hold it by its handle (to slide it into a box open at the side).
+        ``again``: it slipped out of the grip as it rose; start with a retry's grasp.
         """
         hand = self.hand
         self.rest_shift[obj] = object_geometry(self.scene, obj).centre[:2] - origin(self.scene, obj)[:2]  # at rest
-        for attempt in range(self.max_retries + 1):
+        for attempt in range(int(again), self.max_retries + 1):
             grasp, yaw = self.handle_pose(obj) if by_handle else self.grasp_pose(obj, attempt)
             if attempt > 0:  # a retry: from just over the failed grasp, the fingers above the rim
                 above = max(hand.eef()[2], grasp[2] + 0.03)
@@ -86,10 +89,14 @@ class PickPlace:
             else:  # a retry centres the fingers closely and holds the point against them while closing
                 yield from hand.move(grasp, yaw, OPEN, "approach", j, tol=0.003, steps=60)
                 yield from hand.move(grasp, yaw, CLOSE, "grasp", j + 1, tol=0.0, steps=12)
-            if self.env.tracker.is_grasped(obj) or self.scene.is_pinched(obj):  # pads, or fingers below them
+            if self.holds(obj):
                 return
             yield from hand.hold(OPEN, 8, "grasp", j + 1)
             yield from hand.move(hand.eef() + [0, 0, 0.04], None, OPEN, "lift", j + 1, tol=0.01)
+
+    def holds(self, obj: str) -> bool:
+        """Whether the fingers hold ``obj``: by the pads, or by the fingers below them."""
+        return self.env.tracker.is_grasped(obj) or self.scene.is_pinched(obj)
 
     def grasp_pose(self, obj: str, attempt: int = 0) -> tuple[np.ndarray, float]:
         """(grip site point, finger yaw); a wide object's retries centre the fingers on its rim's wall."""
@@ -252,15 +259,21 @@ class PickPlace:
         on_path = top_on_path(scene, g.centre[:2], xy, g.half[:2], obj)
         lift = max(eef[2] + SAFE_Z, clear + below + 0.04, on_path + below + 0.02)
         parts = [(g.centre[:2], g.half[:2])] + [(c, h) for c, h, _ in gripper_boxes(eef, hand.fingers_yaw())]
-        shift = overhang_escape(scene, obj, parts, g.centre[2] - g.half[2], g.top, lift - eef[2])
-        if shift.any():  # out from under an overhang (an open drawer over the bowl) before rising
-            yield from hand.move(eef + [*shift, 0.01], None, CLOSE, "lift", j, tol=0.01, steps=30)
+        shift = overhang_escape(scene, obj, parts, g.centre[2] - g.half[2], g.top, lift - eef[2], climb=ESCAPE_CLIMB)
+        if shift.any():  # out from under an overhang (an open drawer over the bowl) before rising, over flat neighbours
+            yield from hand.move(eef + [0, 0, ESCAPE_CLIMB], None, CLOSE, "lift", j, tol=0.01, steps=15)
+            yield from hand.move(hand.eef() + [*shift, 0.0], None, CLOSE, "lift", j, tol=0.01, steps=30)
         rest, start = origin(self.scene, obj)[2], hand.eef()[2]
         up = np.array([*hand.eef()[:2], lift])
         yield from hand.move(up, None, CLOSE, "lift", j, tol=0.02, until=lambda: hand.eef()[2] > start + 0.03)
         if self.slipped(obj, rest, start):  # checked early too: a flat box often stays where it lay
             return False
-        yield from hand.move(up, None, CLOSE, "lift", j, tol=0.02)
+        yield from hand.move(up, None, CLOSE, "lift", j, tol=0.02, until=lambda: not self.holds(obj))
+        if not self.holds(obj):  # out of the fingers: still, while it falls (or stays, if the loss was brief)
+            yield from hand.hold(CLOSE, 3, "lift", j)
+            if self.slipped(obj, rest, start):
+                return False
+            yield from hand.move(up, None, CLOSE, "lift", j, tol=0.02)
         if self.slipped(obj, rest, start):
             return False
         for k in range(3):  # later passes correct for the object's swing, or turn, in the grip
@@ -269,7 +282,8 @@ class PickPlace:
             if k == 2 and np.linalg.norm(box - xy) < 0.01:
                 break
             yield from hand.move(np.array([*(xy - offset), lift]), None, CLOSE, "transport", j, tol=0.01, steps=120)
-        yield from hand.move(np.array([*(xy - offset), top + below + 0.015]), None, CLOSE, "release", j + 1, tol=0.01)
+        down = np.array([*(xy - offset), top + below + 0.015])
+        yield from hand.move(down, None, CLOSE, "release", j + 1, tol=0.01, until=lambda: supported(self.scene, obj))
         yield from hand.hold(OPEN, 10, "release", j + 1)
         up = max(hand.eef()[2] + 0.08, clear + 0.06)  # fingertips clear of the container's walls
         yield from hand.move(np.array([*hand.eef()[:2], up]), None, OPEN, "retreat", j + 1, tol=0.02, steps=30)
