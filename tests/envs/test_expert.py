@@ -144,6 +144,53 @@ def test_a_slipped_object_is_picked_again():
     plan = np.array([stage for _, stage in trail])
     back = int(np.flatnonzero(np.diff(plan) < 0)[0]) + 1
     assert trail[back] == ("approach", 0), "back to reaching the same object"
+    forced = next(t for t, (p, stage) in enumerate(trail) if p == "lift" and stage == 2)  # a full lift: 18 steps
+    assert back - forced <= 12, f"the slip is caught at once: {back - forced} steps of lifting after the fingers opened"
+
+
+def test_an_object_touching_only_the_robot_is_not_supported():
+    """``supported``: an object at rest is (the table), the same object lifted into the air is not."""
+    import mujoco
+
+    from mugil_envs.expert.geometry import supported
+
+    env = gym.make("MuGIL/LIBERO-Object", task_id=0, obs_mode="state")
+    try:
+        env.reset(seed=0, options={"init_state": 0})
+        scene = env.unwrapped.scene
+        obj = "alphabet_soup_1"
+        assert supported(scene, obj), "on the table"
+        model, data = scene.model, scene.data
+        joint = next(j for j in range(model.njnt) if model.jnt_bodyid[j] == scene.base.obj_body_id[obj])
+        data.qpos[model.jnt_qposadr[joint] + 2] += 0.3  # 30 cm up, in free air
+        mujoco.mj_forward(model, data)
+        assert not supported(scene, obj), "lifted clear of everything"
+    finally:
+        env.close()
+
+
+RECOVERED = {  # (suite, task, leaderboard episode): episodes that failed before a fix
+    # lifted straight up, the bowl met the open drawer and fell out; the way out from under it ran
+    # into the cream cheese, 1.8 cm tall, which the bowl now clears by rising first
+    "overhang_beside_a_flat_box": ("LIBERO-Goal", 3, 1),
+    # the bowl reached the drawer at the step limit: the drawer approach waited for its turn, and
+    # the release waited for the hand to stall
+    "in_time": ("LIBERO-Goal", 3, 9),
+}
+
+
+@pytest.mark.parametrize("case", list(RECOVERED))
+def test_recovered_episodes_succeed(case):
+    """With the leaderboard's seed for that episode (run seed 0), within the suite's step limit."""
+    from benchmarks.evaluate import episode_seed
+
+    suite, task_id, episode = RECOVERED[case]
+    env = gym.make(f"MuGIL/{suite}", task_id=task_id, obs_mode="state")
+    try:
+        *_, (_, _, _, _, last) = run_episode(env, init_state=episode, seed=episode_seed(0, suite, task_id, episode))
+    finally:
+        env.close()
+    assert last["is_success"], f"furthest stage {last['stage']}/{last['num_stages']}"
 
 
 def test_a_tilted_hand_grasps_pointing_down():
