@@ -68,9 +68,25 @@ class Hand:
         return float(np.arctan2(d[1], d[0]))
 
     def move(
-        self, target, yaw, gripper, primitive, j, tol=0.01, steps=80, rot=None, until=None, max_tilt=None, turn_tol=0.05
+        self,
+        target,
+        yaw,
+        gripper,
+        primitive,
+        j,
+        tol=0.01,
+        steps=80,
+        rot=None,
+        until=None,
+        max_tilt=None,
+        turn_tol=0.05,
+        finger_line=False,
     ):
         """Way-point move; ``yaw``: finger yaw to hold, or ``rot``: a full (3, 3) target site frame.
+
+        The fingers turn to ``yaw`` the shorter way (they are symmetric under a half turn). With
+        ``finger_line`` (``yaw`` only says where the finger line lies: a grasp), they turn the longer
+        way when the shorter one would take the wrist joint out of its range.
 
         ``turn_tol`` (rad): the rotation error at which the move is done, with the position within ``tol``.
         ``max_tilt`` (rad, with ``yaw``): once the hand tilts more (after a drawer pull, or drifting
@@ -93,6 +109,8 @@ class Hand:
                 turn = rotation_error(rot, self.frame())
             elif yaw is not None:
                 turn[2] = wrap(yaw - self.fingers_yaw())
+                if finger_line and not self.wrist_can_turn(turn[2]):
+                    turn[2] -= np.pi * np.sign(turn[2])
             trail.append(np.concatenate([error, turn]))
             stalled = len(trail) > STALL_STEPS and np.abs(trail[-1] - trail[-1 - STALL_STEPS]).max() < 0.002
             if stalled and np.linalg.norm(error) > 0.005:  # blocked; not a fine convergence, nor a hold
@@ -104,6 +122,21 @@ class Hand:
             action[3:6] = np.clip(2.0 * turn, -MAX_TURN, MAX_TURN)
             action[6] = gripper
             yield action, primitive, j
+
+    def wrist_can_turn(self, turn: float) -> bool:
+        """Whether turning the fingers' yaw by ``turn`` (rad) keeps the wrist 0.05 rad inside its range.
+
+        The wrist is the arm's last joint, which turns the hand about its pointing axis; with the
+        hand far from pointing down a yaw is not a wrist turn, and this says True.
+        """
+        scene = self.scene
+        model, data = scene.model, scene.data
+        joint = model.joint(scene.base.robots[0].robot_model.joints[-1]).id
+        along = float(data.xaxis[joint][2])  # the wrist axis's vertical part: yaw turned per joint turn
+        if abs(along) < 0.5:
+            return True
+        low, high = model.jnt_range[joint]
+        return bool(low + 0.05 <= data.qpos[model.jnt_qposadr[joint]] + turn / along <= high - 0.05)
 
     def hold(self, gripper, steps, primitive, j):
         """Keep still for ``steps`` steps with the gripper command ``gripper``."""

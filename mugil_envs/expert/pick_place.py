@@ -62,6 +62,7 @@ class PickPlace:
         ``again``: it slipped out of the grip as it rose; start with a retry's grasp.
         """
         hand = self.hand
+        line = {"finger_line": True}  # the grasp yaw is a finger line: either way round
         self.rest_shift[obj] = object_geometry(self.scene, obj).centre[:2] - origin(self.scene, obj)[:2]  # at rest
         for attempt in range(int(again), self.max_retries + 1):
             grasp, yaw = self.handle_pose(obj) if by_handle else self.grasp_pose(obj, attempt)
@@ -78,17 +79,19 @@ class PickPlace:
                 parts = [(c, h) for c, h, _ in gripper_boxes(grasp, yaw)]
                 side = overhang_escape(self.scene, obj, parts, low - 0.01, low + 0.03, above - low)
             beside = grasp[:2] + side
-            yield from hand.move(np.array([*beside, above]), yaw, OPEN, "approach", j, tol=0.02, max_tilt=TILT_OVER)
+            over = np.array([*beside, above])
+            yield from hand.move(over, yaw, OPEN, "approach", j, tol=0.02, max_tilt=TILT_OVER, **line)
             if np.any(side):  # under an overhang (an open drawer): down beside it, then in below it
                 for xy in (beside, grasp[:2]):
-                    yield from hand.move(np.array([*xy, low]), yaw, OPEN, "approach", j, tol=0.01, max_tilt=TILT_DOWN)
+                    down = np.array([*xy, low])
+                    yield from hand.move(down, yaw, OPEN, "approach", j, tol=0.01, max_tilt=TILT_DOWN, **line)
             grasp, yaw = self.handle_pose(obj) if by_handle else self.grasp_pose(obj, attempt)
             if attempt == 0:
-                yield from hand.move(grasp, yaw, OPEN, "approach", j, tol=0.008, steps=60, max_tilt=TILT_DOWN)
+                yield from hand.move(grasp, yaw, OPEN, "approach", j, tol=0.008, steps=60, max_tilt=TILT_DOWN, **line)
                 yield from hand.hold(CLOSE, 12, "grasp", j + 1)
             else:  # a retry centres the fingers closely and holds the point against them while closing
-                yield from hand.move(grasp, yaw, OPEN, "approach", j, tol=0.003, steps=60)
-                yield from hand.move(grasp, yaw, CLOSE, "grasp", j + 1, tol=0.0, steps=12)
+                yield from hand.move(grasp, yaw, OPEN, "approach", j, tol=0.003, steps=60, **line)
+                yield from hand.move(grasp, yaw, CLOSE, "grasp", j + 1, tol=0.0, steps=12, **line)
             if self.holds(obj):
                 return
             yield from hand.hold(OPEN, 8, "grasp", j + 1)
