@@ -10,6 +10,12 @@ import numpy as np
 
 from mugil_envs.expert.geometry import down_frame, rotation_error, unit, wrap
 
+
+def _wrap_full(angle: float) -> float:
+    """``angle`` (rad) folded into (-pi, pi]: a full turn's equivalent."""
+    return float(np.pi - (np.pi - angle) % (2 * np.pi))
+
+
 __all__ = [
     "CLOSE",
     "GAIN",
@@ -86,7 +92,7 @@ class Hand:
 
         The fingers turn to ``yaw`` the shorter way (they are symmetric under a half turn). With
         ``finger_line`` (``yaw`` only says where the finger line lies: a grasp), they turn the longer
-        way when the shorter one would take the wrist joint out of its range.
+        way when, at the move's start, the shorter one would take the wrist joint out of its range.
 
         ``turn_tol`` (rad): the rotation error at which the move is done, with the position within ``tol``.
         ``max_tilt`` (rad, with ``yaw``): once the hand tilts more (after a drawer pull, or drifting
@@ -97,6 +103,9 @@ class Hand:
         """
         self.gripper = gripper
         target = np.asarray(target, float)
+        around = None  # with finger_line, where the wrist cannot turn the shorter way: the yaw the longer way
+        if yaw is not None and finger_line and not self.wrist_can_turn(short := wrap(yaw - self.fingers_yaw())):
+            around = self.fingers_yaw() + short - np.pi * np.sign(short)  # decided once: no flip-flop
         trail = []  # (grip position, rotation error), to stop a move that is blocked
         for _ in range(steps):
             if until is not None and until():
@@ -108,9 +117,7 @@ class Hand:
             if rot is not None:
                 turn = rotation_error(rot, self.frame())
             elif yaw is not None:
-                turn[2] = wrap(yaw - self.fingers_yaw())
-                if finger_line and not self.wrist_can_turn(turn[2]):
-                    turn[2] -= np.pi * np.sign(turn[2])
+                turn[2] = wrap(yaw - self.fingers_yaw()) if around is None else _wrap_full(around - self.fingers_yaw())
             trail.append(np.concatenate([error, turn]))
             stalled = len(trail) > STALL_STEPS and np.abs(trail[-1] - trail[-1 - STALL_STEPS]).max() < 0.002
             if stalled and np.linalg.norm(error) > 0.005:  # blocked; not a fine convergence, nor a hold
@@ -124,10 +131,12 @@ class Hand:
             yield action, primitive, j
 
     def wrist_can_turn(self, turn: float) -> bool:
-        """Whether turning the fingers' yaw by ``turn`` (rad) keeps the wrist 0.05 rad inside its range.
+        """Whether the wrist can turn the fingers' yaw by ``turn`` (rad), as far as its range tells.
 
-        The wrist is the arm's last joint, which turns the hand about its pointing axis; with the
-        hand far from pointing down a yaw is not a wrist turn, and this says True.
+        The wrist is the arm's last joint, which turns the hand about its pointing axis. It cannot
+        when it stands within 0.1 rad of a limit and the turn would take it past that limit. The
+        other joints turn the hand too as it moves, so a wrist farther from its limits is not
+        judged. With the hand far from pointing down a yaw is not a wrist turn: True.
         """
         scene = self.scene
         model, data = scene.model, scene.data
@@ -136,7 +145,9 @@ class Hand:
         if abs(along) < 0.5:
             return True
         low, high = model.jnt_range[joint]
-        return bool(low + 0.05 <= data.qpos[model.jnt_qposadr[joint]] + turn / along <= high - 0.05)
+        q = float(data.qpos[model.jnt_qposadr[joint]])
+        end = q + turn / along
+        return not ((q > high - 0.1 and end > high) or (q < low + 0.1 and end < low))
 
     def hold(self, gripper, steps, primitive, j):
         """Keep still for ``steps`` steps with the gripper command ``gripper``."""
