@@ -176,6 +176,9 @@ RECOVERED = {  # (suite, task, leaderboard episode): episodes that failed before
     # the bowl reached the drawer at the step limit: the drawer approach waited for its turn, and
     # the release waited for the hand to stall
     "in_time": ("LIBERO-Goal", 3, 9),
+    # turning to the cream cheese's grasp the shorter way ran the wrist into its joint limit, and
+    # the hand stopped short of the box
+    "wrist_the_other_way": ("LIBERO-10", 7, 7),
 }
 
 
