@@ -26,6 +26,7 @@ __all__ = [
     "STALL_STEPS",
     "TILT_DOWN",
     "TILT_OVER",
+    "WRIST_SLACK",
     "Hand",
 ]
 
@@ -38,6 +39,7 @@ MAX_TURN = 0.5  # rotation action limit
 TILT_OVER, TILT_DOWN = 0.2, 0.1
 STALL_STEPS = 8  # steps without motion after which a move gives up (see ``Hand.move``)
 PRESS_TILT = 0.5  # rad: the hand's tilt when pressing a drawer shut
+WRIST_SLACK = 0.25  # rad: a finger-line turn the wrist cannot make that is smaller is left undone, not gone round
 
 
 class Hand:
@@ -104,7 +106,8 @@ class Hand:
         self.gripper = gripper
         target = np.asarray(target, float)
         around = None  # with finger_line, where the wrist cannot turn the shorter way: the yaw the longer way
-        if yaw is not None and finger_line and not self.wrist_can_turn(short := wrap(yaw - self.fingers_yaw())):
+        short = wrap(yaw - self.fingers_yaw()) if yaw is not None else 0.0
+        if finger_line and abs(short) > WRIST_SLACK and not self.wrist_can_turn(short):
             around = self.fingers_yaw() + short - np.pi * np.sign(short)  # decided once: no flip-flop
         trail = []  # (grip position, rotation error), to stop a move that is blocked
         for _ in range(steps):
