@@ -10,6 +10,12 @@ import numpy as np
 
 from mugil_envs.expert.geometry import down_frame, rotation_error, unit, wrap
 
+
+def _wrap_full(angle: float) -> float:
+    """``angle`` (rad) folded into (-pi, pi]: a full turn's equivalent."""
+    return float(np.pi - (np.pi - angle) % (2 * np.pi))
+
+
 __all__ = [
     "CLOSE",
     "GAIN",
@@ -20,6 +26,7 @@ __all__ = [
     "STALL_STEPS",
     "TILT_DOWN",
     "TILT_OVER",
+    "WRIST_SLACK",
     "Hand",
 ]
 
@@ -32,6 +39,7 @@ MAX_TURN = 0.5  # rotation action limit
 TILT_OVER, TILT_DOWN = 0.2, 0.1
 STALL_STEPS = 8  # steps without motion after which a move gives up (see ``Hand.move``)
 PRESS_TILT = 0.5  # rad: the hand's tilt when pressing a drawer shut
+WRIST_SLACK = 0.25  # rad: a finger-line turn the wrist cannot make that is smaller is left undone, not gone round
 
 
 class Hand:
@@ -67,9 +75,28 @@ class Hand:
         d = left - right
         return float(np.arctan2(d[1], d[0]))
 
-    def move(self, target, yaw, gripper, primitive, j, tol=0.01, steps=80, rot=None, until=None, max_tilt=None):
+    def move(
+        self,
+        target,
+        yaw,
+        gripper,
+        primitive,
+        j,
+        tol=0.01,
+        steps=80,
+        rot=None,
+        until=None,
+        max_tilt=None,
+        turn_tol=0.05,
+        finger_line=False,
+    ):
         """Way-point move; ``yaw``: finger yaw to hold, or ``rot``: a full (3, 3) target site frame.
 
+        The fingers turn to ``yaw`` the shorter way (they are symmetric under a half turn). With
+        ``finger_line`` (``yaw`` only says where the finger line lies: a grasp), they turn the longer
+        way when, at the move's start, the shorter one would take the wrist joint out of its range.
+
+        ``turn_tol`` (rad): the rotation error at which the move is done, with the position within ``tol``.
         ``max_tilt`` (rad, with ``yaw``): once the hand tilts more (after a drawer pull, or drifting
         on a long reach), it is turned back to pointing down for the rest of the move.
 
@@ -78,6 +105,10 @@ class Hand:
         """
         self.gripper = gripper
         target = np.asarray(target, float)
+        around = None  # with finger_line, where the wrist cannot turn the shorter way: the yaw the longer way
+        short = wrap(yaw - self.fingers_yaw()) if yaw is not None else 0.0
+        if finger_line and abs(short) > WRIST_SLACK and not self.wrist_can_turn(short):
+            around = self.fingers_yaw() + short - np.pi * np.sign(short)  # decided once: no flip-flop
         trail = []  # (grip position, rotation error), to stop a move that is blocked
         for _ in range(steps):
             if until is not None and until():
@@ -89,18 +120,37 @@ class Hand:
             if rot is not None:
                 turn = rotation_error(rot, self.frame())
             elif yaw is not None:
-                turn[2] = wrap(yaw - self.fingers_yaw())
+                turn[2] = wrap(yaw - self.fingers_yaw()) if around is None else _wrap_full(around - self.fingers_yaw())
             trail.append(np.concatenate([error, turn]))
             stalled = len(trail) > STALL_STEPS and np.abs(trail[-1] - trail[-1 - STALL_STEPS]).max() < 0.002
             if stalled and np.linalg.norm(error) > 0.005:  # blocked; not a fine convergence, nor a hold
                 return
-            if np.linalg.norm(error) < tol and np.linalg.norm(turn) < 0.05:
+            if np.linalg.norm(error) < tol and np.linalg.norm(turn) < turn_tol:
                 return
             action = np.zeros(7, np.float32)
             action[:3] = np.clip(error * GAIN, -MAX_SPEED, MAX_SPEED)
             action[3:6] = np.clip(2.0 * turn, -MAX_TURN, MAX_TURN)
             action[6] = gripper
             yield action, primitive, j
+
+    def wrist_can_turn(self, turn: float) -> bool:
+        """Whether the wrist can turn the fingers' yaw by ``turn`` (rad), as far as its range tells.
+
+        The wrist is the arm's last joint, which turns the hand about its pointing axis. It cannot
+        when it stands within 0.1 rad of a limit and the turn would take it past that limit. The
+        other joints turn the hand too as it moves, so a wrist farther from its limits is not
+        judged. With the hand far from pointing down a yaw is not a wrist turn: True.
+        """
+        scene = self.scene
+        model, data = scene.model, scene.data
+        joint = model.joint(scene.base.robots[0].robot_model.joints[-1]).id
+        along = float(data.xaxis[joint][2])  # the wrist axis's vertical part: yaw turned per joint turn
+        if abs(along) < 0.5:
+            return True
+        low, high = model.jnt_range[joint]
+        q = float(data.qpos[model.jnt_qposadr[joint]])
+        end = q + turn / along
+        return not ((q > high - 0.1 and end > high) or (q < low + 0.1 and end < low))
 
     def hold(self, gripper, steps, primitive, j):
         """Keep still for ``steps`` steps with the gripper command ``gripper``."""
