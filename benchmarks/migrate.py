@@ -14,7 +14,7 @@ is recorded by :func:`mugil_envs.files.portable_path`. For each file this tool
    in the given ``--references`` files (tables and docs that cite it).
 
 With ``--checkpoints DIR``, a learned agent's file that lacks the training cost gets it (``train_samples``,
-``train_seconds``: :func:`benchmarks.pipeline.checkpoint_config`) from the checkpoint under ``DIR`` whose
+``train_seconds``: :func:`benchmarks.pipeline.training_cost`) from the checkpoint under ``DIR`` whose
 digest the file records. Those keys are not part of the identity, so the run id stays.
 
 A file whose old identity cannot be rebuilt (written by a version of the runner whose settings
@@ -96,13 +96,13 @@ def add_training_cost(data: dict[str, Any], checkpoints: dict[str, Path]) -> boo
     """
     from agents.checkpoint import load_checkpoint
     from benchmarks.evaluate.spec import DERIVED_CONFIG_KEYS
-    from benchmarks.pipeline import checkpoint_config
+    from benchmarks.pipeline import training_cost
 
     config = data["config"]
     path = checkpoints.get(config.get("checkpoint_sha256", ""))
     if path is None or DERIVED_CONFIG_KEYS <= config.keys():
         return False
-    derived = {k: v for k, v in checkpoint_config(path, load_checkpoint(path)).items() if k in DERIVED_CONFIG_KEYS}
+    derived = training_cost(load_checkpoint(path))  # the digest is known: the file is not hashed again
     data["config"] = {**config, **derived}
     return bool(derived)
 

@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-__all__ = ["annotate_demos", "checkpoint_config", "expert_demos", "say", "train_or_reuse"]
+__all__ = ["annotate_demos", "checkpoint_config", "expert_demos", "say", "train_or_reuse", "training_cost"]
 
 
 def say(message: str) -> None:
@@ -80,17 +80,25 @@ def checkpoint_config(checkpoint: Path, payload: dict[str, Any]) -> dict[str, An
     the training loop's wall time (``train_seconds``, :func:`agents.train.training_seconds`); both follow from
     the checkpoint, so they are not part of a run's identity (:data:`benchmarks.evaluate.spec.DERIVED_CONFIG_KEYS`).
     """
-    from agents.train import training_seconds
     from mugil_envs.files import file_sha256
 
-    config = {
+    return {
         **payload["config"],
         "train_preset": payload["preset"],
         "checkpoint_sha256": file_sha256(checkpoint),
         "train_initial_states": payload.get("data", {}).get("initial_states", ["unrecorded"]),
+        **training_cost(payload),
     }
-    if payload.get("history"):
-        batch = int(payload["config"]["batch_size"])
-        config["train_samples"] = int(payload["step"]) * batch
-        config["train_seconds"] = round(training_seconds(payload["history"], batch), 1)
-    return config
+
+
+def training_cost(payload: dict[str, Any]) -> dict[str, Any]:
+    """``train_samples`` and ``train_seconds`` of a loaded checkpoint, or ``{}`` when it holds no training history."""
+    from agents.train import training_seconds
+
+    if not payload.get("history"):
+        return {}
+    batch = int(payload["config"]["batch_size"])
+    return {
+        "train_samples": int(payload["step"]) * batch,
+        "train_seconds": round(training_seconds(payload["history"], batch), 1),
+    }
