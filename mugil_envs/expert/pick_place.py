@@ -55,16 +55,17 @@ class PickPlace:
 
     # --- pick --------------------------------------------------------------------------------
 
-    def pick(self, obj: str, j: int, by_handle: bool = False, again: bool = False):
+    def pick(self, obj: str, j: int, by_handle: bool = False):
         """Approach and grasp ``obj`` (stages ``j``, ``j + 1``), retrying a failed grasp.
 
         ``by_handle``: hold it by its handle (to slide it into a box open at the side).
-        ``again``: it slipped out of the grip as it rose; start with a retry's grasp.
+        An object that slipped out of the grip as it rose is picked the same way again: a retry's wall-centred
+        grasp as the first try carried a plate held at its rim tilted (LIBERO-Goal-lan task 5: 2 of 10, against 7).
         """
         hand = self.hand
         line = {"finger_line": True}  # the grasp yaw is a finger line: either way round
         self.rest_shift[obj] = object_geometry(self.scene, obj).centre[:2] - origin(self.scene, obj)[:2]  # at rest
-        for attempt in range(int(again), self.max_retries + 1):
+        for attempt in range(self.max_retries + 1):
             grasp, yaw = self.handle_pose(obj) if by_handle else self.grasp_pose(obj, attempt)
             if attempt > 0:  # a retry: from just over the failed grasp, the fingers above the rim
                 above = max(hand.eef()[2], grasp[2] + 0.03)

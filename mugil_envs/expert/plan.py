@@ -65,8 +65,7 @@ class ScriptedExpert:
                 place = stages[j + 3] if j + 3 < len(stages) else None
                 into_side = place is not None and place.kind == "place_in"
                 side = side_opening(self.env.scene, place.target) if into_side else None
-                again = s.obj in repicks
-                yield from self.pick_place.pick(s.obj, j, by_handle=side is not None, again=again)
+                yield from self.pick_place.pick(s.obj, j, by_handle=side is not None)
                 j += 2  # reach + grasp
             elif s.kind == "carry":
                 place = stages[j + 1]

@@ -179,6 +179,9 @@ RECOVERED = {  # (suite, task, leaderboard episode): episodes that failed before
     # turning to the cream cheese's grasp the shorter way ran the wrist into its joint limit, and
     # the hand stopped short of the box
     "wrist_the_other_way": ("LIBERO-10", 7, 7),
+    # a plate held at its rim slipped as it rose; picked again with a retry's wall-centred grasp, it
+    # was carried tilted; picked again the way it was first, it is carried level
+    "repick_the_same_way": ("LIBERO-Goal-lan", 5, 1),
 }
 
 
