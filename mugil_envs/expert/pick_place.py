@@ -280,12 +280,22 @@ class PickPlace:
             yield from hand.move(up, None, CLOSE, "lift", j, tol=0.02)
         if self.slipped(obj, rest, start):
             return False
+
+        def dropped() -> bool:  # neither held nor riding up with the hand
+            return not self.holds(obj) and self.slipped(obj, rest, start)
+
         for k in range(3):  # later passes correct for the object's swing, or turn, in the grip
             box = object_geometry(self.scene, obj).centre[:2]
             offset = box - hand.eef()[:2]  # the object's box centre, not the hand, over xy
             if k == 2 and np.linalg.norm(box - xy) < 0.01:
                 break
-            yield from hand.move(np.array([*(xy - offset), lift]), None, CLOSE, "transport", j, tol=0.01, steps=120)
+            yield from hand.move(
+                np.array([*(xy - offset), lift]), None, CLOSE, "transport", j, tol=0.01, steps=120, until=dropped
+            )
+            if dropped():  # out of the fingers on the way (a plate pinched at its rim): still, then picked again
+                yield from hand.hold(CLOSE, 3, "transport", j)
+                if dropped():
+                    return False
         down = np.array([*(xy - offset), top + below + 0.015])
         yield from hand.move(down, None, CLOSE, "release", j + 1, tol=0.01, until=lambda: supported(self.scene, obj))
         yield from hand.hold(OPEN, 10, "release", j + 1)

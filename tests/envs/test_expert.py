@@ -182,6 +182,9 @@ RECOVERED = {  # (suite, task, leaderboard episode): episodes that failed before
     # a plate held at its rim slipped as it rose; picked again with a retry's wall-centred grasp, it
     # was carried tilted; picked again the way it was first, it is carried level
     "repick_the_same_way": ("LIBERO-Goal-lan", 5, 1),
+    # the plate fell out of the fingers early in the carry, and the hand went on "correcting" the carry
+    # for where the fallen plate lay, off the table; the drop is now caught and the plate picked again
+    "dropped_in_the_carry": ("LIBERO-Goal-lan", 5, 0),
 }
 
 
