@@ -4,7 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from mugil_envs.expert.geometry import body_geometry, down_frame, geom_points, object_geometry, open_end, yaw_across
+from mugil_envs.expert.geometry import (
+    GRIPPER_REACH,
+    body_geometry,
+    down_frame,
+    geom_points,
+    object_geometry,
+    open_end,
+    top_on_path,
+    yaw_across,
+)
 from mugil_envs.expert.motion import CLOSE, OPEN, Hand
 from mugil_envs.tasks.stages import Stage
 
@@ -110,6 +119,12 @@ class Articulated:
         grip = np.array([*data.xanchor[joint][:2], top - 0.02])
         sign = 1.0 if s.kind == "turn_on" else -1.0
         sign *= np.sign(data.xaxis[joint][2])  # the hand turns about +z
+        over = top_on_path(self.scene, hand.eef()[:2], grip[:2], np.full(2, GRIPPER_REACH), skip="")
+        if over + 0.03 > grip[2] + 0.08:  # across over what stands on the way (a pot on the stove), then down
+            high = max(over + 0.03, hand.eef()[2])
+            if high > hand.eef()[2] + 0.01:
+                yield from hand.move(np.array([*hand.eef()[:2], high]), None, OPEN, "approach", j, tol=0.02)
+            yield from hand.move(np.array([*grip[:2], high]), yaw, OPEN, "approach", j, tol=0.02)
         yield from hand.move(grip + [0, 0, 0.08], yaw, OPEN, "approach", j, tol=0.02)
         yield from hand.move(grip, yaw, OPEN, "approach", j, tol=0.006, steps=50)
         yield from hand.hold(CLOSE, 12, "grasp", j)

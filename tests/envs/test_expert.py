@@ -185,6 +185,9 @@ RECOVERED = {  # (suite, task, leaderboard episode): episodes that failed before
     # the plate fell out of the fingers early in the carry, and the hand went on "correcting" the carry
     # for where the fallen plate lay, off the table; the drop is now caught and the plate picked again
     "dropped_in_the_carry": ("LIBERO-Goal-lan", 5, 0),
+    # the moka pot placed on the stove first, the hand's way down to the knob swept it off the stove;
+    # it now goes across over the pot, then down
+    "over_the_pot_to_the_knob": ("LIBERO-10-lan", 2, 0),
 }
 
 
