@@ -36,6 +36,7 @@ __all__ = [
     "top_on_path",
     "unit",
     "wrap",
+    "wrap_turn",
     "yaw_across",
 ]
 
@@ -149,6 +150,11 @@ def open_end(model, joint: int) -> float:
 def wrap(angle: float) -> float:
     """``angle`` folded into (-pi/2, pi/2]: the fingers are symmetric under a half turn."""
     return float((angle + np.pi / 2) % np.pi - np.pi / 2)
+
+
+def wrap_turn(angle: float) -> float:
+    """``angle`` folded into (-pi, pi]: the same turn, at most half a turn either way."""
+    return float(np.pi - (np.pi - angle) % (2 * np.pi))
 
 
 # --- scene queries --------------------------------------------------------------------------

@@ -8,13 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mugil_envs.expert.geometry import down_frame, rotation_error, unit, wrap
-
-
-def _wrap_full(angle: float) -> float:
-    """``angle`` (rad) folded into (-pi, pi]: a full turn's equivalent."""
-    return float(np.pi - (np.pi - angle) % (2 * np.pi))
-
+from mugil_envs.expert.geometry import down_frame, rotation_error, unit, wrap, wrap_turn
 
 __all__ = [
     "CLOSE",
@@ -120,7 +114,7 @@ class Hand:
             if rot is not None:
                 turn = rotation_error(rot, self.frame())
             elif yaw is not None:
-                turn[2] = wrap(yaw - self.fingers_yaw()) if around is None else _wrap_full(around - self.fingers_yaw())
+                turn[2] = wrap(yaw - self.fingers_yaw()) if around is None else wrap_turn(around - self.fingers_yaw())
             trail.append(np.concatenate([error, turn]))
             stalled = len(trail) > STALL_STEPS and np.abs(trail[-1] - trail[-1 - STALL_STEPS]).max() < 0.002
             if stalled and np.linalg.norm(error) > 0.005:  # blocked; not a fine convergence, nor a hold

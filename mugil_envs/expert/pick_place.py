@@ -20,6 +20,7 @@ from mugil_envs.expert.geometry import (
     supported,
     top_centimetre,
     top_on_path,
+    wrap_turn,
     yaw_across,
 )
 from mugil_envs.expert.motion import CLOSE, OPEN, TILT_DOWN, TILT_OVER, Hand
@@ -329,7 +330,7 @@ class PickPlace:
         yield from hand.move(np.array([*hand.eef()[:2], lift]), None, CLOSE, "lift", j, tol=0.02)
         reach = origin(self.scene, place.obj) - hand.eef()
         turn = np.arctan2(-out[1], -out[0]) - np.arctan2(reach[1], reach[0])  # the object ahead of the hand
-        turn = (turn + np.pi) % (2 * np.pi) - np.pi
+        turn = wrap_turn(turn)
         chunks = int(np.ceil(abs(turn) / 1.2))  # under a quarter turn each: the move folds yaw errors by half turns
         for _ in range(chunks):
             yaw = hand.fingers_yaw() + turn / chunks
