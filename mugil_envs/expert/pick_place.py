@@ -20,6 +20,7 @@ from mugil_envs.expert.geometry import (
     supported,
     top_centimetre,
     top_on_path,
+    wrap_turn,
     yaw_across,
 )
 from mugil_envs.expert.motion import CLOSE, OPEN, TILT_DOWN, TILT_OVER, Hand
@@ -55,16 +56,17 @@ class PickPlace:
 
     # --- pick --------------------------------------------------------------------------------
 
-    def pick(self, obj: str, j: int, by_handle: bool = False, again: bool = False):
+    def pick(self, obj: str, j: int, by_handle: bool = False):
         """Approach and grasp ``obj`` (stages ``j``, ``j + 1``), retrying a failed grasp.
 
         ``by_handle``: hold it by its handle (to slide it into a box open at the side).
-        ``again``: it slipped out of the grip as it rose; start with a retry's grasp.
+        An object that slipped out of the grip as it rose is picked the same way again: a retry's wall-centred
+        grasp as the first try carried a plate held at its rim tilted (LIBERO-Goal-lan task 5: 2 of 10, against 7).
         """
         hand = self.hand
         line = {"finger_line": True}  # the grasp yaw is a finger line: either way round
         self.rest_shift[obj] = object_geometry(self.scene, obj).centre[:2] - origin(self.scene, obj)[:2]  # at rest
-        for attempt in range(int(again), self.max_retries + 1):
+        for attempt in range(self.max_retries + 1):
             grasp, yaw = self.handle_pose(obj) if by_handle else self.grasp_pose(obj, attempt)
             if attempt > 0:  # a retry: from just over the failed grasp, the fingers above the rim
                 above = max(hand.eef()[2], grasp[2] + 0.03)
@@ -279,12 +281,22 @@ class PickPlace:
             yield from hand.move(up, None, CLOSE, "lift", j, tol=0.02)
         if self.slipped(obj, rest, start):
             return False
+
+        def dropped() -> bool:  # neither held nor riding up with the hand
+            return not self.holds(obj) and self.slipped(obj, rest, start)
+
         for k in range(3):  # later passes correct for the object's swing, or turn, in the grip
             box = object_geometry(self.scene, obj).centre[:2]
             offset = box - hand.eef()[:2]  # the object's box centre, not the hand, over xy
             if k == 2 and np.linalg.norm(box - xy) < 0.01:
                 break
-            yield from hand.move(np.array([*(xy - offset), lift]), None, CLOSE, "transport", j, tol=0.01, steps=120)
+            yield from hand.move(
+                np.array([*(xy - offset), lift]), None, CLOSE, "transport", j, tol=0.01, steps=120, until=dropped
+            )
+            if dropped():  # out of the fingers on the way (a plate pinched at its rim): still, then picked again
+                yield from hand.hold(CLOSE, 3, "transport", j)
+                if dropped():
+                    return False
         down = np.array([*(xy - offset), top + below + 0.015])
         yield from hand.move(down, None, CLOSE, "release", j + 1, tol=0.01, until=lambda: supported(self.scene, obj))
         yield from hand.hold(OPEN, 10, "release", j + 1)
@@ -318,7 +330,7 @@ class PickPlace:
         yield from hand.move(np.array([*hand.eef()[:2], lift]), None, CLOSE, "lift", j, tol=0.02)
         reach = origin(self.scene, place.obj) - hand.eef()
         turn = np.arctan2(-out[1], -out[0]) - np.arctan2(reach[1], reach[0])  # the object ahead of the hand
-        turn = (turn + np.pi) % (2 * np.pi) - np.pi
+        turn = wrap_turn(turn)
         chunks = int(np.ceil(abs(turn) / 1.2))  # under a quarter turn each: the move folds yaw errors by half turns
         for _ in range(chunks):
             yaw = hand.fingers_yaw() + turn / chunks

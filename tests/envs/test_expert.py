@@ -179,6 +179,15 @@ RECOVERED = {  # (suite, task, leaderboard episode): episodes that failed before
     # turning to the cream cheese's grasp the shorter way ran the wrist into its joint limit, and
     # the hand stopped short of the box
     "wrist_the_other_way": ("LIBERO-10", 7, 7),
+    # a plate held at its rim slipped as it rose; picked again with a retry's wall-centred grasp, it
+    # was carried tilted; picked again the way it was first, it is carried level
+    "repick_the_same_way": ("LIBERO-Goal-lan", 5, 1),
+    # the plate fell out of the fingers early in the carry, and the hand went on "correcting" the carry
+    # for where the fallen plate lay, off the table; the drop is now caught and the plate picked again
+    "dropped_in_the_carry": ("LIBERO-Goal-lan", 5, 0),
+    # the moka pot placed on the stove first, the hand's way down to the knob swept it off the stove;
+    # it now goes across over the pot, then down
+    "over_the_pot_to_the_knob": ("LIBERO-10-lan", 2, 0),
 }
 
 
