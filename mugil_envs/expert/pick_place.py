@@ -254,7 +254,7 @@ class PickPlace:
     # --- place -------------------------------------------------------------------------------
 
     def place(self, place: Stage, j: int):
-        """Lift, carry and release ``place.obj`` over its target; returns False (before carrying) if it slipped out."""
+        """Lift, carry and release ``place.obj`` over its target; returns False if it slipped out (rising, carried)."""
         hand, scene = self.hand, self.scene
         obj, target = place.obj, place.target
         eef, g = hand.eef(), object_geometry(scene, obj)

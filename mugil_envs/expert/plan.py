@@ -73,7 +73,7 @@ class ScriptedExpert:
                 held = yield from (
                     self.pick_place.place(place, j) if side is None else self.pick_place.slide_in(place, j, side)
                 )
-                if held is False and repicks.count(s.obj) < self.max_retries:  # it slipped out as it rose
+                if held is False and repicks.count(s.obj) < self.max_retries:  # it slipped out: rising, or carried
                     repicks.append(s.obj)
                     j -= 2  # reach + grasp again
                     continue
