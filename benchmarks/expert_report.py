@@ -2,8 +2,9 @@
 
 ``python -m benchmarks.expert_report [--results leaderboard/results] [--write]`` pools the episodes of the
 ``scripted`` rows with exact physics and prints, per suite: the episodes; those set apart, because the
-task's premise failed after settling (the episode's ``premise_ok``) or the task is out of reach as shipped
-(:data:`OUT_OF_REACH`, each with its measured reason); the success rate on the rest, with its 95% Wilson
+task's premise failed after settling (the episode's ``premise_ok``), MuJoCo reset the simulation as
+unstable (``sim_stable``), or the task is out of reach as shipped (:data:`OUT_OF_REACH`, each with its
+measured reason); the success rate on the rest, with its 95% Wilson
 interval; the target and whether it is met; then each task's counted failures and the stage where they
 stop. ``--write`` saves ``benchmarks/perf/results/expert.md``.
 
@@ -64,9 +65,14 @@ def expert_episodes(results_dir: str) -> tuple[list[EpisodeRecord], dict[str, li
 
 
 def _set_apart(e: EpisodeRecord) -> str:
-    """Why ``e`` does not count against the expert: ``"premise"``, ``"reach"`` (:data:`OUT_OF_REACH`), or ``""``."""
+    """Why ``e`` does not count against the expert: ``"premise"``, ``"unstable"``, ``"reach"``, or ``""``.
+
+    ``"reach"``: its task is in :data:`OUT_OF_REACH`.
+    """
     if e.premise_ok is False:
         return "premise"
+    if e.sim_stable is False:
+        return "unstable"
     return "reach" if (e.suite, e.task_id) in OUT_OF_REACH else ""
 
 
@@ -87,6 +93,8 @@ def report(episodes: Sequence[EpisodeRecord], sources: dict[str, list[str]] | No
         eps = by_suite[suite]
         why = [_set_apart(e) for e in eps]
         premise, reach = why.count("premise"), why.count("reach")
+        recorded = any(e.sim_stable is not None for e in eps)  # files from before the field cannot say
+        unstable = why.count("unstable") if recorded else "—"
         rate = Rate.of([e for e, w in zip(eps, why, strict=True) if not w])
         if suite in EVAL_SUITES:
             per_task = defaultdict(list)
@@ -102,8 +110,9 @@ def report(episodes: Sequence[EpisodeRecord], sources: dict[str, list[str]] | No
         else:
             target, met = "—", "—"
         runs = ", ".join(f"[{r}](../../../leaderboard/results/{r}.json)" for r in (sources or {}).get(suite, []))
-        lines.append([suite, len(eps), premise, reach, rate.cell(), target, met, *([runs] if sources else [])])
-    header = ["suite", "episodes", "premise failed", "out of reach", "success on the rest", "target", "met"]
+        cells = [suite, len(eps), premise, unstable, reach, rate.cell(), target, met]
+        lines.append(cells + ([runs] if sources else []))
+    header = ["suite", "episodes", "premise failed", "unstable", "out of reach", "success on the rest", "target", "met"]
     out = [markdown_table(header + (["run"] if sources else []), lines)]
     if len(base_rates) == len(EVAL_SUITES):
         pooled = Rate(sum(r.successes for r in base_rates), sum(r.n for r in base_rates))
@@ -120,9 +129,9 @@ def report(episodes: Sequence[EpisodeRecord], sources: dict[str, list[str]] | No
 def failures(episodes: Sequence[EpisodeRecord]) -> str:
     """Markdown, one row per task with counted failures: how many, and where the tracker's stages stop.
 
-    Counted: neither set apart for a failed premise nor out of reach. An episode stops at the first
-    stage it did not complete in order (``furthest_stage``), named ``kind object`` from the task's plan;
-    ``done`` when every stage was reached once but the goal did not hold at the end.
+    Counted: not set apart for a failed premise, an unstable simulation or a task out of reach. An episode
+    stops at the first stage it did not complete in order (``furthest_stage``), named ``kind object`` from
+    the task's plan; ``done`` when every stage was reached once but the goal did not hold at the end.
     """
     from mugil_envs.tasks.stages import plan_for
     from mugil_envs.tasks.suites import get_task

@@ -105,6 +105,8 @@ class EpisodeRecord:
         wall_s: wall-clock seconds for the episode (reset included).
         batched: its actions came from policy calls over several episodes' observations
             (:mod:`benchmarks.evaluate.batched`); ``False`` in files written before the field existed.
+        sim_stable: the env's ``info["sim_stable"]`` at the end: ``False`` when MuJoCo reset an unstable
+            simulation during the episode; ``None`` when the env has no such key or the file predates it.
     """
 
     suite: str
@@ -123,6 +125,7 @@ class EpisodeRecord:
     host: str
     wall_s: float
     batched: bool = False
+    sim_stable: bool | None = None
 
     @property
     def key(self) -> tuple[str, int, int]:
@@ -148,8 +151,9 @@ class EpisodeRecord:
         _expect(data, "success", bool, where)
         _expect(data, "batched", bool, where)
         _expect(data, "wall_s", (int, float), where)
-        if data["premise_ok"] is not None:
-            _expect(data, "premise_ok", bool, where)
+        for name in ("premise_ok", "sim_stable"):
+            if data[name] is not None:
+                _expect(data, name, bool, where)
         n = data["num_stages"]
         flags, first = data["stages_reached"], data["stage_first_step"]
         if not (isinstance(flags, list) and len(flags) == n and all(isinstance(f, bool) for f in flags)):

@@ -69,7 +69,10 @@ class LiberoEnv(gym.Env):
     "non_semantic"}`` for the current stage), and ``language`` = ``instruction[language_mode]``.
     ``reset`` adds ``premise_ok``: whether the task's BDDL ``:init`` atoms hold after settling
     (:mod:`mugil_envs.tasks.premises`; ``False`` flags a scene the physics broke, e.g. an object that
-    slid off its support).
+    slid off its support). ``sim_stable``, in every info, is ``False`` from the step at which MuJoCo
+    found the simulation unstable (a NaN or huge position, velocity or acceleration, settling
+    included) and reset its state: every body then stands at the model's origin pose, and the
+    episode says nothing about the policy.
 
     ## Arguments
     suite: ``"LIBERO-Goal" | "LIBERO-Object" | "LIBERO-Spatial" | "LIBERO-10" | "LIBERO-90"``.
@@ -157,6 +160,7 @@ class LiberoEnv(gym.Env):
         self._task_id: int | None = None
         self._init_state: int | str | None = None
         self._placement_state: np.ndarray | None = None
+        self._unstable_before = 0  # the scene's instability resets when the episode began
         self._success = False
 
     @property
@@ -213,6 +217,7 @@ class LiberoEnv(gym.Env):
         scene = self._scene_for(task)
         scene.reset(None if init_state == SAMPLED else init_state, placement_seed)
         self._placement_state = scene.flat_state()
+        self._unstable_before = scene.instability_resets()
         for _ in range(self.settle_steps):
             scene.step(np.asarray(C.OPEN_GRIPPER_NOOP))
         self._task_id, self._init_state = task.index, init_state
@@ -298,6 +303,7 @@ class LiberoEnv(gym.Env):
             "init_state": self._init_state,
             "language": stages["instruction"][self.language_mode],
             "is_success": self._success,
+            "sim_stable": self._scene.instability_resets() <= self._unstable_before,
             **stages,
         }
 

@@ -40,7 +40,16 @@ from benchmarks.results import EpisodeRecord
 
 __all__ = ["can_batch", "run_batched"]
 
-_INFO_KEYS = ("is_success", "stages_reached", "instruction", "task_name", "num_stages", "stage", "premise_ok")
+_INFO_KEYS = (
+    "is_success",
+    "stages_reached",
+    "instruction",
+    "task_name",
+    "num_stages",
+    "stage",
+    "premise_ok",
+    "sim_stable",
+)
 
 
 def can_batch(agent: Any, spec: EvalSpec, recorder: Any = None) -> bool:

@@ -209,6 +209,7 @@ class EpisodeTally:
             host=socket.gethostname(),
             wall_s=round(wall_s, 3),
             batched=self.batched,
+            sim_stable=None if info.get("sim_stable") is None else bool(info["sim_stable"]),
         )
 
 

@@ -29,7 +29,8 @@ def record_episode(env, seed: int, init_state: int | str = SAMPLED) -> dict | No
     drawn from ``seed``) or a fixed init state's index. Camera frames are recorded for the env's
     cameras (none in ``obs_mode="state"``). Returns the demo's arrays and attributes
     (observations recorded *before* each action), or ``None`` when the expert fails within the
-    time limit or when the scene fails the task's premises after settling.
+    time limit, when the scene fails the task's premises after settling, or when MuJoCo reset an
+    unstable simulation during it (``info["sim_stable"]``).
     """
     obs, info = env.reset(seed=seed, options={"init_state": init_state})
     if not info["premise_ok"]:  # the scene broke the task's BDDL :init (an object slid or fell while settling)
@@ -58,7 +59,7 @@ def record_episode(env, seed: int, init_state: int | str = SAMPLED) -> dict | No
         rows["primitive"].append(PRIMITIVES.index(primitive))
         obs, _, terminated, truncated, info = env.step(action)
         if terminated or truncated:
-            success = bool(info["is_success"])
+            success = bool(info["is_success"]) and info["sim_stable"]
             break
     if not success:
         return None

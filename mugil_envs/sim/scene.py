@@ -35,12 +35,17 @@ mjv_arrays.guard_robosuite()  # LIBERO's own env, built in this process, draws t
 
 __all__ = [
     "ROBOT_INIT_NOISE",
+    "UNSTABLE_WARNINGS",
     "LiberoScene",
     "descends",
     "is_collision_geom",
     "textureless_compile",
     "without_textures",
 ]
+
+UNSTABLE_WARNINGS = tuple(getattr(mujoco.mjtWarning, f"mjWARN_BAD{x}") for x in ("QPOS", "QVEL", "QACC"))
+"""MuJoCo's warnings for a NaN, Inf or huge position, velocity or acceleration. With each it resets the
+simulation's state to the model's (every body at its origin pose) and goes on stepping."""
 
 ROBOT_INIT_NOISE = 0.02
 """robosuite's ``initialization_noise="default"``: s.d. (rad) of the Gaussian noise on the arm's initial joint
@@ -263,6 +268,14 @@ class LiberoScene:
             return
         self._success = self._exact.step(action)
         self._obs = self._exact.observations()
+
+    def instability_resets(self) -> int:
+        """How often MuJoCo found the simulation unstable and reset its state (:data:`UNSTABLE_WARNINGS`).
+
+        Counted since the data was last reset (a soft reset clears it, a hard one builds new data).
+        """
+        warnings = self.data.warning
+        return int(sum(warnings[w].number for w in UNSTABLE_WARNINGS))
 
     def is_success(self) -> bool:
         """Whether the task's BDDL goal holds in the current state."""

@@ -185,6 +185,18 @@ def test_scripted_agent_solves_object_task0_in_two_workers(tmp_path):
 
 
 @pytest.mark.sim
+def test_an_episode_whose_simulation_mujoco_resets_as_unstable_is_recorded_so(tmp_path):
+    """LIBERO-PRO's LIBERO-10-task 5 at init state 0 goes unstable at its first step; init state 1 does not.
+
+    MuJoCo finds a NaN acceleration and resets the state, so every body stands at the model's origin.
+    """
+    result = evaluate(_spec(suites=("LIBERO-10-task",), task_ids=(5,), rollouts=2, max_steps=3), tmp_path, workers=0)
+    assert [(e.init_state, e.sim_stable) for e in result.episodes] == [(0, False), (1, True)]
+    assert load_result(next(tmp_path.glob("*.json"))).episodes[0].sim_stable is False  # written and read back
+    assert all(e.sim_stable is None for e in load_result(FIXTURE).episodes)  # a file from before the field
+
+
+@pytest.mark.sim
 def test_random_agent_with_fast_frames_in_two_workers(tmp_path):
     env = {"obs_mode": "rgb", "camera_size": 32, "render_quality": "fast"}
     result = evaluate(_spec(env_kwargs=env, max_steps=15), tmp_path, workers=2)
