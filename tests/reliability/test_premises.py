@@ -65,6 +65,14 @@ def test_cli_table_and_the_evaluator_flag_the_same_broken_init_state(capsys):
     assert [e.premise_ok for e in result.episodes] == [True, True, False]
 
 
+def test_the_cli_lists_a_scene_whose_simulation_goes_unstable_after_settling(capsys):
+    """LIBERO-10 task 5 at init state 18: MuJoCo finds a NaN acceleration at the first no-op and resets the state."""
+    premises.main(["--suite", "LIBERO-10", "--tasks", "5", "--init-states", "19"])
+    table = capsys.readouterr().out
+    assert f"**1 of 19 go unstable within {premises.PROBE_STEPS} open-gripper no-op steps after settling**" in table
+    assert "LIBERO-10 task 5 init state 18." in table and "| LIBERO-10 | 5 | 0/19 | 1/19 |" in table
+
+
 def test_bad_cli_arguments_are_clear_errors():
     with pytest.raises(ValueError, match=r"task_id must be an int in \[0, 10\) for LIBERO-Spatial, got 12"):
         premises.main(["--suite", "LIBERO-Spatial", "--tasks", "12"])
