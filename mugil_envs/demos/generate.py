@@ -92,7 +92,8 @@ def generate_task(
             env = env or gym.make(f"MuGIL/{task.suite}", task_id=task.index, **env_kwargs)
             demo = record_episode(env, demo_seed(task, attempt))
             if demo is None:
-                write_text_atomic(failed, "no demo: the scene failed its premises, or the expert ran out of time\n")
+                why = "the scene failed its premises, went unstable, or the expert ran out of time"
+                write_text_atomic(failed, f"no demo: {why}\n")
                 continue
             import h5py
 
