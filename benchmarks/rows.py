@@ -19,11 +19,26 @@ from benchmarks.results import EpisodeRecord, RunResult
 from mugil_envs.tasks.stages import count_stage_reaches
 from mugil_envs.tasks.suites import EVAL_SUITES, SUITE_MAX_STEPS
 
-__all__ = ["PER_RUN_KEYS", "Rate", "Row", "ablation_value", "ratios", "rows_from", "stagewise", "wilson_interval"]
+__all__ = [
+    "PER_RUN_KEYS",
+    "PER_SUITE_ARM_KEYS",
+    "Rate",
+    "Row",
+    "ablation_value",
+    "ratios",
+    "rows_from",
+    "stagewise",
+    "wilson_interval",
+]
 
 PER_RUN_KEYS = frozenset({"seed", "checkpoint_sha256", "data_digest", "train_samples", "train_seconds"})
 """Config keys that differ between the runs one method pools (its training seeds, their checkpoints,
 each suite's training data, what each training cost): not part of a row's identity."""
+PER_SUITE_ARM_KEYS = frozenset({"steps_per_epoch"})
+"""Config keys a study arm (a run whose config names its ``arm``) resolves from each suite's data: an
+arm's epoch can be one pass over the suite's demo frames, so its steps differ by suite while its name
+fixes its budget. Not part of such a row's identity; the row shows the value its runs share, or 0 (an
+epoch is one pass) where they differ."""
 Z95 = 1.959963984540054
 """Two-sided 95% normal quantile."""
 
@@ -197,9 +212,15 @@ def _protocol_label(protocol: dict[str, Any]) -> str:
     return f"{steps}, settle {protocol['settle_steps']}"
 
 
+def _per_run(config: dict) -> frozenset[str]:
+    """The keys of ``config`` that are not part of its row's identity."""
+    return PER_RUN_KEYS | (PER_SUITE_ARM_KEYS if "arm" in config else frozenset())
+
+
 def rows_from(results: Iterable[RunResult]) -> list[Row]:
     """Group runs into measured rows (pooling their episodes), sorted by label and preset."""
     rows: dict[str, Row] = {}
+    per_suite: dict[str, dict[str, set]] = {}  # per row key, the values each PER_SUITE_ARM_KEYS key took
     for run in results:
         row = Row(
             label=run.agent["label"],
@@ -207,7 +228,7 @@ def rows_from(results: Iterable[RunResult]) -> list[Row]:
             env=_env_label(run.env),
             language=run.protocol["language"],
             protocol=_protocol_label(run.protocol),
-            config={k: v for k, v in run.config.items() if k not in PER_RUN_KEYS},
+            config={k: v for k, v in run.config.items() if k not in _per_run(run.config)},
         )
         kwargs = {k: v for k, v in (run.agent.get("kwargs") or {}).items() if k != "checkpoint"}
         key = json.dumps(
@@ -215,6 +236,9 @@ def rows_from(results: Iterable[RunResult]) -> list[Row]:
             sort_keys=True,
         )
         row = rows.setdefault(key, row)
+        if "arm" in run.config:
+            for k in PER_SUITE_ARM_KEYS & set(run.config):
+                per_suite.setdefault(key, {}).setdefault(k, set()).add(json.dumps(run.config[k]))
         row.run_ids.append(run.run_id)
         row.episodes.extend(run.episodes)
         row.seeds.setdefault(run.config.get("seed"), []).extend(run.episodes)
@@ -223,6 +247,8 @@ def rows_from(results: Iterable[RunResult]) -> list[Row]:
         if "train_seconds" in run.config:
             cost = (run.config["train_samples"], run.config["train_seconds"], run.hardware.get("cpu", "?"))
             row.training.update({(run.config.get("seed"), suite): cost for suite in run.protocol["tasks"]})
+    for key, seen in per_suite.items():  # one value: shown as it is; several: the arm's epoch is one pass (0)
+        rows[key].config.update({k: json.loads(next(iter(v))) if len(v) == 1 else 0 for k, v in seen.items()})
     ordered = sorted(rows.values(), key=lambda r: (r.label, r.preset, r.env, r.language, r.protocol, r.run_ids))
     _name_variants(ordered)
     return ordered

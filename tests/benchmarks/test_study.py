@@ -372,3 +372,19 @@ def test_every_measured_row_says_its_seeds_and_why_an_average_has_no_interval():
     assert cells[3] == "2"  # training seeds
     assert cells[5].endswith("(2 seeds)") and not cells[4].endswith("seeds)")  # Object pools both seeds, Goal one
     assert "no pooled interval" in cells[8] and "200/400/200/200" in cells[8]
+
+
+def test_an_arm_whose_epoch_is_one_pass_pools_its_suites_into_one_row():
+    """The steps per epoch a study arm resolves from each suite's data do not split its row; elsewhere they do."""
+    goal = _run("mdt", 0, {"LIBERO-Goal": 10})
+    goal.config["steps_per_epoch"] = 415
+    obj = _run("mdt", 0, {"LIBERO-Object": 12})
+    obj.config["steps_per_epoch"] = 387
+    rows = [r for r in lb.rows_from([goal, obj]) if r.label == "mdt"]
+    assert len(rows) == 1 and {e.suite for e in rows[0].episodes} == {"LIBERO-Goal", "LIBERO-Object"}
+    assert rows[0].config["steps_per_epoch"] == 0  # shown as passes over each suite's data
+    (alone,) = [r for r in lb.rows_from([obj]) if r.label == "mdt"]
+    assert alone.config["steps_per_epoch"] == 387
+    for run in (goal, obj):
+        del run.config["arm"]
+    assert len([r for r in lb.rows_from([goal, obj]) if r.label == "mdt"]) == 2
