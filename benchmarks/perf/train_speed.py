@@ -22,13 +22,9 @@ as ``results/train_speed.md``.
 from __future__ import annotations
 
 import argparse
-import os
 import platform
 import re
 import statistics
-import subprocess
-import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -41,8 +37,8 @@ from agents.mdt.config import PRESETS
 from agents.mdt.policy import MDTAgent
 from agents.optim import EMA, make_optimizer
 from agents.train import parse_overrides
+from benchmarks.perf.revision import ROOT, run_module_in, worktree_at
 
-ROOT = Path(__file__).resolve().parents[2]
 _LINE = re.compile(r"^(\w+)\s+(-?[\d.]+)$")
 
 
@@ -190,9 +186,6 @@ def profile(agent: str, data: str, preset: str, overrides: dict, steps: int = 5,
 def _measure_in(tree: Path, args: argparse.Namespace, overrides: list[str]) -> dict[str, float]:
     """One measurement by the ``train_speed`` of the checkout ``tree``, in a fresh process; its printed numbers."""
     cmd = [
-        sys.executable,
-        "-m",
-        "benchmarks.perf.train_speed",
         "--data",
         args.data,
         "--agent",
@@ -210,11 +203,8 @@ def _measure_in(tree: Path, args: argparse.Namespace, overrides: list[str]) -> d
         *(["--cache-dir", args.cache_dir] if args.cache_dir else []),
         *(x for item in overrides for x in ("--set", item)),
     ]
-    env = {**os.environ, "PYTHONPATH": str(tree), "OMP_NUM_THREADS": str(args.threads or 1)}
-    done = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True)
-    if done.returncode:
-        raise RuntimeError(f"train_speed in {tree} failed ({' '.join(cmd)}):\n{done.stderr[-2000:]}")
-    return {m[1]: float(m[2]) for m in map(_LINE.match, done.stdout.splitlines()) if m}
+    out = run_module_in(tree, "benchmarks.perf.train_speed", cmd, threads=args.threads or 1)
+    return {m[1]: float(m[2]) for m in map(_LINE.match, out.splitlines()) if m}
 
 
 def _parse_row(text: str) -> tuple[str, list[str]]:
@@ -229,24 +219,15 @@ def compare(args: argparse.Namespace) -> str:
     from mugil_envs.progress import progress_bar
 
     rows = [_parse_row(r) for r in args.row]
-    with tempfile.TemporaryDirectory(prefix="train_speed_") as tmp:
-        base = Path(tmp) / "base"
-        subprocess.run(
-            ["git", "-C", str(ROOT), "worktree", "add", "--detach", str(base), args.compare],
-            check=True,
-            capture_output=True,
-        )
-        try:
-            plan = [("base", *rows[0])] + [("this", label, sets) for label, sets in rows]
-            runs: dict[tuple[str, str], list[dict[str, float]]] = {}
-            with progress_bar(total=args.rounds * len(plan), desc="train_speed", unit="run") as bar:
-                for _ in range(args.rounds):
-                    for code, label, sets in plan:
-                        tree = base if code == "base" else ROOT
-                        runs.setdefault((code, label), []).append(_measure_in(tree, args, sets))
-                        bar.update(1)
-        finally:
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(base)], capture_output=True)
+    with worktree_at(args.compare) as base:
+        plan = [("base", *rows[0])] + [("this", label, sets) for label, sets in rows]
+        runs: dict[tuple[str, str], list[dict[str, float]]] = {}
+        with progress_bar(total=args.rounds * len(plan), desc="train_speed", unit="run") as bar:
+            for _ in range(args.rounds):
+                for code, label, sets in plan:
+                    tree = base if code == "base" else ROOT
+                    runs.setdefault((code, label), []).append(_measure_in(tree, args, sets))
+                    bar.update(1)
     reference = statistics.median(r["train_samples_per_s"] for r in runs[("base", rows[0][0])])
     lines = [
         "| config | code | train samples/s (median; min-max) | x the old code | step ms | data share | "

@@ -127,3 +127,26 @@ def test_render_quality_is_validated():
     with pytest.raises(ValueError, match="render_quality must be one of"):
         gym.make("MuGIL/LIBERO-Goal", render_quality="medium")
     assert os.environ["MUJOCO_GL"]  # configured at import
+
+
+def test_a_hard_reset_keeps_the_fast_twin_and_draws_what_a_fresh_scene_draws():
+    """A sampled scene rebuilds the physics model; the twin compiled from the same MJCF stays, and so do the frames."""
+    kwargs = dict(task_id=0, obs_mode="rgb", cameras=("agentview",), camera_size=64, render_quality="fast")
+    kept, fresh = gym.make("MuGIL/LIBERO-Goal", **kwargs), gym.make("MuGIL/LIBERO-Goal", **kwargs)
+    try:
+        kept.reset(seed=0, options={"init_state": "sampled"})
+        scene = kept.unwrapped.scene
+        twin, first_model = scene.render_model, scene.model
+        obs = kept.reset(seed=1, options={"init_state": "sampled"})[0]
+        assert scene.model is not first_model  # the hard reset compiled a new physics model
+        assert scene.render_model is twin
+        expected = fresh.reset(seed=1, options={"init_state": "sampled"})[0]
+        assert fresh.unwrapped.scene.render_model is not twin
+        np.testing.assert_array_equal(obs[OBS_AGENTVIEW], expected[OBS_AGENTVIEW])
+        action = np.zeros(7)
+        for _ in range(3):
+            a, b = kept.step(action)[0], fresh.step(action)[0]
+        np.testing.assert_array_equal(a[OBS_AGENTVIEW], b[OBS_AGENTVIEW])
+    finally:
+        kept.close()
+        fresh.close()
