@@ -68,6 +68,8 @@ class FastRenderModel:
         min_fraction: float = DEFAULT_MIN_FRACTION,
         whole: Collection[str] | None = None,
     ):
+        self.xml = xml
+        """The MJCF the twin was compiled from (a model compiled from the same one can keep the twin)."""
         whole = whole_meshes() if whole is None else frozenset(whole)
         visual_only, textured = visual_only_meshes(physics), _textured_meshes(physics)
         root = ET.fromstring(xml)

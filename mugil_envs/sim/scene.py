@@ -129,7 +129,6 @@ class LiberoScene:
         self._renderers: dict[tuple, SceneRenderer] = {}
         self._rendered_model = None
         self._fast: FastRenderModel | None = None
-        self._fast_xml: str | None = None  # the MJCF the twin was compiled from
         self._exact: ExactStep | None = None
         self._grasp_model, self._grasp_geoms = None, {}
         if physics in ("exact", "lean"):
@@ -357,11 +356,11 @@ class LiberoScene:
         if model is not self._rendered_model:  # first frame, or a hard reset rebuilt the model
             xml = self.base.model.get_xml() if self.render_quality == "fast" else None
             # a hard reset (a sampled scene) mostly compiles the same MJCF again, objects placed after: the
-            # twin, mirrored before every frame, and its GL contexts then stay (a second of every sampled demo)
-            if xml is None or self._fast is None or xml != self._fast_xml:
+            # twin, mirrored before every frame, and its GL contexts then stay (1-3 s of every sampled demo)
+            if xml is None or self._fast is None or xml != self._fast.xml:
                 self._close_renderers()
                 if xml is not None:
-                    self._fast, self._fast_xml = FastRenderModel(xml, model), xml
+                    self._fast = FastRenderModel(xml, model)
             self._rendered_model = model
         if self._fast is not None:
             model, data = self._fast.model, self._fast.sync(model, data)
@@ -381,7 +380,7 @@ class LiberoScene:
         for renderer in self._renderers.values():
             renderer.close()
         self._renderers.clear()
-        self._fast, self._fast_xml = None, None
+        self._fast = None
 
     def _fixture_joint_addresses(self) -> list[int]:
         model = self.model
